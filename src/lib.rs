@@ -1,0 +1,9 @@
+//! swayfit: fits a model of human postural control (Maurer & Peterka 2005)
+//! to centre-of-pressure sway.
+//!
+//! The scientific core — [`model`], [`measures`], [`recording`], [`fit`] — is
+//! plain synchronous Rust, usable as a library. The service layers sit on top.
+
+pub mod measures;
+pub mod model;
+pub mod recording;

@@ -1,0 +1,586 @@
+//! The measurement pipelines of spec §7: which segments, which filter, which
+//! band, and how segments are combined.
+//!
+//! Short-record rules (documented in the README):
+//! - a segment shorter than [`MIN_SEGMENT_S`] (10 s) is rejected;
+//! - the SDF runs to min(long-region end, half the segment): with a segment
+//!   under 20 s the long region [2, 10] s ends at half the segment;
+//! - `prieto1996` needs at least one whole 20-s segment; a remainder shorter
+//!   than 20 s is not used for the frequency measures;
+//! - `matched` cuts as many whole segments as fit and drops the remainder.
+
+use super::diffusion::{SdfLines, sdf_fast};
+use super::filter::lowpass_first_order;
+use super::names::SwayMeasures;
+use super::remove_mean;
+use super::spectrum::{Band, one_sided_psd, spectrum_measures};
+use super::time_domain::time_domain;
+use serde::{Deserialize, Serialize};
+use std::fmt;
+use std::str::FromStr;
+
+/// Shortest segment measured, s: the SDF's long region needs lags up to 5 s.
+pub const MIN_SEGMENT_S: f64 = 10.0;
+/// Segment length of the prieto1996 protocol, s.
+const PRIETO_SEGMENT_S: f64 = 20.0;
+/// Low-pass cut-off of the prieto1996 protocol, Hz.
+const PRIETO_LOWPASS_HZ: f64 = 5.0;
+
+/// Why measures cannot be computed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum MeasureError {
+    /// The record (or a segment) is shorter than the protocol needs.
+    #[error(
+        "the record is {duration_s:.2} s long but the {protocol} protocol needs at least {min_s} s; record longer or choose a shorter segment_s"
+    )]
+    TooShort {
+        duration_s: f64,
+        min_s: f64,
+        protocol: ProtocolKind,
+    },
+    /// A setting of the protocol is unusable.
+    #[error("{name} = {value} is invalid: {reason}")]
+    InvalidSetting {
+        name: &'static str,
+        value: f64,
+        reason: String,
+    },
+    /// A sample is NaN or infinite.
+    #[error("sample {index} is not a finite number")]
+    NonFinite { index: usize },
+    /// The trace does not move at all.
+    #[error("the record is constant: there is no sway to measure")]
+    NoSway,
+}
+
+/// The named pipeline (spec §7).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, utoipa::ToSchema)]
+#[serde(rename_all = "kebab-case")]
+pub enum ProtocolKind {
+    /// One segment = the whole record, band (0, 10] Hz.
+    FullRecord,
+    /// Frequency measures from 20-s, 5-Hz low-passed segments (averaged
+    /// spectra, 0.15–5 Hz); time-domain and SDF measures from the whole record.
+    Prieto1996,
+    /// Segments of the recording's length, optional low-pass, mean over segments.
+    Matched,
+}
+
+impl ProtocolKind {
+    /// Wire name.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            ProtocolKind::FullRecord => "full-record",
+            ProtocolKind::Prieto1996 => "prieto1996",
+            ProtocolKind::Matched => "matched",
+        }
+    }
+}
+
+impl fmt::Display for ProtocolKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+impl FromStr for ProtocolKind {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s.trim().to_ascii_lowercase().as_str() {
+            "full-record" | "full_record" | "fullrecord" => Ok(ProtocolKind::FullRecord),
+            "prieto1996" | "prieto-1996" | "prieto" => Ok(ProtocolKind::Prieto1996),
+            "matched" => Ok(ProtocolKind::Matched),
+            _ => Err(format!(
+                "unknown protocol '{s}': expected full-record, prieto1996 or matched"
+            )),
+        }
+    }
+}
+
+fn default_short() -> [f64; 2] {
+    [0.0, 0.5]
+}
+fn default_long() -> [f64; 2] {
+    [2.0, 10.0]
+}
+
+/// A protocol with its settings.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
+#[serde(deny_unknown_fields)]
+#[schema(example = json!({"name": "matched", "segment_s": 60.0, "lowpass_hz": null,
+    "sdf_short_s": [0.0, 0.5], "sdf_long_s": [2.0, 10.0]}))]
+pub struct Protocol {
+    /// Which pipeline.
+    pub name: ProtocolKind,
+    /// `matched`: segment length, s (absent: the whole record is one segment).
+    #[serde(default)]
+    pub segment_s: Option<f64>,
+    /// `matched`: optional first-order low-pass cut-off, Hz.
+    #[serde(default)]
+    pub lowpass_hz: Option<f64>,
+    /// Short-term SDF region, lag s.
+    #[serde(default = "default_short")]
+    pub sdf_short_s: [f64; 2],
+    /// Long-term SDF region, lag s.
+    #[serde(default = "default_long")]
+    pub sdf_long_s: [f64; 2],
+}
+
+impl Protocol {
+    /// A protocol with default settings.
+    pub fn new(name: ProtocolKind) -> Self {
+        Protocol {
+            name,
+            segment_s: None,
+            lowpass_hz: None,
+            sdf_short_s: default_short(),
+            sdf_long_s: default_long(),
+        }
+    }
+
+    /// The paper's default pipeline.
+    pub fn full_record() -> Self {
+        Self::new(ProtocolKind::FullRecord)
+    }
+
+    /// Prieto et al. (1996) as replicated by the paper.
+    pub fn prieto1996() -> Self {
+        Self::new(ProtocolKind::Prieto1996)
+    }
+
+    /// Segments of `segment_s` seconds, optionally low-passed.
+    pub fn matched(segment_s: f64, lowpass_hz: Option<f64>) -> Self {
+        Protocol {
+            segment_s: Some(segment_s),
+            lowpass_hz,
+            ..Self::new(ProtocolKind::Matched)
+        }
+    }
+
+    /// Checks the settings.
+    pub fn validate(&self) -> Result<(), MeasureError> {
+        if let Some(s) = self.segment_s {
+            if !(s.is_finite() && s >= MIN_SEGMENT_S) {
+                return Err(MeasureError::InvalidSetting {
+                    name: "segment_s",
+                    value: s,
+                    reason: format!("must be at least {MIN_SEGMENT_S} s"),
+                });
+            }
+            if self.name != ProtocolKind::Matched {
+                return Err(MeasureError::InvalidSetting {
+                    name: "segment_s",
+                    value: s,
+                    reason: format!(
+                        "only the matched protocol takes a segment length, not {}",
+                        self.name
+                    ),
+                });
+            }
+        }
+        if let Some(f) = self.lowpass_hz {
+            if !(f.is_finite() && f > 0.0) {
+                return Err(MeasureError::InvalidSetting {
+                    name: "lowpass_hz",
+                    value: f,
+                    reason: "must be a positive frequency".into(),
+                });
+            }
+            if self.name != ProtocolKind::Matched {
+                return Err(MeasureError::InvalidSetting {
+                    name: "lowpass_hz",
+                    value: f,
+                    reason: format!(
+                        "only the matched protocol takes a low-pass, not {}",
+                        self.name
+                    ),
+                });
+            }
+        }
+        let [s0, s1] = self.sdf_short_s;
+        let [l0, l1] = self.sdf_long_s;
+        let ok = [s0, s1, l0, l1].iter().all(|v| v.is_finite() && *v >= 0.0)
+            && s1 > s0
+            && l1 > l0
+            && l0 >= s1;
+        if !ok {
+            return Err(MeasureError::InvalidSetting {
+                name: "sdf regions",
+                value: l0,
+                reason: "need 0 ≤ short start < short end ≤ long start < long end".into(),
+            });
+        }
+        Ok(())
+    }
+
+    /// Shortest record this protocol can measure, s.
+    pub fn min_duration_s(&self) -> f64 {
+        match self.name {
+            ProtocolKind::FullRecord => MIN_SEGMENT_S,
+            ProtocolKind::Prieto1996 => PRIETO_SEGMENT_S,
+            ProtocolKind::Matched => self.segment_s.unwrap_or(MIN_SEGMENT_S),
+        }
+    }
+}
+
+impl From<ProtocolKind> for Protocol {
+    fn from(k: ProtocolKind) -> Self {
+        Protocol::new(k)
+    }
+}
+
+/// Measures with the pipeline that produced them.
+#[derive(Debug, Clone, PartialEq, Serialize, utoipa::ToSchema)]
+pub struct MeasureReport {
+    /// The protocol used.
+    pub protocol: Protocol,
+    /// Segments averaged (prieto1996: the 20-s frequency segments).
+    pub segments: usize,
+    /// The 15 measures.
+    pub measures: SwayMeasures,
+}
+
+fn prepare(x: &[f64], lowpass: Option<f64>, rate_hz: f64) -> Vec<f64> {
+    let mut s = x.to_vec();
+    remove_mean(&mut s);
+    if let Some(fc) = lowpass {
+        lowpass_first_order(&mut s, fc, rate_hz);
+        remove_mean(&mut s);
+    }
+    s
+}
+
+fn split(x: &[f64], seg: usize) -> impl Iterator<Item = &[f64]> {
+    x.chunks_exact(seg)
+}
+
+/// Computes the 15 measures of one record `cop_mm` sampled at `rate_hz`.
+pub fn compute_measures(
+    cop_mm: &[f64],
+    rate_hz: f64,
+    protocol: &Protocol,
+) -> Result<MeasureReport, MeasureError> {
+    compute_measures_trials(&[cop_mm], rate_hz, protocol)
+}
+
+/// Computes the measures of several trials of one condition: each trial is
+/// cut into the protocol's segments and every segment counts once.
+pub fn compute_measures_trials(
+    trials: &[&[f64]],
+    rate_hz: f64,
+    protocol: &Protocol,
+) -> Result<MeasureReport, MeasureError> {
+    protocol.validate()?;
+    if !(rate_hz.is_finite() && rate_hz > 0.0) {
+        return Err(MeasureError::InvalidSetting {
+            name: "rate_hz",
+            value: rate_hz,
+            reason: "must be a positive sampling rate".into(),
+        });
+    }
+    for t in trials {
+        if let Some(index) = t.iter().position(|v| !v.is_finite()) {
+            return Err(MeasureError::NonFinite { index });
+        }
+        let dur = t.len() as f64 / rate_hz;
+        let min_s = protocol.min_duration_s();
+        if dur + 1e-9 < min_s {
+            return Err(MeasureError::TooShort {
+                duration_s: dur,
+                min_s,
+                protocol: protocol.name,
+            });
+        }
+    }
+    if trials.is_empty() {
+        return Err(MeasureError::TooShort {
+            duration_s: 0.0,
+            min_s: protocol.min_duration_s(),
+            protocol: protocol.name,
+        });
+    }
+
+    // Time-domain/SDF segments and frequency segments, each prepared.
+    let (td_segs, freq_segs, band, lowpass_freq): (Vec<Vec<f64>>, Vec<Vec<f64>>, Band, bool) =
+        match protocol.name {
+            ProtocolKind::FullRecord => {
+                let segs: Vec<Vec<f64>> =
+                    trials.iter().map(|t| prepare(t, None, rate_hz)).collect();
+                (segs.clone(), segs, Band::FULL, false)
+            }
+            ProtocolKind::Prieto1996 => {
+                let td: Vec<Vec<f64>> = trials.iter().map(|t| prepare(t, None, rate_hz)).collect();
+                let seg = (PRIETO_SEGMENT_S * rate_hz).round() as usize;
+                let fr: Vec<Vec<f64>> = trials
+                    .iter()
+                    .flat_map(|t| split(t, seg))
+                    .map(|s| prepare(s, Some(PRIETO_LOWPASS_HZ), rate_hz))
+                    .collect();
+                (td, fr, Band::PRIETO, true)
+            }
+            ProtocolKind::Matched => {
+                let segs: Vec<Vec<f64>> = match protocol.segment_s {
+                    Some(s) => {
+                        let seg = (s * rate_hz).round() as usize;
+                        trials
+                            .iter()
+                            .flat_map(|t| split(t, seg))
+                            .map(|s| prepare(s, protocol.lowpass_hz, rate_hz))
+                            .collect()
+                    }
+                    None => trials
+                        .iter()
+                        .map(|t| prepare(t, protocol.lowpass_hz, rate_hz))
+                        .collect(),
+                };
+                (segs.clone(), segs, Band::FULL, false)
+            }
+        };
+    if td_segs
+        .iter()
+        .chain(&freq_segs)
+        .any(|s| s.iter().all(|v| *v == 0.0))
+    {
+        return Err(MeasureError::NoSway);
+    }
+
+    let mut out = SwayMeasures::zero();
+
+    // Time domain: mean over segments.
+    let k = td_segs.len() as f64;
+    for s in &td_segs {
+        let t = time_domain(s, rate_hz);
+        out.md += t.md / k;
+        out.rms += t.rms / k;
+        out.maxd += t.maxd / k;
+        out.mv += t.mv / k;
+        out.rmsv += t.rmsv / k;
+        out.mfreq += t.mfreq / k;
+    }
+
+    // SDF: averaged over segments, then the two line fits.
+    let shortest = td_segs.iter().map(Vec::len).min().unwrap_or(0);
+    let max_lag = ((protocol.sdf_long_s[1] * rate_hz).round() as usize).min(shortest / 2);
+    let long_end = (max_lag as f64 / rate_hz).min(protocol.sdf_long_s[1]);
+    if long_end < protocol.sdf_long_s[0] + 1.0 {
+        return Err(MeasureError::TooShort {
+            duration_s: shortest as f64 / rate_hz,
+            min_s: 2.0 * (protocol.sdf_long_s[0] + 1.0),
+            protocol: protocol.name,
+        });
+    }
+    let mut sdf = vec![0.0; max_lag + 1];
+    for s in &td_segs {
+        for (acc, v) in sdf.iter_mut().zip(sdf_fast(s, max_lag)) {
+            *acc += v / k;
+        }
+    }
+    let lines = SdfLines::fit(
+        &sdf,
+        rate_hz,
+        (protocol.sdf_short_s[0], protocol.sdf_short_s[1]),
+        (protocol.sdf_long_s[0], long_end),
+    );
+    out.ds = lines.ds;
+    out.dl = lines.dl;
+    out.tc = lines.tc;
+    out.xc = lines.xc;
+
+    // Frequency measures.
+    if lowpass_freq {
+        // prieto1996: average the segment spectra first (spec §7).
+        let n = freq_segs[0].len();
+        let mut g = vec![0.0; n / 2 + 1];
+        let kf = freq_segs.len() as f64;
+        for s in &freq_segs {
+            for (acc, v) in g.iter_mut().zip(one_sided_psd(s, rate_hz)) {
+                *acc += v / kf;
+            }
+        }
+        let m = spectrum_measures(&g, rate_hz / n as f64, band);
+        out.power = m.power;
+        out.p50 = m.p50;
+        out.p95 = m.p95;
+        out.cfreq = m.cfreq;
+        out.freqd = m.freqd;
+    } else {
+        let kf = freq_segs.len() as f64;
+        for s in &freq_segs {
+            let g = one_sided_psd(s, rate_hz);
+            let m = spectrum_measures(&g, rate_hz / s.len() as f64, band);
+            out.power += m.power / kf;
+            out.p50 += m.p50 / kf;
+            out.p95 += m.p95 / kf;
+            out.cfreq += m.cfreq / kf;
+            out.freqd += m.freqd / kf;
+        }
+    }
+
+    let segments = if protocol.name == ProtocolKind::Prieto1996 {
+        freq_segs.len()
+    } else {
+        td_segs.len()
+    };
+    Ok(MeasureReport {
+        protocol: *protocol,
+        segments,
+        measures: out,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::f64::consts::PI;
+
+    fn sine(a: f64, f: f64, fs: f64, secs: f64) -> Vec<f64> {
+        (0..(secs * fs) as usize)
+            .map(|i| 5.0 + a * (2.0 * PI * f * i as f64 / fs).sin())
+            .collect()
+    }
+
+    #[test]
+    fn sinusoid_fixture() {
+        let (a, f, fs) = (4.0, 0.5, 100.0);
+        let x = sine(a, f, fs, 60.0);
+        let r = compute_measures(&x, fs, &Protocol::full_record()).unwrap();
+        let m = r.measures;
+        assert_eq!(r.segments, 1);
+        assert!((m.md - 2.0 * a / PI).abs() / m.md < 1e-4, "MD {}", m.md);
+        assert!((m.rms - a / 2f64.sqrt()).abs() < 1e-9);
+        assert!((m.maxd - a).abs() < 1e-3);
+        assert!((m.mv - 4.0 * a * f).abs() / m.mv < 1e-3, "MV {}", m.mv);
+        assert!((m.p50 - f).abs() < 1e-12);
+        assert!((m.cfreq - f).abs() < 1e-9);
+        assert!(m.freqd < 1e-4);
+        assert!((m.power - a * a / 2.0).abs() < 1e-9);
+        // MFREQ = MV/(4√2 MD) = 4Af / (4√2 · 2A/π) = πf/(2√2).
+        assert!((m.mfreq - PI * f / (2.0 * 2f64.sqrt())).abs() < 1e-3);
+        // RMSV of a sampled sine: differences have amplitude 2A sin(πf/f_s).
+        let rmsv = fs * 2.0 * a * (PI * f / fs).sin() / 2f64.sqrt();
+        assert!(
+            (m.rmsv - rmsv).abs() / rmsv < 1e-3,
+            "RMSV {} vs {rmsv}",
+            m.rmsv
+        );
+    }
+
+    #[test]
+    fn random_walk_sdf_slope_is_2d() {
+        // Steps ±s every sample: D(m) = m s² exactly in expectation, so the SDF
+        // slope is s² f_s per second = 2D with D = s² f_s / 2; DS ≈ DL ≈ D.
+        let fs = 100.0;
+        let s = 0.3;
+        let mut state = 12345u64;
+        let mut x = Vec::with_capacity(400_000);
+        let mut pos = 0.0;
+        for _ in 0..400_000 {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            pos += if state >> 63 == 1 { s } else { -s };
+            x.push(pos);
+        }
+        let d_true = s * s * fs / 2.0;
+        // Matched 40-s segments: 100 realisations averaged.
+        let r = compute_measures(&x, fs, &Protocol::matched(40.0, None)).unwrap();
+        assert_eq!(r.segments, 100);
+        let ds = r.measures.ds;
+        assert!((ds - d_true).abs() / d_true < 0.05, "DS {ds} vs {d_true}");
+        let dl = r.measures.dl;
+        assert!((dl - d_true).abs() / d_true < 0.15, "DL {dl} vs {d_true}");
+    }
+
+    #[test]
+    fn white_noise_fixture() {
+        // Uniform white noise on [-1, 1]: RMS = 1/√3, MD = 1/2, FREQD of a flat
+        // band (0, B] is sqrt(1 − (B/2)²/(B²/3)) = 1/2, CFREQ = B/√3, P50 = B/2,
+        // and the SDF is flat at 2σ² beyond lag 0.
+        let fs = 100.0;
+        let mut state = 99u64;
+        let x: Vec<f64> = (0..200_000)
+            .map(|_| {
+                state = state
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                ((state >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+            })
+            .collect();
+        let m = compute_measures(&x, fs, &Protocol::full_record())
+            .unwrap()
+            .measures;
+        assert!((m.rms - 1.0 / 3f64.sqrt()).abs() < 0.005);
+        assert!((m.md - 0.5).abs() < 0.005);
+        assert!((m.freqd - 0.5).abs() < 0.01, "FREQD {}", m.freqd);
+        assert!((m.cfreq - 10.0 / 3f64.sqrt()).abs() < 0.05);
+        assert!((m.p50 - 5.0).abs() < 0.1);
+        assert!((m.p95 - 9.5).abs() < 0.1);
+        // POWER over (0, 10] Hz of a flat PSD with variance 1/3 up to 50 Hz.
+        assert!((m.power - (1.0 / 3.0) * 10.0 / 50.0).abs() < 0.003);
+        assert!(m.dl.abs() < 0.01);
+        // MV: E|u1 − u2| for independent U(−1,1) is 2/3, per sample.
+        assert!((m.mv - 2.0 / 3.0 * fs).abs() / m.mv < 0.01);
+    }
+
+    #[test]
+    fn prieto_uses_segments_and_band() {
+        let x = sine(2.0, 1.0, 100.0, 60.0);
+        let r = compute_measures(&x, 100.0, &Protocol::prieto1996()).unwrap();
+        assert_eq!(r.segments, 3);
+        assert!((r.measures.p50 - 1.0).abs() < 1e-12);
+        // The 5-Hz first-order low-pass attenuates 1 Hz by 1/(1+(1/5)²) in power
+        // (bilinear: tan-warped, within 1%).
+        let expected = 2.0 * (1.0 / (1.0 + 0.04));
+        assert!(
+            (r.measures.power - expected).abs() / expected < 0.01,
+            "{}",
+            r.measures.power
+        );
+    }
+
+    #[test]
+    fn short_and_bad_inputs() {
+        let x = sine(2.0, 1.0, 100.0, 8.0);
+        assert!(matches!(
+            compute_measures(&x, 100.0, &Protocol::full_record()),
+            Err(MeasureError::TooShort { .. })
+        ));
+        let x = sine(2.0, 1.0, 100.0, 15.0);
+        assert!(matches!(
+            compute_measures(&x, 100.0, &Protocol::prieto1996()),
+            Err(MeasureError::TooShort { .. })
+        ));
+        // 15 s full-record works: SDF long region ends at 7.5 s.
+        assert!(compute_measures(&x, 100.0, &Protocol::full_record()).is_ok());
+        let mut y = sine(2.0, 1.0, 100.0, 30.0);
+        y[100] = f64::NAN;
+        assert_eq!(
+            compute_measures(&y, 100.0, &Protocol::full_record()),
+            Err(MeasureError::NonFinite { index: 100 })
+        );
+        let flat = vec![1.0; 3000];
+        assert_eq!(
+            compute_measures(&flat, 100.0, &Protocol::full_record()),
+            Err(MeasureError::NoSway)
+        );
+        let bad = Protocol {
+            segment_s: Some(5.0),
+            ..Protocol::matched(60.0, None)
+        };
+        assert!(matches!(
+            bad.validate(),
+            Err(MeasureError::InvalidSetting {
+                name: "segment_s",
+                ..
+            })
+        ));
+    }
+
+    #[test]
+    fn protocol_parses_from_string_or_object() {
+        let p: Protocol = serde_json::from_str(r#"{"name":"matched","segment_s":60}"#).unwrap();
+        assert_eq!(p, Protocol::matched(60.0, None));
+        let k: ProtocolKind = serde_json::from_str(r#""prieto1996""#).unwrap();
+        assert_eq!(k, ProtocolKind::Prieto1996);
+    }
+}

@@ -1,0 +1,528 @@
+//! Parameters of the body, the controller and the simulation (spec §1, §2, §4, §5).
+
+use serde::{Deserialize, Serialize};
+use std::fmt;
+use std::str::FromStr;
+
+/// Degrees → radians factor; gains on the wire are per degree (spec, units).
+pub(crate) const PER_DEG_TO_PER_RAD: f64 = 180.0 / std::f64::consts::PI;
+
+/// Why a parameter set cannot be simulated.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ModelError {
+    /// A parameter is negative, zero where it must be positive, or not finite.
+    #[error("{name} = {value} is invalid: {reason}")]
+    InvalidParameter {
+        name: &'static str,
+        value: f64,
+        reason: String,
+    },
+    /// The requested record is too short to say anything about sway.
+    #[error("duration {duration_s} s is too short: at least {min_s} s is needed")]
+    DurationTooShort { duration_s: f64, min_s: f64 },
+    /// The output rate does not divide the integration grid.
+    #[error(
+        "output rate {rate_hz} Hz is not compatible with the step {step_s} s: 1/(rate·step) must be a whole number"
+    )]
+    IncompatibleRate { rate_hz: f64, step_s: f64 },
+}
+
+fn check(name: &'static str, value: f64, positive: bool) -> Result<(), ModelError> {
+    if !value.is_finite() {
+        return Err(ModelError::InvalidParameter {
+            name,
+            value,
+            reason: "must be a finite number".into(),
+        });
+    }
+    if positive && value <= 0.0 {
+        return Err(ModelError::InvalidParameter {
+            name,
+            value,
+            reason: "must be greater than zero".into(),
+        });
+    }
+    if value < 0.0 {
+        return Err(ModelError::InvalidParameter {
+            name,
+            value,
+            reason: "must not be negative".into(),
+        });
+    }
+    Ok(())
+}
+
+/// Anthropometry of the single-link body (spec §1). Defaults: the paper's adult male.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
+#[serde(default, deny_unknown_fields)]
+#[schema(example = json!(Body::default()))]
+pub struct Body {
+    /// J_B, moment of inertia about the ankle axis, kg·m².
+    pub inertia_kg_m2: f64,
+    /// m_B, body mass without the feet, kg.
+    pub mass_kg: f64,
+    /// m_F, mass of both feet, kg.
+    pub feet_mass_kg: f64,
+    /// d_B, height of the body's centre of mass above the ankle axis, m.
+    pub com_height_m: f64,
+    /// h_F, height of the ankle axis above the ground, m.
+    pub ankle_height_m: f64,
+    /// d_F, forward distance from the ankle axis to the feet's centre of mass, m.
+    pub feet_com_forward_m: f64,
+    /// g, gravitational acceleration, m/s².
+    pub gravity_m_s2: f64,
+}
+
+impl Default for Body {
+    fn default() -> Self {
+        Body {
+            inertia_kg_m2: 66.0,
+            mass_kg: 76.0,
+            feet_mass_kg: 2.01,
+            com_height_m: 0.87,
+            ankle_height_m: 0.085,
+            feet_com_forward_m: 0.052,
+            gravity_m_s2: 9.81,
+        }
+    }
+}
+
+impl Body {
+    /// m_B g d_B in Nm/rad: the gravitational stiffness a controller must beat.
+    pub fn gravity_stiffness_nm_per_rad(&self) -> f64 {
+        self.mass_kg * self.gravity_m_s2 * self.com_height_m
+    }
+
+    /// m_B g d_B in Nm/deg (≈ 11.32 for the default body, spec §4).
+    pub fn gravity_stiffness_nm_per_deg(&self) -> f64 {
+        self.gravity_stiffness_nm_per_rad() / PER_DEG_TO_PER_RAD
+    }
+
+    /// Checks that every quantity is physical.
+    pub fn validate(&self) -> Result<(), ModelError> {
+        check("body.inertia_kg_m2", self.inertia_kg_m2, true)?;
+        check("body.mass_kg", self.mass_kg, true)?;
+        check("body.feet_mass_kg", self.feet_mass_kg, false)?;
+        check("body.com_height_m", self.com_height_m, true)?;
+        check("body.ankle_height_m", self.ankle_height_m, false)?;
+        if !self.feet_com_forward_m.is_finite() {
+            return Err(ModelError::InvalidParameter {
+                name: "body.feet_com_forward_m",
+                value: self.feet_com_forward_m,
+                reason: "must be a finite number".into(),
+            });
+        }
+        check("body.gravity_m_s2", self.gravity_m_s2, true)?;
+        Ok(())
+    }
+}
+
+/// Controller and disturbance parameters (spec §2), in the paper's units.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
+#[serde(deny_unknown_fields)]
+#[schema(example = json!(ControlParams::center_normal()))]
+pub struct ControlParams {
+    /// K_P, proportional gain, Nm/deg.
+    pub kp: f64,
+    /// K_D, derivative gain, Nm·s/deg.
+    pub kd: f64,
+    /// K_I, integral gain, Nm/(s·deg).
+    pub ki: f64,
+    /// τ_d, feedback time delay, s.
+    pub delay: f64,
+    /// K_N, noise-torque gain, Nm (Var(T_d) = K_N² Δt / 2τ_N, spec §2).
+    pub kn: f64,
+    /// K_pas, passive (undelayed) stiffness, Nm/deg.
+    #[serde(default)]
+    pub kpas: f64,
+    /// B_pas, passive (undelayed) damping, Nm·s/deg.
+    #[serde(default)]
+    pub bpas: f64,
+}
+
+impl Default for ControlParams {
+    fn default() -> Self {
+        Self::center_normal()
+    }
+}
+
+impl ControlParams {
+    /// Young adults' centre-normal set (spec §4).
+    pub const fn center_normal() -> Self {
+        ControlParams {
+            kp: 16.7,
+            kd: 4.83,
+            ki: 0.60,
+            delay: 0.171,
+            kn: 462.0,
+            kpas: 0.0,
+            bpas: 0.0,
+        }
+    }
+
+    /// The paper's estimate for elderly subjects (spec §4).
+    pub const fn elderly() -> Self {
+        ControlParams {
+            kp: 19.7,
+            kd: 6.18,
+            ki: 0.60,
+            delay: 0.165,
+            kn: 693.0,
+            kpas: 0.0,
+            bpas: 0.0,
+        }
+    }
+
+    /// Value of one named parameter.
+    pub fn get(&self, name: ParamName) -> f64 {
+        match name {
+            ParamName::Kp => self.kp,
+            ParamName::Kd => self.kd,
+            ParamName::Ki => self.ki,
+            ParamName::Delay => self.delay,
+            ParamName::Kn => self.kn,
+            ParamName::Kpas => self.kpas,
+            ParamName::Bpas => self.bpas,
+        }
+    }
+
+    /// Sets one named parameter.
+    pub fn set(&mut self, name: ParamName, value: f64) {
+        match name {
+            ParamName::Kp => self.kp = value,
+            ParamName::Kd => self.kd = value,
+            ParamName::Ki => self.ki = value,
+            ParamName::Delay => self.delay = value,
+            ParamName::Kn => self.kn = value,
+            ParamName::Kpas => self.kpas = value,
+            ParamName::Bpas => self.bpas = value,
+        }
+    }
+
+    /// Checks signs and finiteness, and that the delay spans ≥ 2 steps (spec §5).
+    /// Stability is not checked here: only a simulation decides it (spec §4).
+    pub fn validate(&self, step_s: f64) -> Result<(), ModelError> {
+        check("kp", self.kp, false)?;
+        check("kd", self.kd, false)?;
+        check("ki", self.ki, false)?;
+        check("kn", self.kn, false)?;
+        check("kpas", self.kpas, false)?;
+        check("bpas", self.bpas, false)?;
+        check("delay", self.delay, true)?;
+        if self.delay < 2.0 * step_s - 1e-12 {
+            return Err(ModelError::InvalidParameter {
+                name: "delay",
+                value: self.delay,
+                reason: format!(
+                    "must be at least two integration steps ({} s)",
+                    2.0 * step_s
+                ),
+            });
+        }
+        if self.delay > 2.0 {
+            return Err(ModelError::InvalidParameter {
+                name: "delay",
+                value: self.delay,
+                reason: "a feedback delay over 2 s is not physiological".into(),
+            });
+        }
+        Ok(())
+    }
+}
+
+/// The seven model parameters by name, as used on the wire and in `--free`.
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Eq,
+    Hash,
+    PartialOrd,
+    Ord,
+    Serialize,
+    Deserialize,
+    utoipa::ToSchema,
+)]
+#[serde(rename_all = "lowercase")]
+pub enum ParamName {
+    Kp,
+    Kd,
+    Ki,
+    Delay,
+    Kn,
+    Kpas,
+    Bpas,
+}
+
+impl ParamName {
+    /// All seven, in the spec's order.
+    pub const ALL: [ParamName; 7] = [
+        ParamName::Kp,
+        ParamName::Kd,
+        ParamName::Ki,
+        ParamName::Delay,
+        ParamName::Kn,
+        ParamName::Kpas,
+        ParamName::Bpas,
+    ];
+
+    /// Wire name (`kp`, `delay`, …).
+    pub fn as_str(self) -> &'static str {
+        match self {
+            ParamName::Kp => "kp",
+            ParamName::Kd => "kd",
+            ParamName::Ki => "ki",
+            ParamName::Delay => "delay",
+            ParamName::Kn => "kn",
+            ParamName::Kpas => "kpas",
+            ParamName::Bpas => "bpas",
+        }
+    }
+
+    /// Unit of the parameter on the wire.
+    pub fn unit(self) -> &'static str {
+        match self {
+            ParamName::Kp | ParamName::Kpas => "Nm/deg",
+            ParamName::Kd | ParamName::Bpas => "Nm s/deg",
+            ParamName::Ki => "Nm/(s deg)",
+            ParamName::Delay => "s",
+            ParamName::Kn => "Nm",
+        }
+    }
+}
+
+impl fmt::Display for ParamName {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+impl FromStr for ParamName {
+    type Err = String;
+    /// Accepts `kp`, `KP`, `K_P`, `tau_d`, `delay`, … case-insensitively.
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        let k: String = s
+            .chars()
+            .filter(|c| *c != '_' && *c != '-')
+            .collect::<String>()
+            .to_ascii_lowercase();
+        Ok(match k.as_str() {
+            "kp" => ParamName::Kp,
+            "kd" => ParamName::Kd,
+            "ki" => ParamName::Ki,
+            "delay" | "taud" | "tau" | "td" => ParamName::Delay,
+            "kn" => ParamName::Kn,
+            "kpas" => ParamName::Kpas,
+            "bpas" => ParamName::Bpas,
+            _ => {
+                return Err(format!(
+                    "unknown parameter '{s}': expected one of kp, kd, ki, delay, kn, kpas, bpas"
+                ));
+            }
+        })
+    }
+}
+
+/// Named parameter sets (spec §4).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, utoipa::ToSchema)]
+#[serde(rename_all = "kebab-case")]
+pub enum Preset {
+    CenterNormal,
+    Elderly,
+}
+
+impl Preset {
+    /// The preset's parameters.
+    pub fn params(self) -> ControlParams {
+        match self {
+            Preset::CenterNormal => ControlParams::center_normal(),
+            Preset::Elderly => ControlParams::elderly(),
+        }
+    }
+
+    /// Wire name.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Preset::CenterNormal => "center-normal",
+            Preset::Elderly => "elderly",
+        }
+    }
+}
+
+impl FromStr for Preset {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "center-normal" | "center_normal" | "centre-normal" => Ok(Preset::CenterNormal),
+            "elderly" => Ok(Preset::Elderly),
+            _ => Err(format!(
+                "unknown preset '{s}': expected center-normal or elderly"
+            )),
+        }
+    }
+}
+
+/// Integration and output settings (spec §5).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct SimConfig {
+    /// Simulated duration, s (the paper: 800).
+    pub duration_s: f64,
+    /// Fixed integration step h, s (the paper: 0.01).
+    pub step_s: f64,
+    /// Output sampling rate, Hz (the paper: 100).
+    pub output_rate_hz: f64,
+    /// Seed of the noise sequence.
+    pub seed: u64,
+    /// Hold time of the band-limited white noise, s (Simulink's correlation time: 0.01).
+    pub noise_hold_s: f64,
+    /// τ_N, time constant of the noise low-pass, s.
+    pub noise_tau_s: f64,
+    /// Lean beyond which the body is taken to have fallen, deg.
+    pub fall_angle_deg: f64,
+}
+
+impl Default for SimConfig {
+    fn default() -> Self {
+        SimConfig {
+            duration_s: 800.0,
+            step_s: 0.01,
+            output_rate_hz: 100.0,
+            seed: 1,
+            noise_hold_s: 0.01,
+            noise_tau_s: 100.0,
+            fall_angle_deg: 15.0,
+        }
+    }
+}
+
+/// Shortest simulation accepted, s: the SDF's long region alone spans 10 s.
+pub(crate) const MIN_DURATION_S: f64 = 1.0;
+
+impl SimConfig {
+    /// Integration steps per output sample.
+    pub fn steps_per_output(&self) -> Result<usize, ModelError> {
+        let r = 1.0 / (self.output_rate_hz * self.step_s);
+        let k = r.round();
+        if !r.is_finite() || k < 1.0 || (r - k).abs() > 1e-6 {
+            return Err(ModelError::IncompatibleRate {
+                rate_hz: self.output_rate_hz,
+                step_s: self.step_s,
+            });
+        }
+        Ok(k as usize)
+    }
+
+    /// Integration steps per noise value.
+    pub fn steps_per_noise_value(&self) -> Result<usize, ModelError> {
+        let r = self.noise_hold_s / self.step_s;
+        let k = r.round();
+        if !r.is_finite() || k < 1.0 || (r - k).abs() > 1e-6 {
+            return Err(ModelError::InvalidParameter {
+                name: "noise_hold_s",
+                value: self.noise_hold_s,
+                reason: format!("must be a whole multiple of the step {} s", self.step_s),
+            });
+        }
+        Ok(k as usize)
+    }
+
+    /// Number of integration steps.
+    pub fn steps(&self) -> usize {
+        (self.duration_s / self.step_s).round() as usize
+    }
+
+    /// Checks the settings.
+    pub fn validate(&self) -> Result<(), ModelError> {
+        check("step_s", self.step_s, true)?;
+        if self.step_s > 0.05 {
+            return Err(ModelError::InvalidParameter {
+                name: "step_s",
+                value: self.step_s,
+                reason: "must not exceed 0.05 s".into(),
+            });
+        }
+        check("output_rate_hz", self.output_rate_hz, true)?;
+        check("noise_tau_s", self.noise_tau_s, true)?;
+        check("fall_angle_deg", self.fall_angle_deg, true)?;
+        check("duration_s", self.duration_s, false)?;
+        if self.duration_s < MIN_DURATION_S {
+            return Err(ModelError::DurationTooShort {
+                duration_s: self.duration_s,
+                min_s: MIN_DURATION_S,
+            });
+        }
+        if self.duration_s > 100_000.0 {
+            return Err(ModelError::InvalidParameter {
+                name: "duration_s",
+                value: self.duration_s,
+                reason: "must not exceed 100000 s".into(),
+            });
+        }
+        self.steps_per_output()?;
+        self.steps_per_noise_value()?;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn gravity_stiffness_matches_spec() {
+        let b = Body::default();
+        assert!((b.gravity_stiffness_nm_per_deg() - 11.32).abs() < 0.01);
+    }
+
+    #[test]
+    fn validation_names_the_parameter() {
+        let mut p = ControlParams::center_normal();
+        p.kd = -1.0;
+        let e = p.validate(0.01).unwrap_err();
+        assert!(matches!(e, ModelError::InvalidParameter { name: "kd", .. }));
+        p.kd = 4.0;
+        p.delay = 0.015;
+        assert!(matches!(
+            p.validate(0.01),
+            Err(ModelError::InvalidParameter { name: "delay", .. })
+        ));
+        p.delay = 0.02;
+        assert!(p.validate(0.01).is_ok());
+        p.kn = f64::NAN;
+        assert!(p.validate(0.01).is_err());
+    }
+
+    #[test]
+    fn sim_config_checks() {
+        let c = SimConfig {
+            duration_s: 0.5,
+            ..SimConfig::default()
+        };
+        assert!(matches!(
+            c.validate(),
+            Err(ModelError::DurationTooShort { .. })
+        ));
+        let c = SimConfig {
+            output_rate_hz: 30.0,
+            ..SimConfig::default()
+        };
+        assert!(matches!(
+            c.validate(),
+            Err(ModelError::IncompatibleRate { .. })
+        ));
+        let c = SimConfig {
+            output_rate_hz: 50.0,
+            ..SimConfig::default()
+        };
+        assert_eq!(c.steps_per_output().unwrap(), 2);
+    }
+
+    #[test]
+    fn param_names_parse() {
+        assert_eq!("K_P".parse::<ParamName>().unwrap(), ParamName::Kp);
+        assert_eq!("tau_d".parse::<ParamName>().unwrap(), ParamName::Delay);
+        assert!("kx".parse::<ParamName>().is_err());
+    }
+}

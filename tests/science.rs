@@ -1,0 +1,190 @@
+//! The paper's claims that hold under the spec (spec §9), and the real recordings.
+
+use swayfit::measures::{MeasureName, Protocol, SwayMeasures, compute_measures};
+use swayfit::model::{Body, ControlParams, NoiseSequence, SimConfig, simulate_with_noise};
+use swayfit::recording::{ReadOptions, Units, read_recording};
+
+fn measures_of(p: &ControlParams, noise: &NoiseSequence, cfg: &SimConfig) -> SwayMeasures {
+    let s = simulate_with_noise(p, &Body::default(), cfg, noise).unwrap();
+    assert!(!s.fell());
+    compute_measures(&s.cop_ap_mm, s.rate_hz, &Protocol::full_record())
+        .unwrap()
+        .measures
+}
+
+fn noise_for(seed: u64, cfg: &SimConfig) -> NoiseSequence {
+    NoiseSequence::generate(seed, cfg.steps())
+}
+
+#[test]
+fn measures_scale_with_kn_as_the_spec_says() {
+    let cfg = SimConfig::default();
+    let noise = noise_for(11, &cfg);
+    let p = ControlParams::center_normal();
+    let a = measures_of(&p, &noise, &cfg);
+    let b = measures_of(
+        &ControlParams {
+            kn: 2.0 * p.kn,
+            ..p
+        },
+        &noise,
+        &cfg,
+    );
+    for m in MeasureName::ALL {
+        let ratio = b.get(m) / a.get(m);
+        let expected = 2f64.powi(m.kn_exponent());
+        assert!(
+            (ratio / expected - 1.0).abs() < 1e-3,
+            "{m}: ratio {ratio}, expected {expected}"
+        );
+    }
+}
+
+#[test]
+fn velocity_measures_have_small_cv_over_seeds() {
+    let cfg = SimConfig::default();
+    let p = ControlParams::center_normal();
+    let runs: Vec<SwayMeasures> = (1..=20)
+        .map(|seed| measures_of(&p, &noise_for(seed, &cfg), &cfg))
+        .collect();
+    for m in [MeasureName::MV, MeasureName::RMSV] {
+        let v: Vec<f64> = runs.iter().map(|r| r.get(m)).collect();
+        let mean = v.iter().sum::<f64>() / v.len() as f64;
+        let sd = (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (v.len() - 1) as f64).sqrt();
+        assert!(sd / mean < 0.05, "{m}: CV {}", sd / mean);
+    }
+    // Centre-normal sway is a young adult's (spec §2): MV ≈ 6 mm/s.
+    let mv = runs.iter().map(|r| r.mv).sum::<f64>() / 20.0;
+    assert!((4.5..8.0).contains(&mv), "MV {mv}");
+}
+
+#[test]
+fn direction_of_change_matches_the_spec() {
+    use MeasureName::*;
+    let cfg = SimConfig::default();
+    let base = ControlParams::center_normal();
+    let seeds: Vec<NoiseSequence> = (21..25).map(|s| noise_for(s, &cfg)).collect();
+    let mean_of = |p: &ControlParams| -> SwayMeasures {
+        let mut acc = SwayMeasures::zero();
+        for n in &seeds {
+            let m = measures_of(p, n, &cfg);
+            for k in MeasureName::ALL {
+                acc.set(k, acc.get(k) + m.get(k) / seeds.len() as f64);
+            }
+        }
+        acc
+    };
+    let b = mean_of(&base);
+    let up = |f: fn(&mut ControlParams)| {
+        let mut p = base;
+        f(&mut p);
+        mean_of(&p)
+    };
+    let kp = up(|p| p.kp *= 1.1);
+    let kn = up(|p| p.kn *= 1.1);
+    let td = up(|p| p.delay *= 1.1);
+    let kd = up(|p| p.kd *= 1.1);
+    let check = |what: &str, m: &SwayMeasures, names: &[MeasureName], rises: bool| {
+        for &n in names {
+            let (x, y) = (b.get(n), m.get(n));
+            assert!(
+                if rises { y > x } else { y < x },
+                "{n} should {} with {what}: {x} → {y}",
+                if rises { "rise" } else { "fall" }
+            );
+        }
+    };
+    check("K_P", &kp, &[MD, RMS, MAXD, XC], false);
+    check("K_N", &kn, &[MD, RMS, MAXD, XC], true);
+    check("K_P", &kp, &[MV, RMSV, DS], true);
+    check("K_N", &kn, &[MV, RMSV, DS], true);
+    check("tau_d", &td, &[MV, RMSV, DS], true);
+    check("tau_d", &td, &[TC, FREQD], false);
+    check("K_D", &kd, &[MFREQ, FREQD, TC], true);
+}
+
+#[test]
+fn the_record_is_stationary_from_its_first_sample() {
+    // Over many seeds the first 60 s sway no more than a later 60-s window.
+    let cfg = SimConfig {
+        duration_s: 400.0,
+        ..SimConfig::default()
+    };
+    let p = ControlParams::center_normal();
+    let (mut first, mut later) = (0.0, 0.0);
+    let seeds = 40;
+    for seed in 100..100 + seeds {
+        let s = simulate_with_noise(&p, &Body::default(), &cfg, &noise_for(seed, &cfg)).unwrap();
+        let rms = |w: &[f64]| {
+            let m = w.iter().sum::<f64>() / w.len() as f64;
+            (w.iter().map(|x| (x - m).powi(2)).sum::<f64>() / w.len() as f64).sqrt()
+        };
+        first += rms(&s.cop_ap_mm[..6000]) / seeds as f64;
+        later += rms(&s.cop_ap_mm[30_000..36_000]) / seeds as f64;
+    }
+    // The seed-to-seed CV of a 60-s RMS is ~0.3, so over 40 seeds the means
+    // differ by noise of ~7%; a start-up transient would add ~40%.
+    assert!(
+        first < 1.2 * later,
+        "first 60 s RMS {first} vs later {later}"
+    );
+}
+
+fn shared(name: &str) -> String {
+    let path = format!("{}/../shared/data/real/{name}", env!("CARGO_MANIFEST_DIR"));
+    std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{path}: {e}"))
+}
+
+#[test]
+fn bds_recording_loads_and_mv_matches_hand_computation() {
+    let text = shared("BDS00001.txt");
+    let rec = read_recording(&text, &ReadOptions::default()).unwrap();
+    assert_eq!(rec.column, "COPx[cm]");
+    assert_eq!(rec.units, Units::Cm);
+    assert_eq!(rec.samples, 6000);
+    assert_eq!(rec.source_rate_hz, 100.0);
+    // Σ|Δx| / T by hand from the file's COPx column (cm → mm), T = 6000 / 100 Hz.
+    let x: Vec<f64> = text
+        .lines()
+        .skip(1)
+        .map(|l| l.split('\t').nth(7).unwrap().parse::<f64>().unwrap() * 10.0)
+        .collect();
+    let path: f64 = x.windows(2).map(|w| (w[1] - w[0]).abs()).sum();
+    let mv_hand = path / (x.len() as f64 / 100.0);
+    let m = compute_measures(&rec.cop_ap_mm, rec.rate_hz, &Protocol::full_record()).unwrap();
+    assert!(
+        (m.measures.mv - mv_hand).abs() < 1e-9 * mv_hand,
+        "{} vs {mv_hand}",
+        m.measures.mv
+    );
+    // The dataset's README: AP MD 0.245 cm, RMS 0.296 cm, MV 0.557 cm/s.
+    assert!((m.measures.md - 2.45).abs() < 0.01);
+    assert!((m.measures.rms - 2.96).abs() < 0.01);
+    assert!((m.measures.mv - 5.57).abs() < 0.01);
+}
+
+#[test]
+fn every_real_recording_loads() {
+    for f in ["BDS00004.txt", "BDS00007.txt", "BDS00037.txt"] {
+        let rec = read_recording(&shared(f), &ReadOptions::default()).unwrap();
+        assert_eq!(rec.cop_ap_mm.len(), 6000, "{f}");
+    }
+    // PDS: COP in metres, unit-less header: reading it as mm is flagged…
+    let pds = shared("PDS13OR1grf.txt");
+    let e = read_recording(&pds, &ReadOptions::default()).unwrap_err();
+    assert!(e.to_string().contains("units=m"), "{e}");
+    // …and with units=m it loads, AP = COPNET_X.
+    let rec = read_recording(
+        &pds,
+        &ReadOptions {
+            units: Some(Units::M),
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    assert_eq!(rec.column, "COPNET_X");
+    assert_eq!(rec.time_column.as_deref(), Some("Time"));
+    assert_eq!(rec.cop_ap_mm.len(), 6000);
+    let m = compute_measures(&rec.cop_ap_mm, rec.rate_hz, &Protocol::matched(60.0, None)).unwrap();
+    assert!(m.measures.rms > 1.0 && m.measures.rms < 20.0);
+}
