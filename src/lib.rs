@@ -4,6 +4,7 @@
 //! The scientific core — [`model`], [`measures`], [`recording`], [`fit`] — is
 //! plain synchronous Rust, usable as a library. The service layers sit on top.
 
+pub mod fit;
 pub mod measures;
 pub mod model;
 pub mod recording;

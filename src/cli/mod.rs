@@ -5,8 +5,9 @@ use anyhow::{Context, Result, bail};
 use clap::{Args, Parser, Subcommand};
 use std::io::{BufWriter, Write};
 use std::path::PathBuf;
-use swayfit::measures::{Protocol, ProtocolKind, compute_measures};
-use swayfit::model::{Body, ControlParams, Preset, SimConfig, simulate};
+use swayfit::fit::{CancelToken, FitOptions, Objective, Progress, Target, fit_with_hooks};
+use swayfit::measures::{MeasureName, Protocol, ProtocolKind, compute_measures};
+use swayfit::model::{Body, ControlParams, ParamName, Preset, SimConfig, simulate};
 use swayfit::recording::{ReadOptions, Recording, Units, read_recording};
 
 /// Fits a model of human postural control to centre-of-pressure sway.
@@ -23,6 +24,57 @@ pub enum Command {
     Simulate(SimulateArgs),
     /// Compute the 15 sway measures of a recording; JSON on stdout.
     Measures(MeasuresArgs),
+    /// Estimate control parameters from a target or a recording; JSON report on stdout.
+    Fit(Box<FitArgs>),
+}
+
+#[derive(Debug, Args)]
+#[command(group(clap::ArgGroup::new("input").required(true).args(["target", "recording"])))]
+pub struct FitArgs {
+    /// Target measures (JSON: {"protocol": ..., "measures": {...}}).
+    #[arg(long)]
+    pub target: Option<PathBuf>,
+    /// A recording to fit (its measures under `matched`, all 15 unless --measures).
+    #[arg(long)]
+    pub recording: Option<PathBuf>,
+    #[command(flatten)]
+    pub recording_args: RecordingArgs,
+    /// Protocol for --recording.
+    #[arg(long, default_value = "matched")]
+    pub protocol: ProtocolKind,
+    /// Segment length for --recording under matched, s (default its length).
+    #[arg(long)]
+    pub segment_s: Option<f64>,
+    /// Low-pass for --recording under matched, Hz.
+    #[arg(long)]
+    pub lowpass_hz: Option<f64>,
+    /// Measures of the recording to fit, comma-separated (default all 15).
+    #[arg(long, value_delimiter = ',')]
+    pub measures: Option<Vec<MeasureName>>,
+    /// Free parameters, comma-separated.
+    #[arg(long, value_delimiter = ',', default_value = "kp,kd,delay,kn")]
+    pub free: Vec<ParamName>,
+    /// Start point (and values of the fixed parameters).
+    #[command(flatten)]
+    pub start: ParamArgs,
+    /// Noise seed shared by every evaluation.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Simulated duration per evaluation, s.
+    #[arg(long, default_value_t = 800.0)]
+    pub duration: f64,
+    /// Refits with independent seeds for uncertainty.
+    #[arg(long, default_value_t = 1)]
+    pub replicates: usize,
+    /// Threads for replicates (default: the number of cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Objective: logratio, relative or zscore.
+    #[arg(long, default_value = "logratio")]
+    pub objective: Objective,
+    /// Search K_N like the others instead of solving it in closed form.
+    #[arg(long)]
+    pub no_kn_profile: bool,
 }
 
 /// Model parameters; unset ones come from the preset.
@@ -142,6 +194,7 @@ pub fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Simulate(a) => run_simulate(a),
         Command::Measures(a) => run_measures(a),
+        Command::Fit(a) => run_fit(*a),
     }
 }
 
@@ -191,13 +244,61 @@ fn run_measures(a: MeasuresArgs) -> Result<()> {
     let rec = a.recording.read(&a.file)?;
     let protocol = recording_protocol(a.protocol, a.segment_s, a.lowpass_hz, &rec);
     let report = compute_measures(&rec.cop_ap_mm, rec.rate_hz, &protocol)?;
-    println!(
-        "{}",
-        serde_json::to_string_pretty(&serde_json::json!({
-            "protocol": report.protocol.name,
-            "segments": report.segments,
-            "measures": report.measures,
-        }))?
-    );
-    Ok(())
+    print_json(&serde_json::json!({
+        "protocol": report.protocol.name,
+        "segments": report.segments,
+        "measures": report.measures,
+    }))
+}
+
+fn run_fit(a: FitArgs) -> Result<()> {
+    let target = if let Some(path) = &a.target {
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("cannot read {}", path.display()))?;
+        Target::from_json(&text).with_context(|| format!("{}", path.display()))?
+    } else if let Some(path) = &a.recording {
+        let rec = a.recording_args.read(path)?;
+        let protocol = recording_protocol(a.protocol, a.segment_s, a.lowpass_hz, &rec);
+        let m = compute_measures(&rec.cop_ap_mm, rec.rate_hz, &protocol)?;
+        let t = Target::from_measures(protocol, &m.measures);
+        match &a.measures {
+            Some(names) => t.restricted_to(names),
+            None => t,
+        }
+    } else {
+        bail!("give --target FILE.json or --recording FILE.csv");
+    };
+    let opts = FitOptions {
+        free: a.free.clone(),
+        start: a.start.params(),
+        duration_s: a.duration,
+        seed: a.seed,
+        objective: a.objective,
+        profile_kn: !a.no_kn_profile,
+        replicates: a.replicates,
+        threads: a
+            .threads
+            .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())),
+        ..FitOptions::default()
+    };
+    let progress = |p: Progress| {
+        eprintln!(
+            "replicate {} iteration {} evaluations {} best {:.6}",
+            p.replicate, p.iteration, p.evaluations, p.best_objective
+        );
+    };
+    let report = fit_with_hooks(&target, &opts, &progress, &CancelToken::new())?;
+    print_json(&report)
+}
+
+/// Pretty JSON on stdout; a closed pipe (`| head`) is not an error.
+fn print_json(v: &impl serde::Serialize) -> Result<()> {
+    let mut out = std::io::stdout().lock();
+    let r = serde_json::to_writer_pretty(&mut out, v)
+        .map_err(std::io::Error::from)
+        .and_then(|_| writeln!(out));
+    match r {
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
+        other => Ok(other?),
+    }
 }
