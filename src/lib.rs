@@ -4,7 +4,9 @@
 //! The scientific core — [`model`], [`measures`], [`recording`], [`fit`] — is
 //! plain synchronous Rust, usable as a library. The service layers sit on top.
 
+pub mod api;
 pub mod fit;
+pub mod jobs;
 pub mod measures;
 pub mod model;
 pub mod recording;

@@ -26,6 +26,30 @@ pub enum Command {
     Measures(MeasuresArgs),
     /// Estimate control parameters from a target or a recording; JSON report on stdout.
     Fit(Box<FitArgs>),
+    /// Run the HTTP service.
+    Serve(ServeArgs),
+    /// Print the OpenAPI document.
+    Openapi,
+}
+
+#[derive(Debug, Args)]
+pub struct ServeArgs {
+    /// Address to listen on.
+    #[arg(long, default_value = "127.0.0.1:8080")]
+    pub addr: String,
+    /// Database: `sqlite://PATH` (created if missing).
+    #[arg(
+        long,
+        env = "SWAYFIT_DATABASE_URL",
+        default_value = "sqlite://swayfit.db"
+    )]
+    pub database_url: String,
+    /// Most threads fitting at once (replicates included); default the number of cores.
+    #[arg(long)]
+    pub workers: Option<usize>,
+    /// Most queued fits before new ones get 503.
+    #[arg(long, default_value_t = 1000)]
+    pub max_queue: i64,
 }
 
 #[derive(Debug, Args)]
@@ -195,6 +219,11 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Simulate(a) => run_simulate(a),
         Command::Measures(a) => run_measures(a),
         Command::Fit(a) => run_fit(*a),
+        Command::Serve(a) => run_serve(a),
+        Command::Openapi => {
+            println!("{}", swayfit::api::openapi_json());
+            Ok(())
+        }
     }
 }
 
@@ -301,4 +330,66 @@ fn print_json(v: &impl serde::Serialize) -> Result<()> {
         Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
         other => Ok(other?),
     }
+}
+
+fn run_serve(a: ServeArgs) -> Result<()> {
+    tracing_subscriber::fmt()
+        .with_writer(std::io::stderr)
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")),
+        )
+        .init();
+    let workers = a
+        .workers
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    if workers == 0 {
+        bail!("--workers must be at least 1");
+    }
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()
+        .context("cannot start the runtime")?;
+    rt.block_on(async move {
+        let cfg = swayfit::api::ServeConfig {
+            database_url: a.database_url.clone(),
+            workers,
+            max_queue: a.max_queue,
+        };
+        let (state, _dispatcher) = swayfit::api::start(&cfg)
+            .await
+            .with_context(|| format!("cannot open the database {}", a.database_url))?;
+        let listener = tokio::net::TcpListener::bind(&a.addr)
+            .await
+            .with_context(|| format!("cannot listen on {}", a.addr))?;
+        let local = listener.local_addr()?;
+        tracing::info!(addr = %local, workers, database = %a.database_url, "swayfit listening");
+        // Scripts (and tests) read the bound address from stdout.
+        println!("listening on http://{local}");
+        swayfit::api::serve(listener, state, shutdown_signal()).await?;
+        tracing::info!("stopped");
+        Ok(())
+    })
+}
+
+async fn shutdown_signal() {
+    let ctrl_c = async {
+        let _ = tokio::signal::ctrl_c().await;
+    };
+    #[cfg(unix)]
+    let term = async {
+        match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
+            Ok(mut s) => {
+                s.recv().await;
+            }
+            Err(_) => std::future::pending::<()>().await,
+        }
+    };
+    #[cfg(not(unix))]
+    let term = std::future::pending::<()>();
+    tokio::select! {
+        _ = ctrl_c => {}
+        _ = term => {}
+    }
+    tracing::info!("shutting down: running fits go back to the queue");
 }

@@ -12,4 +12,4 @@ pub use nelder_mead::{NelderMead, NmOutcome, NmSettings, StopReason};
 pub use objective::Objective;
 pub use report::{FitReport, ParamStats, Residual, Uncertainty};
 pub use run::{CancelToken, FitError, FitOptions, Progress, fit, fit_with_hooks};
-pub use target::{Target, TargetMeasure};
+pub use target::{Target, TargetError, TargetMeasure};

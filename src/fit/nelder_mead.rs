@@ -12,6 +12,7 @@ use serde::Serialize;
 
 /// Why the search stopped.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, utoipa::ToSchema)]
+#[schema(example = json!("tolerance"))]
 #[serde(rename_all = "kebab-case")]
 pub enum StopReason {
     /// Both tolerances met.

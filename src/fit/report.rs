@@ -9,6 +9,8 @@ use std::collections::BTreeMap;
 
 /// How well one measure is explained.
 #[derive(Debug, Clone, PartialEq, Serialize, utoipa::ToSchema)]
+#[schema(example = json!({"measure": "MV", "unit": "mm/s", "target": 5.57, "simulated": 5.61,
+    "ratio": 1.007, "ln_ratio": 0.0072, "z": null, "weight": 1.0, "share": 0.05}))]
 pub struct Residual {
     pub measure: MeasureName,
     /// Unit of `target` and `simulated`.
@@ -30,6 +32,7 @@ pub struct Residual {
 
 /// Spread of one parameter over replicate fits.
 #[derive(Debug, Clone, PartialEq, Serialize, utoipa::ToSchema)]
+#[schema(example = json!({"mean": 16.9, "sd": 0.6, "cv": 0.036, "estimates": [16.5, 17.4, 16.8]}))]
 pub struct ParamStats {
     pub mean: f64,
     pub sd: f64,
@@ -41,6 +44,9 @@ pub struct ParamStats {
 
 /// Refits with independent noise seeds (spec §8).
 #[derive(Debug, Clone, PartialEq, Serialize, utoipa::ToSchema)]
+#[schema(example = json!({"replicates": 3, "seeds": [1, 2, 3],
+    "params": {"kp": {"mean": 16.9, "sd": 0.6, "cv": 0.036, "estimates": [16.5, 17.4, 16.8]}},
+    "objectives": [0.012, 0.020, 0.015]}))]
 pub struct Uncertainty {
     pub replicates: usize,
     /// Seeds used, one per replicate.
@@ -54,6 +60,16 @@ pub struct Uncertainty {
 
 /// A fit's result.
 #[derive(Debug, Clone, PartialEq, Serialize, utoipa::ToSchema)]
+#[schema(example = json!({
+    "params": {"kp": 16.9, "kd": 5.1, "ki": 0.6, "delay": 0.175, "kn": 455.0, "kpas": 0.0, "bpas": 0.0},
+    "units": {"kp": "Nm/deg", "kd": "Nm s/deg", "ki": "Nm/(s deg)", "delay": "s", "kn": "Nm", "kpas": "Nm/deg", "bpas": "Nm s/deg"},
+    "free": ["kp", "kd", "delay", "kn"], "objective": 0.031, "objective_kind": "logratio", "kn_profiled": true,
+    "iterations": 160, "evaluations": 290, "converged": true, "stop_reason": "tolerance", "wall_time_s": 1.2,
+    "seed": 1, "duration_s": 800.0,
+    "protocol": {"name": "matched", "segment_s": 60.0, "lowpass_hz": null, "sdf_short_s": [0.0, 0.5], "sdf_long_s": [2.0, 10.0]},
+    "residuals": [{"measure": "MV", "unit": "mm/s", "target": 5.57, "simulated": 5.61, "ratio": 1.007,
+        "ln_ratio": 0.0072, "z": null, "weight": 1.0, "share": 0.05}],
+    "uncertainty": null}))]
 pub struct FitReport {
     /// All seven parameters, free and fixed, in the spec's units (see `units`).
     pub params: ControlParams,

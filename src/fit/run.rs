@@ -104,7 +104,8 @@ impl CancelToken {
 }
 
 impl FitOptions {
-    fn validate(&self, target: &Target) -> Result<(), FitError> {
+    /// Checks the options against `target` (everything a fit checks before it starts).
+    pub fn validate(&self, target: &Target) -> Result<(), FitError> {
         let opt = |field: &'static str, reason: String| FitError::Options { field, reason };
         if self.free.is_empty() {
             return Err(opt(

@@ -18,6 +18,7 @@ use std::str::FromStr;
     Deserialize,
     utoipa::ToSchema,
 )]
+#[schema(example = json!("MV"))]
 pub enum MeasureName {
     MD,
     RMS,

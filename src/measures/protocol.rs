@@ -55,6 +55,7 @@ pub enum MeasureError {
 
 /// The named pipeline (spec §7).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, utoipa::ToSchema)]
+#[schema(example = json!("full-record"))]
 #[serde(rename_all = "kebab-case")]
 pub enum ProtocolKind {
     /// One segment = the whole record, band (0, 10] Hz.

@@ -244,6 +244,7 @@ impl ControlParams {
     Deserialize,
     utoipa::ToSchema,
 )]
+#[schema(example = json!("kp"))]
 #[serde(rename_all = "lowercase")]
 pub enum ParamName {
     Kp,
@@ -326,6 +327,7 @@ impl FromStr for ParamName {
 
 /// Named parameter sets (spec §4).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, utoipa::ToSchema)]
+#[schema(example = json!("center-normal"))]
 #[serde(rename_all = "kebab-case")]
 pub enum Preset {
     CenterNormal,

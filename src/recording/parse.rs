@@ -22,6 +22,7 @@ use std::str::FromStr;
 
 /// Length unit of a COP column.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, utoipa::ToSchema)]
+#[schema(example = json!("cm"))]
 #[serde(rename_all = "lowercase")]
 pub enum Units {
     Mm,
@@ -69,6 +70,7 @@ impl FromStr for Units {
 
 /// Where the units came from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, utoipa::ToSchema)]
+#[schema(example = json!("header"))]
 #[serde(rename_all = "lowercase")]
 pub enum UnitsSource {
     /// The column's header named them.
@@ -206,6 +208,53 @@ pub enum RecordingError {
     },
     #[error("{0}")]
     Resampling(String),
+}
+
+impl RecordingError {
+    /// Stable short code of the error kind (used as the problem type on the API).
+    pub fn code(&self) -> &'static str {
+        match self {
+            RecordingError::Empty => "empty-recording",
+            RecordingError::NotANumber { .. } => "not-a-number",
+            RecordingError::BlankCell { .. } => "blank-cell",
+            RecordingError::NotFinite { .. } => "not-finite",
+            RecordingError::ShortRow { .. } => "short-row",
+            RecordingError::TimeNotIncreasing { .. } => "time-not-increasing",
+            RecordingError::IrregularTime { .. } => "irregular-time",
+            RecordingError::RateUnknown => "rate-unknown",
+            RecordingError::RateMismatch { .. } => "rate-mismatch",
+            RecordingError::InvalidRate(_) => "invalid-rate",
+            RecordingError::ColumnNotFound { .. } => "column-not-found",
+            RecordingError::AmbiguousColumn { .. } => "ambiguous-column",
+            RecordingError::TooShort { .. } => "recording-too-short",
+            RecordingError::ImplausibleSway { .. } => "implausible-units",
+            RecordingError::Resampling(_) => "resampling-failed",
+        }
+    }
+
+    /// True for syntax errors (malformed text), false for well-formed but unusable data.
+    pub fn is_malformed(&self) -> bool {
+        matches!(
+            self,
+            RecordingError::Empty
+                | RecordingError::NotANumber { .. }
+                | RecordingError::BlankCell { .. }
+                | RecordingError::ShortRow { .. }
+        )
+    }
+
+    /// (line, column) the error points at, both from 1.
+    pub fn location(&self) -> (Option<usize>, Option<usize>) {
+        match self {
+            RecordingError::NotANumber { line, column, .. }
+            | RecordingError::BlankCell { line, column, .. }
+            | RecordingError::NotFinite { line, column, .. } => (Some(*line), Some(*column)),
+            RecordingError::ShortRow { line, .. }
+            | RecordingError::TimeNotIncreasing { line, .. }
+            | RecordingError::IrregularTime { line, .. } => (Some(*line), None),
+            _ => (None, None),
+        }
+    }
 }
 
 fn normalise(name: &str) -> String {

@@ -1,0 +1,322 @@
+//! Request and response bodies of the API.
+
+use crate::fit::{FitReport, Objective, Target};
+use crate::measures::{MeasureName, ProtocolKind, SwayMeasures};
+use crate::model::{Body, ControlParams, ParamName, Preset};
+use crate::recording::{Units, UnitsSource};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+
+use super::problem::Problem;
+
+/// How to read an uploaded recording (query parameters of a `text/csv`
+/// upload, or the `options` part of a multipart upload).
+#[derive(
+    Debug, Clone, Default, PartialEq, Serialize, Deserialize, utoipa::ToSchema, utoipa::IntoParams,
+)]
+#[serde(deny_unknown_fields)]
+#[schema(example = json!({"column": "COPx[cm]", "protocol": "full-record"}))]
+#[into_params(parameter_in = Query)]
+pub struct RecordingOptions {
+    /// AP column: header name or number from 1 (default: auto-detected).
+    pub column: Option<String>,
+    /// Units of the AP column when the header does not say.
+    pub units: Option<Units>,
+    /// Sampling rate, Hz, when there is no time column.
+    pub rate: Option<f64>,
+    /// Measurement protocol (default `full-record` for measures, `matched` for fits).
+    pub protocol: Option<ProtocolKind>,
+    /// `matched` segment length, s (default the recording's length).
+    pub segment_s: Option<f64>,
+    /// `matched` first-order low-pass, Hz.
+    pub lowpass_hz: Option<f64>,
+}
+
+/// What was read from the uploaded recording(s).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
+#[schema(example = json!({"trials": 1, "samples": 6000, "source_rate_hz": 100.0, "rate_hz": 100.0,
+    "duration_s": 60.0, "column": "COPx[cm]", "units": "cm", "units_source": "header",
+    "time_column": "Time[s]", "warnings": []}))]
+pub struct RecordingSummary {
+    /// Number of recordings (trials of one condition).
+    pub trials: usize,
+    /// Data rows read, all trials.
+    pub samples: usize,
+    /// Rate of the file(s), Hz.
+    pub source_rate_hz: f64,
+    /// Analysis rate, Hz.
+    pub rate_hz: f64,
+    /// Duration of all trials, s.
+    pub duration_s: f64,
+    /// AP column used.
+    pub column: String,
+    pub units: Units,
+    pub units_source: UnitsSource,
+    pub time_column: Option<String>,
+    /// Things to know (assumed units, resampling…), prefixed by the trial when several.
+    pub warnings: Vec<String>,
+}
+
+/// Response of `POST /v1/measures`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
+#[schema(example = json!({"protocol": "full-record", "segments": 1,
+    "measures": {"MD": 2.45, "RMS": 2.96, "MAXD": 9.94, "MV": 5.57, "RMSV": 7.77, "MFREQ": 0.40,
+        "POWER": 8.78, "P50": 0.067, "P95": 1.0, "CFREQ": 0.42, "FREQD": 0.87, "DS": 4.80,
+        "DL": 0.32, "TC": 1.33, "XC": 12.5},
+    "recording": {"trials": 1, "samples": 6000, "source_rate_hz": 100.0, "rate_hz": 100.0,
+        "duration_s": 60.0, "column": "COPx[cm]", "units": "cm", "units_source": "header",
+        "time_column": "Time[s]", "warnings": []}}))]
+pub struct MeasuresResponse {
+    pub protocol: ProtocolKind,
+    /// Segments averaged.
+    pub segments: usize,
+    pub measures: SwayMeasures,
+    pub recording: RecordingSummary,
+}
+
+/// Start point: a preset, then any parameters given here.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
+#[serde(deny_unknown_fields)]
+#[schema(example = json!({"preset": "center-normal", "kp": 18.0}))]
+pub struct ParamsInput {
+    /// Preset the unset parameters come from (default center-normal).
+    pub preset: Option<Preset>,
+    /// K_P, Nm/deg.
+    pub kp: Option<f64>,
+    /// K_D, Nm s/deg.
+    pub kd: Option<f64>,
+    /// K_I, Nm/(s deg).
+    pub ki: Option<f64>,
+    /// τ_d, s.
+    pub delay: Option<f64>,
+    /// K_N, Nm.
+    pub kn: Option<f64>,
+    /// K_pas, Nm/deg.
+    pub kpas: Option<f64>,
+    /// B_pas, Nm s/deg.
+    pub bpas: Option<f64>,
+}
+
+impl ParamsInput {
+    pub fn resolve(&self) -> ControlParams {
+        let mut p = self.preset.unwrap_or(Preset::CenterNormal).params();
+        for (name, v) in [
+            (ParamName::Kp, self.kp),
+            (ParamName::Kd, self.kd),
+            (ParamName::Ki, self.ki),
+            (ParamName::Delay, self.delay),
+            (ParamName::Kn, self.kn),
+            (ParamName::Kpas, self.kpas),
+            (ParamName::Bpas, self.bpas),
+        ] {
+            if let Some(v) = v {
+                p.set(name, v);
+            }
+        }
+        p
+    }
+}
+
+/// Fit options, mirroring `swayfit fit`'s flags.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
+#[serde(deny_unknown_fields)]
+#[schema(example = json!({"free": ["kp", "kd", "delay", "kn"], "fixed": {"ki": 0.6}, "seed": 1,
+    "duration_s": 800.0, "replicates": 1, "objective": "logratio"}))]
+pub struct FitOptionsInput {
+    /// Parameters to estimate (default kp, kd, delay, kn).
+    pub free: Option<Vec<ParamName>>,
+    /// Values of fixed parameters (overrides `start`; must not be free).
+    pub fixed: Option<BTreeMap<ParamName, f64>>,
+    /// Start point (default center-normal).
+    pub start: Option<ParamsInput>,
+    /// Noise seed shared by every evaluation (default 1).
+    pub seed: Option<u64>,
+    /// Simulated duration per evaluation, s (default 800, at most 3600).
+    pub duration_s: Option<f64>,
+    /// Refits with independent seeds for uncertainty (default 1, at most 64).
+    pub replicates: Option<usize>,
+    /// logratio (default), relative or zscore.
+    pub objective: Option<Objective>,
+    /// Body parameters (default the paper's adult male).
+    pub body: Option<Body>,
+    /// Solve K_N in closed form (default true; logratio only).
+    pub profile_kn: Option<bool>,
+    /// Recording uploads: which measures to fit (default all 15).
+    pub measures: Option<Vec<MeasureName>>,
+    /// Evaluation budget (default 200 × free parameters, at most 20000).
+    pub max_evaluations: Option<usize>,
+}
+
+/// Query parameters of a `text/csv` fit upload: how to read it and the fit options.
+#[derive(Debug, Clone, Default, PartialEq, Deserialize, utoipa::IntoParams)]
+#[serde(deny_unknown_fields)]
+#[into_params(parameter_in = Query)]
+pub struct FitQuery {
+    /// AP column: header name or number from 1.
+    pub column: Option<String>,
+    /// Units of the AP column when the header does not say.
+    #[param(value_type = Option<String>)]
+    pub units: Option<Units>,
+    /// Sampling rate, Hz, when there is no time column.
+    pub rate: Option<f64>,
+    /// Protocol (default matched).
+    #[param(value_type = Option<String>)]
+    pub protocol: Option<ProtocolKind>,
+    /// matched segment length, s.
+    pub segment_s: Option<f64>,
+    /// matched low-pass, Hz.
+    pub lowpass_hz: Option<f64>,
+    /// Free parameters, comma-separated (e.g. `kp,kd,delay,kn`).
+    pub free: Option<String>,
+    /// Measures to fit, comma-separated (default all 15).
+    pub measures: Option<String>,
+    pub seed: Option<u64>,
+    pub duration_s: Option<f64>,
+    pub replicates: Option<usize>,
+    #[param(value_type = Option<String>)]
+    pub objective: Option<Objective>,
+    pub profile_kn: Option<bool>,
+    pub max_evaluations: Option<usize>,
+}
+
+/// A target of reported measures, as in `swayfit fit --target`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
+#[schema(example = json!({"protocol": "full-record", "measures": {"MD": 2.3, "RMS": {"value": 2.9, "sd": 0.4, "weight": 1}}}))]
+pub struct TargetInput {
+    /// A protocol name, or an object `{"name", "segment_s", "lowpass_hz"}`.
+    #[schema(value_type = Object)]
+    pub protocol: Option<serde_json::Value>,
+    /// Measure name → number, or `{"value", "sd", "weight"}`.
+    #[schema(value_type = Object)]
+    pub measures: serde_json::Value,
+}
+
+/// JSON body of `POST /v1/fits`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
+#[serde(deny_unknown_fields)]
+#[schema(example = json!({"target": {"protocol": "full-record", "measures": {"RMS": 2.9, "MV": 6.0, "DS": 2.4, "MFREQ": 0.47}},
+    "options": {"free": ["kp", "kn"], "duration_s": 200.0}}))]
+pub struct FitRequest {
+    #[schema(value_type = TargetInput)]
+    pub target: Target,
+    #[serde(default)]
+    pub options: FitOptionsInput,
+}
+
+/// Progress of a running fit.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
+#[schema(example = json!({"replicate": 0, "iteration": 42, "evaluations": 80, "best_objective": 0.012}))]
+pub struct FitProgress {
+    /// Replicate being reported (0 = the main fit).
+    pub replicate: usize,
+    pub iteration: usize,
+    pub evaluations: usize,
+    /// Best objective so far (null while every point is infeasible).
+    pub best_objective: Option<f64>,
+}
+
+/// Lifecycle of a fit.
+pub use crate::jobs::FitStatus;
+
+/// A fit, as stored and as answered.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
+#[schema(example = json!({"id": "0b7f4c0e-3d1a-4f0e-9a43-0c8f6b1d2e11", "status": "running",
+    "created_at": "2026-12-14T09:30:00.000Z", "started_at": "2026-12-14T09:30:00.120Z", "finished_at": null,
+    "progress": {"replicate": 0, "iteration": 42, "evaluations": 80, "best_objective": 0.012},
+    "request": {"source": "measures", "protocol": "full-record", "measures": ["RMS", "MV"], "free": ["kp", "kn"],
+        "seed": 1, "duration_s": 200.0, "replicates": 1, "objective": "logratio"},
+    "result": null, "error": null}))]
+pub struct FitResource {
+    pub id: String,
+    pub status: FitStatus,
+    /// RFC 3339, UTC.
+    pub created_at: String,
+    pub started_at: Option<String>,
+    pub finished_at: Option<String>,
+    pub progress: Option<FitProgress>,
+    /// Summary of the request: source, protocol, measures, free parameters, seed, duration, replicates.
+    #[schema(value_type = Object)]
+    pub request: serde_json::Value,
+    /// The report when finished (also for a cancelled fit: its best point so far).
+    #[schema(value_type = Option<FitReport>)]
+    pub result: Option<serde_json::Value>,
+    /// Why it failed.
+    pub error: Option<Problem>,
+}
+
+/// A page of fits, newest first.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
+#[schema(example = json!({"fits": [], "next_page_token": null}))]
+pub struct FitList {
+    /// Fits without their `result` (GET the fit for it).
+    pub fits: Vec<FitResource>,
+    /// Pass as `page_token` for the next page; absent on the last page.
+    pub next_page_token: Option<String>,
+}
+
+/// Query of `GET /v1/fits`.
+#[derive(Debug, Clone, Default, Deserialize, utoipa::IntoParams)]
+#[serde(deny_unknown_fields)]
+#[into_params(parameter_in = Query)]
+pub struct ListQuery {
+    /// Only fits with this status.
+    #[param(value_type = Option<String>)]
+    pub status: Option<String>,
+    /// Fits per page, 1–100 (default 20).
+    pub page_size: Option<i64>,
+    /// `next_page_token` of the previous page.
+    pub page_token: Option<String>,
+}
+
+/// Body of `POST /v1/simulations`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
+#[serde(deny_unknown_fields)]
+#[schema(example = json!({"params": {"preset": "center-normal", "kp": 18.0}, "duration_s": 60.0, "seed": 1}))]
+pub struct SimulationRequest {
+    /// Parameters (default center-normal).
+    #[serde(default)]
+    pub params: ParamsInput,
+    /// Duration, s (default 60, at most 3600).
+    pub duration_s: Option<f64>,
+    /// Noise seed (default 1).
+    pub seed: Option<u64>,
+    /// Body parameters.
+    pub body: Option<Body>,
+}
+
+/// A simulated trace (JSON answer of `POST /v1/simulations`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
+#[schema(example = json!({"rate_hz": 100.0, "seed": 1, "fell_at_s": null, "params": ControlParams::center_normal(),
+    "cop_ap_mm": [1.34, 1.33], "com_ap_mm": [0.0, 0.0], "measures": null}))]
+pub struct SimulationResponse {
+    pub rate_hz: f64,
+    pub seed: u64,
+    /// When the model fell, s (the trace stops there).
+    pub fell_at_s: Option<f64>,
+    pub params: ControlParams,
+    /// COP, mm, sample i at time i / rate_hz.
+    pub cop_ap_mm: Vec<f64>,
+    /// COM, mm.
+    pub com_ap_mm: Vec<f64>,
+    /// The 15 full-record measures (absent if it fell or is shorter than 10 s).
+    pub measures: Option<SwayMeasures>,
+}
+
+/// Answer of `GET /v1/presets`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
+#[schema(example = json!({"presets": {"center-normal": ControlParams::center_normal(), "elderly": ControlParams::elderly()},
+    "body": Body::default(), "units": {"kp": "Nm/deg"}}))]
+pub struct Presets {
+    #[schema(value_type = Object)]
+    pub presets: BTreeMap<String, ControlParams>,
+    pub body: Body,
+    #[schema(value_type = Object)]
+    pub units: BTreeMap<ParamName, String>,
+}
+
+/// Liveness / readiness answer.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
+#[schema(example = json!({"status": "ok"}))]
+pub struct Health {
+    pub status: String,
+}

@@ -1,0 +1,352 @@
+//! Turning request bodies into core inputs: content types, CSV uploads
+//! (plain or multipart), JSON, and fit options.
+
+use super::dto::{FitOptionsInput, RecordingOptions, RecordingSummary};
+use super::problem::Problem;
+use crate::fit::{Objective, Target};
+use crate::jobs::JobSpec;
+use crate::measures::{MeasureName, Protocol, ProtocolKind};
+use crate::model::ParamName;
+use crate::recording::{ReadOptions, Recording, read_recording};
+use axum::body::Bytes;
+use axum::extract::multipart::Multipart;
+use axum::http::{HeaderMap, StatusCode, header};
+use sha2::{Digest, Sha256};
+
+/// Longest simulated duration a request may ask for, s.
+pub const MAX_DURATION_S: f64 = 3600.0;
+/// Most replicates per fit.
+pub const MAX_REPLICATES: usize = 64;
+
+/// What kind of body a request carries.
+pub enum BodyKind {
+    Json,
+    Csv,
+    Multipart,
+}
+
+/// Classifies the request's Content-Type; anything else is 415.
+pub fn body_kind(headers: &HeaderMap, accepted: &str) -> Result<BodyKind, Problem> {
+    let ct = headers
+        .get(header::CONTENT_TYPE)
+        .and_then(|v| v.to_str().ok())
+        .map(|s| {
+            s.split(';')
+                .next()
+                .unwrap_or("")
+                .trim()
+                .to_ascii_lowercase()
+        });
+    match ct.as_deref() {
+        Some("application/json") => Ok(BodyKind::Json),
+        Some("text/csv") | Some("text/plain") | Some("text/tab-separated-values") => {
+            Ok(BodyKind::Csv)
+        }
+        Some("multipart/form-data") => Ok(BodyKind::Multipart),
+        Some(other) => Err(Problem::new(
+            StatusCode::UNSUPPORTED_MEDIA_TYPE,
+            "unsupported-media-type",
+            "Unsupported media type",
+            format!("Content-Type '{other}' is not accepted here; send {accepted}"),
+        )),
+        None => Err(Problem::new(
+            StatusCode::UNSUPPORTED_MEDIA_TYPE,
+            "missing-content-type",
+            "Missing Content-Type",
+            format!("the request has no Content-Type header; send {accepted}"),
+        )),
+    }
+}
+
+/// Maps a body-reading failure (axum's length limit included) to a problem.
+pub fn body_error(status: StatusCode, text: String) -> Problem {
+    if status == StatusCode::PAYLOAD_TOO_LARGE {
+        Problem::new(
+            status,
+            "payload-too-large",
+            "Payload too large",
+            format!(
+                "the body exceeds the {} MB limit: {text}",
+                super::MAX_BODY_BYTES / 1_000_000
+            ),
+        )
+    } else {
+        Problem::new(status, "unreadable-body", "Unreadable body", text)
+    }
+}
+
+/// The body as UTF-8 text.
+pub fn utf8(bytes: &[u8], what: &str) -> Result<String, Problem> {
+    match std::str::from_utf8(bytes) {
+        Ok(s) => Ok(s.to_string()),
+        Err(e) => {
+            let offset = e.valid_up_to();
+            let line = bytes[..offset].iter().filter(|b| **b == b'\n').count() + 1;
+            let mut p = Problem::bad_request(
+                "not-text",
+                "Not UTF-8 text",
+                format!(
+                    "{what} is not UTF-8 text: invalid byte at offset {offset} (line {line}); upload the COP as CSV/TSV text"
+                ),
+            );
+            p.line = Some(line);
+            Err(p)
+        }
+    }
+}
+
+/// Parses a query string into `T`.
+pub fn query<T: serde::de::DeserializeOwned + Default>(raw: Option<&str>) -> Result<T, Problem> {
+    match raw {
+        None | Some("") => Ok(T::default()),
+        Some(q) => serde_urlencoded::from_str(q).map_err(|e| {
+            Problem::bad_request(
+                "invalid-query",
+                "Invalid query parameters",
+                format!("{e}; see /docs for the parameters"),
+            )
+        }),
+    }
+}
+
+/// Parses a JSON document into `T`.
+pub fn json<T: serde::de::DeserializeOwned>(bytes: &[u8], what: &str) -> Result<T, Problem> {
+    serde_json::from_slice(bytes).map_err(|e| Problem::from_json(&e, what))
+}
+
+/// The parts of a multipart upload: recordings and the options JSON.
+pub struct Upload {
+    pub recordings: Vec<(String, String)>,
+    pub options: Option<Bytes>,
+}
+
+/// Collects a multipart upload (parts `recording`, repeatable, and `options`).
+pub async fn multipart(mut mp: Multipart) -> Result<Upload, Problem> {
+    let mut up = Upload {
+        recordings: Vec::new(),
+        options: None,
+    };
+    loop {
+        let field = match mp.next_field().await {
+            Ok(Some(f)) => f,
+            Ok(None) => break,
+            Err(e) => return Err(body_error(e.status(), e.body_text())),
+        };
+        let name = field.name().unwrap_or("").to_string();
+        let file = field.file_name().map(str::to_string);
+        let data = field
+            .bytes()
+            .await
+            .map_err(|e| body_error(e.status(), e.body_text()))?;
+        match name.as_str() {
+            "recording" => {
+                let label =
+                    file.unwrap_or_else(|| format!("recording {}", up.recordings.len() + 1));
+                let text = utf8(&data, &format!("part 'recording' ({label})"))?;
+                up.recordings.push((label, text));
+            }
+            "options" => up.options = Some(data),
+            other => {
+                return Err(Problem::bad_request(
+                    "unknown-part",
+                    "Unknown multipart part",
+                    format!(
+                        "part '{other}' is not expected; send parts 'recording' (one per trial) and optionally 'options' (JSON)"
+                    ),
+                ));
+            }
+        }
+    }
+    if up.recordings.is_empty() {
+        return Err(Problem::bad_request(
+            "missing-recording",
+            "No recording",
+            "the multipart body has no part named 'recording'; add one per trial",
+        ));
+    }
+    Ok(up)
+}
+
+/// Reads every trial; errors name the trial when there are several.
+pub fn read_trials(
+    trials: &[(String, String)],
+    opts: &RecordingOptions,
+) -> Result<(Vec<Recording>, RecordingSummary), Problem> {
+    let ro = ReadOptions {
+        column: opts.column.clone(),
+        units: opts.units,
+        rate_hz: opts.rate,
+        min_duration_s: None,
+    };
+    let mut recs = Vec::with_capacity(trials.len());
+    for (label, text) in trials {
+        let rec = read_recording(text, &ro).map_err(|e| {
+            let mut p = Problem::from(e);
+            if trials.len() > 1 {
+                p.detail = format!("{label}: {}", p.detail);
+            }
+            p
+        })?;
+        recs.push(rec);
+    }
+    let first = &recs[0];
+    let summary = RecordingSummary {
+        trials: recs.len(),
+        samples: recs.iter().map(|r| r.samples).sum(),
+        source_rate_hz: first.source_rate_hz,
+        rate_hz: first.rate_hz,
+        duration_s: recs.iter().map(|r| r.duration_s).sum(),
+        column: first.column.clone(),
+        units: first.units,
+        units_source: first.units_source,
+        time_column: first.time_column.clone(),
+        warnings: recs
+            .iter()
+            .zip(trials)
+            .flat_map(|(r, (label, _))| {
+                r.warnings.iter().map(move |w| {
+                    if trials.len() > 1 {
+                        format!("{label}: {w}")
+                    } else {
+                        w.clone()
+                    }
+                })
+            })
+            .collect(),
+    };
+    Ok((recs, summary))
+}
+
+/// The protocol recordings are measured with; `matched` defaults to the
+/// shortest trial's length as its segment.
+pub fn recording_protocol(
+    opts: &RecordingOptions,
+    default: ProtocolKind,
+    recs: &[Recording],
+) -> Protocol {
+    let kind = opts.protocol.unwrap_or(default);
+    let shortest = recs
+        .iter()
+        .map(|r| r.cop_ap_mm.len() as f64 / r.rate_hz)
+        .fold(f64::INFINITY, f64::min);
+    Protocol {
+        segment_s: if kind == ProtocolKind::Matched {
+            Some(opts.segment_s.unwrap_or(shortest))
+        } else {
+            opts.segment_s
+        },
+        lowpass_hz: opts.lowpass_hz,
+        ..Protocol::new(kind)
+    }
+}
+
+/// Parses a comma-separated list with `FromStr`.
+pub fn comma_list<T: std::str::FromStr<Err = String>>(
+    s: &str,
+    field: &str,
+) -> Result<Vec<T>, Problem> {
+    s.split(',')
+        .map(str::trim)
+        .filter(|x| !x.is_empty())
+        .map(|x| {
+            x.parse().map_err(|e: String| {
+                Problem::bad_request(
+                    "invalid-query",
+                    "Invalid query parameters",
+                    format!("{field}: {e}"),
+                )
+                .with_field(field)
+            })
+        })
+        .collect()
+}
+
+fn invalid_option(field: &str, detail: String) -> Problem {
+    Problem::unprocessable("invalid-options", "Invalid fit options", detail)
+        .with_field(format!("options.{field}"))
+}
+
+/// Builds and checks the job of a fit request.
+pub fn job_spec(target: Target, o: &FitOptionsInput) -> Result<JobSpec, Problem> {
+    let free = o.free.clone().unwrap_or_else(|| {
+        vec![
+            ParamName::Kp,
+            ParamName::Kd,
+            ParamName::Delay,
+            ParamName::Kn,
+        ]
+    });
+    let mut start = o.start.clone().unwrap_or_default().resolve();
+    if let Some(fixed) = &o.fixed {
+        for (k, v) in fixed {
+            if free.contains(k) {
+                return Err(invalid_option(
+                    &format!("fixed.{k}"),
+                    format!(
+                        "options.fixed.{k}: {k} is also listed in options.free; a parameter is either free or fixed"
+                    ),
+                ));
+            }
+            start.set(*k, *v);
+        }
+    }
+    let duration_s = o.duration_s.unwrap_or(800.0);
+    if !(duration_s.is_finite() && duration_s <= MAX_DURATION_S) {
+        return Err(invalid_option(
+            "duration_s",
+            format!(
+                "options.duration_s: {duration_s} s is over the {MAX_DURATION_S} s a fit may simulate per evaluation"
+            ),
+        ));
+    }
+    let replicates = o.replicates.unwrap_or(1);
+    if replicates == 0 || replicates > MAX_REPLICATES {
+        return Err(invalid_option(
+            "replicates",
+            format!("options.replicates: {replicates} is outside 1–{MAX_REPLICATES}"),
+        ));
+    }
+    if let Some(m) = o.max_evaluations
+        && (m == 0 || m > 20_000)
+    {
+        return Err(invalid_option(
+            "max_evaluations",
+            format!("options.max_evaluations: {m} is outside 1–20000"),
+        ));
+    }
+    let spec = JobSpec {
+        target,
+        free,
+        start,
+        body: o.body.unwrap_or_default(),
+        duration_s,
+        seed: o.seed.unwrap_or(1),
+        objective: o.objective.unwrap_or(Objective::Logratio),
+        profile_kn: o.profile_kn.unwrap_or(true),
+        replicates,
+        max_evaluations: o.max_evaluations,
+    };
+    spec.options(1)
+        .validate(&spec.target)
+        .map_err(Problem::from)?;
+    Ok(spec)
+}
+
+/// Restricts a recording's target to the requested measures.
+pub fn restrict(target: Target, measures: &Option<Vec<MeasureName>>) -> Target {
+    match measures {
+        Some(names) => target.restricted_to(names),
+        None => target,
+    }
+}
+
+/// Fingerprint of a request for Idempotency-Key comparisons.
+pub fn fingerprint(content_type: &str, query: &str, body: &[u8]) -> String {
+    let mut h = Sha256::new();
+    h.update(content_type.as_bytes());
+    h.update([0]);
+    h.update(query.as_bytes());
+    h.update([0]);
+    h.update(body);
+    h.finalize().iter().map(|b| format!("{b:02x}")).collect()
+}

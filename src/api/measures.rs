@@ -1,0 +1,80 @@
+//! `POST /v1/measures`: a recording in, the 15 measures out.
+
+use super::AppState;
+use super::dto::{MeasuresResponse, RecordingOptions};
+use super::input::{self, BodyKind};
+use super::problem::Problem;
+use crate::measures::{ProtocolKind, compute_measures_trials};
+use axum::Json;
+use axum::body::Bytes;
+use axum::extract::{FromRequest, Multipart, Request, State};
+
+/// Compute the measures of a recording.
+#[utoipa::path(
+    post, path = "/v1/measures", tag = "measures",
+    params(RecordingOptions),
+    request_body(description = "The recording as text/csv (reading options as query parameters), or multipart/form-data with parts `recording` (repeatable: trials of one condition, averaged) and `options` (RecordingOptions JSON).",
+        content((String = "text/csv"), ("multipart/form-data"))),
+    responses(
+        (status = 200, description = "The 15 measures and what was read", body = MeasuresResponse),
+        (status = 400, description = "Malformed recording or query: the line and column are given", body = Problem, content_type = "application/problem+json"),
+        (status = 413, description = "Body over 50 MB", body = Problem, content_type = "application/problem+json"),
+        (status = 415, description = "Unsupported or missing Content-Type", body = Problem, content_type = "application/problem+json"),
+        (status = 422, description = "Well-formed but unusable: too short, implausible units, irregular time…", body = Problem, content_type = "application/problem+json"),
+    )
+)]
+pub async fn post_measures(
+    State(state): State<AppState>,
+    req: Request,
+) -> Result<Json<MeasuresResponse>, Problem> {
+    let kind = input::body_kind(req.headers(), "text/csv or multipart/form-data")?;
+    let (trials, opts) = match kind {
+        BodyKind::Csv => {
+            let opts: RecordingOptions = input::query(req.uri().query())?;
+            let body = Bytes::from_request(req, &state)
+                .await
+                .map_err(|e| input::body_error(e.status(), e.body_text()))?;
+            (
+                vec![(
+                    "recording".to_string(),
+                    input::utf8(&body, "the recording")?,
+                )],
+                opts,
+            )
+        }
+        BodyKind::Multipart => {
+            let mp = Multipart::from_request(req, &state)
+                .await
+                .map_err(|e| input::body_error(e.status(), e.body_text()))?;
+            let up = input::multipart(mp).await?;
+            let opts = match &up.options {
+                Some(b) => input::json(b, "part 'options'")?,
+                None => RecordingOptions::default(),
+            };
+            (up.recordings, opts)
+        }
+        BodyKind::Json => {
+            return Err(Problem::new(
+                axum::http::StatusCode::UNSUPPORTED_MEDIA_TYPE,
+                "unsupported-media-type",
+                "Unsupported media type",
+                "application/json is not accepted here: upload the recording as text/csv or multipart/form-data",
+            ));
+        }
+    };
+    let out = tokio::task::spawn_blocking(move || -> Result<MeasuresResponse, Problem> {
+        let (recs, summary) = input::read_trials(&trials, &opts)?;
+        let protocol = input::recording_protocol(&opts, ProtocolKind::FullRecord, &recs);
+        let slices: Vec<&[f64]> = recs.iter().map(|r| r.cop_ap_mm.as_slice()).collect();
+        let m = compute_measures_trials(&slices, recs[0].rate_hz, &protocol)?;
+        Ok(MeasuresResponse {
+            protocol: m.protocol.name,
+            segments: m.segments,
+            measures: m.measures,
+            recording: summary,
+        })
+    })
+    .await
+    .map_err(|e| Problem::internal(format!("the computation stopped unexpectedly: {e}")))??;
+    Ok(Json(out))
+}

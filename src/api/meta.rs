@@ -1,0 +1,74 @@
+//! Presets, health, readiness and metrics.
+
+use super::AppState;
+use super::dto::{Health, Presets};
+use super::problem::Problem;
+use crate::jobs::FitStatus;
+use crate::model::{Body, ParamName, Preset};
+use axum::Json;
+use axum::extract::State;
+use axum::http::{HeaderValue, header};
+use axum::response::{IntoResponse, Response};
+
+/// Presets and the default body.
+#[utoipa::path(get, path = "/v1/presets", tag = "model",
+    responses((status = 200, description = "center-normal and elderly parameters, the default body, and units", body = Presets)))]
+pub async fn presets() -> Json<Presets> {
+    Json(Presets {
+        presets: [Preset::CenterNormal, Preset::Elderly]
+            .iter()
+            .map(|p| (p.as_str().to_string(), p.params()))
+            .collect(),
+        body: Body::default(),
+        units: ParamName::ALL
+            .iter()
+            .map(|p| (*p, p.unit().to_string()))
+            .collect(),
+    })
+}
+
+/// Liveness: the process answers.
+#[utoipa::path(get, path = "/healthz", tag = "operations",
+    responses((status = 200, description = "The process is alive", body = Health)))]
+pub async fn healthz() -> Json<Health> {
+    Json(Health {
+        status: "ok".into(),
+    })
+}
+
+/// Readiness: the store answers.
+#[utoipa::path(get, path = "/readyz", tag = "operations",
+    responses(
+        (status = 200, description = "Ready: the store answers", body = Health),
+        (status = 503, description = "The store does not answer", body = Problem, content_type = "application/problem+json"),
+    ))]
+pub async fn readyz(State(state): State<AppState>) -> Result<Json<Health>, Problem> {
+    state.store.ping().await.map_err(Problem::storage)?;
+    Ok(Json(Health {
+        status: "ready".into(),
+    }))
+}
+
+/// Prometheus metrics.
+#[utoipa::path(get, path = "/metrics", tag = "operations",
+    responses((status = 200, description = "Prometheus text: swayfit_queue_depth, swayfit_fits_running, swayfit_fits{status}, swayfit_fitting_threads_busy, swayfit_fits_finished_total{outcome}, swayfit_fit_duration_seconds histogram", content_type = "text/plain", body = String)))]
+pub async fn metrics(State(state): State<AppState>) -> Response {
+    if let Ok(counts) = state.store.counts().await {
+        for s in FitStatus::ALL {
+            let n = counts.get(&s).copied().unwrap_or(0) as f64;
+            metrics::gauge!("swayfit_fits", "status" => s.as_str()).set(n);
+        }
+        metrics::gauge!("swayfit_queue_depth")
+            .set(counts.get(&FitStatus::Queued).copied().unwrap_or(0) as f64);
+        metrics::gauge!("swayfit_fits_running")
+            .set(counts.get(&FitStatus::Running).copied().unwrap_or(0) as f64);
+    }
+    metrics::gauge!("swayfit_fitting_threads_busy").set(state.pool.busy_threads() as f64);
+    metrics::gauge!("swayfit_fitting_threads_max").set(state.pool.workers() as f64);
+    let mut res = state.metrics.render().into_response();
+    res.headers_mut().insert(
+        header::CONTENT_TYPE,
+        HeaderValue::from_static("text/plain; version=0.0.4; charset=utf-8"),
+    );
+    res
+}

@@ -1,0 +1,189 @@
+//! The HTTP layer: axum router, thin handlers, DTOs, problem+json errors and
+//! the OpenAPI document. Handlers parse, call the core or the queue, and map
+//! errors; simulations and parsing run on the blocking pool.
+
+// A Problem is the error response itself, built once per failed request:
+// boxing it would only add an allocation on the error path.
+#![allow(clippy::result_large_err)]
+
+mod dto;
+mod fits;
+mod input;
+mod measures;
+mod meta;
+mod openapi;
+mod problem;
+mod simulations;
+
+pub use dto::*;
+pub use openapi::{ApiDoc, openapi_json};
+pub use problem::Problem;
+
+use crate::jobs::{FitStore, SqliteStore, WorkerPool, WorkerSettings};
+use axum::Router;
+use axum::extract::DefaultBodyLimit;
+use axum::http::StatusCode;
+use axum::response::IntoResponse;
+use axum::routing::{get, post};
+use metrics_exporter_prometheus::{Matcher, PrometheusBuilder, PrometheusHandle};
+use std::sync::{Arc, OnceLock};
+use utoipa::OpenApi;
+use utoipa_swagger_ui::SwaggerUi;
+
+/// Largest accepted request body (uploads included), bytes.
+pub const MAX_BODY_BYTES: usize = 50_000_000;
+
+/// Shared state of the handlers.
+#[derive(Clone)]
+pub struct AppState {
+    pub store: Arc<dyn FitStore>,
+    pub pool: Arc<WorkerPool>,
+    pub metrics: PrometheusHandle,
+    /// Most queued fits before new ones are refused with 503.
+    pub max_queue: i64,
+}
+
+/// The process-wide Prometheus recorder (installed once).
+pub fn prometheus() -> PrometheusHandle {
+    static HANDLE: OnceLock<PrometheusHandle> = OnceLock::new();
+    HANDLE
+        .get_or_init(|| {
+            let builder = PrometheusBuilder::new();
+            let builder = builder
+                .set_buckets_for_metric(
+                    Matcher::Full("swayfit_fit_duration_seconds".into()),
+                    &[
+                        0.5, 1.0, 2.0, 5.0, 10.0, 30.0, 60.0, 120.0, 300.0, 600.0, 1800.0,
+                    ],
+                )
+                .unwrap_or_else(|_| PrometheusBuilder::new());
+            let recorder = builder.build_recorder();
+            let handle = recorder.handle();
+            let _ = metrics::set_global_recorder(recorder);
+            handle
+        })
+        .clone()
+}
+
+async fn not_found() -> Problem {
+    Problem::new(
+        StatusCode::NOT_FOUND,
+        "not-found",
+        "Not found",
+        "no such endpoint; the API is described at /openapi.json and /docs",
+    )
+}
+
+async fn method_not_allowed() -> Problem {
+    Problem::new(
+        StatusCode::METHOD_NOT_ALLOWED,
+        "method-not-allowed",
+        "Method not allowed",
+        "this endpoint does not take that method; see /openapi.json",
+    )
+}
+
+/// Refuses a declared Content-Length over the limit before reading a byte
+/// (the body limit alone would wait for the body to arrive).
+async fn refuse_oversized(
+    req: axum::extract::Request,
+    next: axum::middleware::Next,
+) -> axum::response::Response {
+    let declared = req
+        .headers()
+        .get(axum::http::header::CONTENT_LENGTH)
+        .and_then(|v| v.to_str().ok())
+        .and_then(|v| v.parse::<u64>().ok());
+    if let Some(n) = declared
+        && n > MAX_BODY_BYTES as u64
+    {
+        return Problem::new(
+            StatusCode::PAYLOAD_TOO_LARGE,
+            "payload-too-large",
+            "Payload too large",
+            format!("Content-Length {n} exceeds the {} MB limit; split the upload or send a shorter recording", MAX_BODY_BYTES / 1_000_000),
+        )
+        .into_response();
+    }
+    next.run(req).await
+}
+
+/// The application router.
+pub fn router(state: AppState) -> Router {
+    let api = Router::new()
+        .route("/v1/measures", post(measures::post_measures))
+        .route("/v1/fits", post(fits::create_fit).get(fits::list_fits))
+        .route("/v1/fits/{id}", get(fits::get_fit).delete(fits::delete_fit))
+        .route("/v1/fits/{id}/cancel", post(fits::cancel_fit))
+        .route("/v1/fits/{id}/events", get(fits::fit_events))
+        .route("/v1/simulations", post(simulations::post_simulation))
+        .route("/v1/presets", get(meta::presets))
+        .route("/healthz", get(meta::healthz))
+        .route("/readyz", get(meta::readyz))
+        .route("/metrics", get(meta::metrics))
+        .route(
+            "/openapi.json",
+            get(|| async { axum::Json(ApiDoc::openapi()) }),
+        )
+        .layer(DefaultBodyLimit::max(MAX_BODY_BYTES))
+        .method_not_allowed_fallback(method_not_allowed)
+        .with_state(state);
+    Router::new()
+        .merge(SwaggerUi::new("/docs"))
+        .merge(api)
+        .fallback(not_found)
+        .layer(axum::middleware::from_fn(refuse_oversized))
+        .layer(tower_http::trace::TraceLayer::new_for_http())
+}
+
+/// Server settings.
+#[derive(Debug, Clone)]
+pub struct ServeConfig {
+    pub database_url: String,
+    pub workers: usize,
+    pub max_queue: i64,
+}
+
+/// Opens the store, re-queues what a crash left running, starts the workers.
+pub async fn start(
+    cfg: &ServeConfig,
+) -> Result<(AppState, tokio::task::JoinHandle<()>), crate::jobs::StoreError> {
+    let store = Arc::new(SqliteStore::open(&cfg.database_url).await?);
+    let requeued = store.requeue_abandoned(true).await?;
+    if requeued > 0 {
+        tracing::warn!(
+            requeued,
+            "fits left running by an earlier process were queued again"
+        );
+    }
+    let pool = WorkerPool::new(
+        store.clone(),
+        WorkerSettings {
+            workers: cfg.workers,
+            ..WorkerSettings::default()
+        },
+    );
+    let dispatcher = pool.start();
+    let state = AppState {
+        store,
+        pool,
+        metrics: prometheus(),
+        max_queue: cfg.max_queue,
+    };
+    Ok((state, dispatcher))
+}
+
+/// Serves until `shutdown` resolves, then hands running fits back to the queue.
+pub async fn serve(
+    listener: tokio::net::TcpListener,
+    state: AppState,
+    shutdown: impl std::future::Future<Output = ()> + Send + 'static,
+) -> std::io::Result<()> {
+    let pool = state.pool.clone();
+    let app = router(state);
+    axum::serve(listener, app)
+        .with_graceful_shutdown(shutdown)
+        .await?;
+    pool.shutdown().await;
+    Ok(())
+}

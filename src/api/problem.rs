@@ -1,0 +1,216 @@
+//! RFC 9457 problem details: every error the API answers, with a stable
+//! `type`, a `detail` that says what was wrong and what to do, and the
+//! location (line, column, field) where there is one.
+
+use crate::fit::{FitError, TargetError};
+use crate::measures::MeasureError;
+use crate::model::ModelError;
+use crate::recording::RecordingError;
+use axum::http::{HeaderValue, StatusCode, header};
+use axum::response::{IntoResponse, Response};
+use serde::{Deserialize, Serialize};
+
+/// A problem details object (`application/problem+json`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
+#[schema(example = json!({"type": "urn:swayfit:problem:not-a-number", "title": "A cell is not a number",
+    "status": 400, "detail": "line 3, column 2 ('cop_ap_mm'): 'abc' is not a number; every cell of the time and AP columns must be numeric",
+    "line": 3, "column": 2}))]
+pub struct Problem {
+    /// Stable identifier of the kind of problem (`urn:swayfit:problem:…`).
+    #[serde(rename = "type")]
+    pub kind: String,
+    /// Short summary of the kind.
+    pub title: String,
+    /// HTTP status.
+    pub status: u16,
+    /// What exactly was wrong, and what to do.
+    pub detail: String,
+    /// Line of the upload the problem is on (from 1).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub line: Option<usize>,
+    /// Column of the upload the problem is in (from 1).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub column: Option<usize>,
+    /// Request field the problem is about.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub field: Option<String>,
+    /// Seconds to wait before retrying (503).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub retry_after_s: Option<u64>,
+}
+
+impl Problem {
+    pub fn new(status: StatusCode, code: &str, title: &str, detail: impl Into<String>) -> Self {
+        Problem {
+            kind: format!("urn:swayfit:problem:{code}"),
+            title: title.to_string(),
+            status: status.as_u16(),
+            detail: detail.into(),
+            line: None,
+            column: None,
+            field: None,
+            retry_after_s: None,
+        }
+    }
+
+    pub fn bad_request(code: &str, title: &str, detail: impl Into<String>) -> Self {
+        Self::new(StatusCode::BAD_REQUEST, code, title, detail)
+    }
+
+    pub fn unprocessable(code: &str, title: &str, detail: impl Into<String>) -> Self {
+        Self::new(StatusCode::UNPROCESSABLE_ENTITY, code, title, detail)
+    }
+
+    pub fn not_found(what: &str, id: &str) -> Self {
+        Self::new(
+            StatusCode::NOT_FOUND,
+            "not-found",
+            "Not found",
+            format!("no {what} with id '{id}'; list them with GET /v1/fits"),
+        )
+    }
+
+    pub fn internal(detail: impl Into<String>) -> Self {
+        Self::new(
+            StatusCode::INTERNAL_SERVER_ERROR,
+            "internal",
+            "Internal error",
+            detail,
+        )
+    }
+
+    pub fn with_field(mut self, field: impl Into<String>) -> Self {
+        self.field = Some(field.into());
+        self
+    }
+
+    /// A JSON body that does not parse: 400 for syntax, 422 for a valid
+    /// document of the wrong shape; serde's line and column are kept.
+    pub fn from_json(e: &serde_json::Error, what: &str) -> Self {
+        let syntax = matches!(
+            e.classify(),
+            serde_json::error::Category::Syntax | serde_json::error::Category::Eof
+        );
+        let mut p = if syntax {
+            Problem::bad_request(
+                "malformed-json",
+                "Malformed JSON",
+                format!("{what} is not valid JSON: {e}"),
+            )
+        } else {
+            Problem::unprocessable("invalid-request", "Invalid request", format!("{what}: {e}"))
+        };
+        if e.line() > 0 {
+            p.line = Some(e.line());
+            p.column = Some(e.column());
+        }
+        p
+    }
+
+    /// Answer for an error the server cannot trace to the request.
+    pub fn storage(e: impl std::fmt::Display) -> Self {
+        tracing::error!(error = %e, "storage failure");
+        Problem::new(
+            StatusCode::SERVICE_UNAVAILABLE,
+            "storage-unavailable",
+            "Storage unavailable",
+            "the fit store did not answer; retry in a few seconds",
+        )
+        .retry(5)
+    }
+
+    pub fn retry(mut self, secs: u64) -> Self {
+        self.retry_after_s = Some(secs);
+        self
+    }
+}
+
+impl IntoResponse for Problem {
+    fn into_response(self) -> Response {
+        let status = StatusCode::from_u16(self.status).unwrap_or(StatusCode::INTERNAL_SERVER_ERROR);
+        let body = serde_json::to_vec(&self).unwrap_or_default();
+        let mut res = (status, body).into_response();
+        res.headers_mut().insert(
+            header::CONTENT_TYPE,
+            HeaderValue::from_static("application/problem+json"),
+        );
+        if let Some(s) = self.retry_after_s
+            && let Ok(v) = HeaderValue::from_str(&s.to_string())
+        {
+            res.headers_mut().insert(header::RETRY_AFTER, v);
+        }
+        res
+    }
+}
+
+impl From<RecordingError> for Problem {
+    fn from(e: RecordingError) -> Self {
+        let (line, column) = e.location();
+        let title = if e.is_malformed() {
+            "Malformed recording"
+        } else {
+            "Unusable recording"
+        };
+        let mut p = if e.is_malformed() {
+            Problem::bad_request(e.code(), title, e.to_string())
+        } else {
+            Problem::unprocessable(e.code(), title, e.to_string())
+        };
+        p.line = line;
+        p.column = column;
+        p
+    }
+}
+
+impl From<MeasureError> for Problem {
+    fn from(e: MeasureError) -> Self {
+        let code = match &e {
+            MeasureError::TooShort { .. } => "recording-too-short",
+            MeasureError::InvalidSetting { .. } => "invalid-protocol",
+            MeasureError::NonFinite { .. } => "not-finite",
+            MeasureError::NoSway => "no-sway",
+        };
+        let mut p = Problem::unprocessable(code, "Measures cannot be computed", e.to_string());
+        if let MeasureError::InvalidSetting { name, .. } = &e {
+            p.field = Some((*name).to_string());
+        }
+        p
+    }
+}
+
+impl From<ModelError> for Problem {
+    fn from(e: ModelError) -> Self {
+        let field = match &e {
+            ModelError::InvalidParameter { name, .. } => Some((*name).to_string()),
+            ModelError::DurationTooShort { .. } => Some("duration_s".to_string()),
+            ModelError::IncompatibleRate { .. } => None,
+        };
+        Problem {
+            field,
+            ..Problem::unprocessable(
+                "invalid-parameters",
+                "Invalid model parameters",
+                e.to_string(),
+            )
+        }
+    }
+}
+
+impl From<FitError> for Problem {
+    fn from(e: FitError) -> Self {
+        match &e {
+            FitError::Target(TargetError::Measure { key, .. }) => {
+                Problem::unprocessable("invalid-target", "Invalid target", e.to_string())
+                    .with_field(format!("target.measures.{key}"))
+            }
+            FitError::Target(_) => {
+                Problem::unprocessable("invalid-target", "Invalid target", e.to_string())
+                    .with_field("target")
+            }
+            FitError::Options { field, .. } => {
+                Problem::unprocessable("invalid-options", "Invalid fit options", e.to_string())
+                    .with_field(format!("options.{field}"))
+            }
+        }
+    }
+}

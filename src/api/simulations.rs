@@ -1,0 +1,95 @@
+//! `POST /v1/simulations`: simulate given parameters.
+
+use super::dto::{SimulationRequest, SimulationResponse};
+use super::input::{self, MAX_DURATION_S};
+use super::problem::Problem;
+use crate::measures::{MIN_SEGMENT_S, Protocol, compute_measures};
+use crate::model::{SimConfig, simulate};
+use axum::Json;
+use axum::body::Bytes;
+use axum::http::{HeaderMap, HeaderValue, header};
+use axum::response::{IntoResponse, Response};
+use std::fmt::Write;
+
+/// Simulate the model.
+#[utoipa::path(
+    post, path = "/v1/simulations", tag = "simulations",
+    request_body(content = SimulationRequest, content_type = "application/json"),
+    responses(
+        (status = 200, description = "The trace: `Accept: text/csv` gives `time_s,cop_ap_mm,com_ap_mm`; otherwise JSON with the trace and its full-record measures",
+            content((SimulationResponse = "application/json"), (String = "text/csv"))),
+        (status = 400, description = "Malformed JSON", body = Problem, content_type = "application/problem+json"),
+        (status = 415, description = "Not JSON", body = Problem, content_type = "application/problem+json"),
+        (status = 422, description = "Invalid parameters or duration", body = Problem, content_type = "application/problem+json"),
+    )
+)]
+pub async fn post_simulation(headers: HeaderMap, body: Bytes) -> Result<Response, Problem> {
+    match input::body_kind(&headers, "application/json")? {
+        input::BodyKind::Json => {}
+        _ => {
+            return Err(Problem::new(
+                axum::http::StatusCode::UNSUPPORTED_MEDIA_TYPE,
+                "unsupported-media-type",
+                "Unsupported media type",
+                "send the simulation request as application/json",
+            ));
+        }
+    }
+    let req: SimulationRequest = input::json(&body, "the request body")?;
+    let duration_s = req.duration_s.unwrap_or(60.0);
+    if !(duration_s.is_finite() && duration_s <= MAX_DURATION_S) {
+        return Err(Problem::unprocessable(
+            "invalid-parameters",
+            "Invalid model parameters",
+            format!("duration_s {duration_s} s is over the {MAX_DURATION_S} s limit"),
+        )
+        .with_field("duration_s"));
+    }
+    let params = req.params.resolve();
+    let body_params = req.body.unwrap_or_default();
+    let seed = req.seed.unwrap_or(1);
+    let csv = headers
+        .get(header::ACCEPT)
+        .and_then(|v| v.to_str().ok())
+        .is_some_and(|a| a.contains("text/csv"));
+    tokio::task::spawn_blocking(move || -> Result<Response, Problem> {
+        let cfg = SimConfig {
+            duration_s,
+            seed,
+            ..SimConfig::default()
+        };
+        let sim = simulate(&params, &body_params, &cfg)?;
+        if csv {
+            let mut out = String::with_capacity(sim.cop_ap_mm.len() * 32);
+            out.push_str("time_s,cop_ap_mm,com_ap_mm\n");
+            for (i, (c, m)) in sim.cop_ap_mm.iter().zip(&sim.com_ap_mm).enumerate() {
+                let _ = writeln!(out, "{:.2},{c:.6},{m:.6}", i as f64 / sim.rate_hz);
+            }
+            let mut res = out.into_response();
+            res.headers_mut().insert(
+                header::CONTENT_TYPE,
+                HeaderValue::from_static("text/csv; charset=utf-8"),
+            );
+            return Ok(res);
+        }
+        let measures = if !sim.fell() && sim.duration_s() >= MIN_SEGMENT_S {
+            compute_measures(&sim.cop_ap_mm, sim.rate_hz, &Protocol::full_record())
+                .ok()
+                .map(|r| r.measures)
+        } else {
+            None
+        };
+        Ok(Json(SimulationResponse {
+            rate_hz: sim.rate_hz,
+            seed,
+            fell_at_s: sim.fell_at_s,
+            params,
+            cop_ap_mm: sim.cop_ap_mm,
+            com_ap_mm: sim.com_ap_mm,
+            measures,
+        })
+        .into_response())
+    })
+    .await
+    .map_err(|e| Problem::internal(format!("the simulation stopped unexpectedly: {e}")))?
+}

@@ -1,0 +1,369 @@
+//! The SQLite store (the embedded default): one `fits` table, WAL journal.
+
+use super::store::{
+    DeleteOutcome, FitRecord, FitStatus, FitStore, InsertOutcome, NewFit, StoreError, StoreResult,
+};
+use futures_util::FutureExt;
+use futures_util::future::BoxFuture;
+use sqlx::Row;
+use sqlx::sqlite::{
+    SqliteConnectOptions, SqliteJournalMode, SqlitePool, SqlitePoolOptions, SqliteRow,
+};
+use std::collections::BTreeMap;
+use std::str::FromStr;
+use std::time::Duration;
+
+const SCHEMA: &str = "
+CREATE TABLE IF NOT EXISTS fits (
+    seq INTEGER PRIMARY KEY AUTOINCREMENT,
+    id TEXT NOT NULL UNIQUE,
+    status TEXT NOT NULL,
+    created_at TEXT NOT NULL,
+    started_at TEXT,
+    finished_at TEXT,
+    spec TEXT NOT NULL,
+    summary TEXT NOT NULL,
+    progress TEXT,
+    result TEXT,
+    error TEXT,
+    cancel_requested INTEGER NOT NULL DEFAULT 0,
+    idempotency_key TEXT UNIQUE,
+    request_hash TEXT NOT NULL,
+    lease_owner TEXT,
+    lease_expires_at INTEGER,
+    attempts INTEGER NOT NULL DEFAULT 0
+);
+CREATE INDEX IF NOT EXISTS fits_status_seq ON fits (status, seq);
+";
+
+const COLUMNS: &str = "seq, id, status, created_at, started_at, finished_at, spec, summary, progress, result, error, cancel_requested, attempts";
+
+fn now_rfc3339() -> String {
+    chrono::Utc::now().to_rfc3339_opts(chrono::SecondsFormat::Millis, true)
+}
+
+fn now_unix() -> i64 {
+    chrono::Utc::now().timestamp()
+}
+
+fn json_col(row: &SqliteRow, name: &str) -> StoreResult<Option<serde_json::Value>> {
+    let s: Option<String> = row.try_get(name)?;
+    s.map(|s| serde_json::from_str(&s).map_err(|e| StoreError(format!("column {name}: {e}"))))
+        .transpose()
+}
+
+fn record(row: &SqliteRow) -> StoreResult<FitRecord> {
+    let status: String = row.try_get("status")?;
+    Ok(FitRecord {
+        id: row.try_get("id")?,
+        seq: row.try_get("seq")?,
+        status: FitStatus::parse(&status)
+            .ok_or_else(|| StoreError(format!("unknown status {status}")))?,
+        created_at: row.try_get("created_at")?,
+        started_at: row.try_get("started_at")?,
+        finished_at: row.try_get("finished_at")?,
+        spec: row.try_get("spec")?,
+        summary: json_col(row, "summary")?.unwrap_or(serde_json::Value::Null),
+        progress: json_col(row, "progress")?,
+        result: json_col(row, "result")?,
+        error: json_col(row, "error")?,
+        cancel_requested: row.try_get::<i64, _>("cancel_requested")? != 0,
+        attempts: row.try_get("attempts")?,
+    })
+}
+
+/// Fits stored in one SQLite database file.
+#[derive(Debug, Clone)]
+pub struct SqliteStore {
+    pool: SqlitePool,
+}
+
+impl SqliteStore {
+    /// Opens (creating if missing) `url`: `sqlite://PATH`, `sqlite:PATH`,
+    /// `sqlite::memory:` or a plain path.
+    pub async fn open(url: &str) -> StoreResult<Self> {
+        let url = if url.starts_with("sqlite:") {
+            url.to_string()
+        } else {
+            format!("sqlite://{url}")
+        };
+        let opts = SqliteConnectOptions::from_str(&url)
+            .map_err(|e| StoreError(format!("database URL '{url}': {e}")))?
+            .create_if_missing(true)
+            .journal_mode(SqliteJournalMode::Wal)
+            .busy_timeout(Duration::from_secs(10));
+        let pool = SqlitePoolOptions::new()
+            .max_connections(4)
+            .connect_with(opts)
+            .await?;
+        for stmt in SCHEMA.split(';').map(str::trim).filter(|s| !s.is_empty()) {
+            sqlx::query(sqlx::AssertSqlSafe(stmt.to_string()))
+                .execute(&pool)
+                .await?;
+        }
+        Ok(SqliteStore { pool })
+    }
+
+    async fn get_inner(&self, id: &str) -> StoreResult<Option<FitRecord>> {
+        let row = sqlx::query(sqlx::AssertSqlSafe(format!(
+            "SELECT {COLUMNS} FROM fits WHERE id = ?"
+        )))
+        .bind(id)
+        .fetch_optional(&self.pool)
+        .await?;
+        row.as_ref().map(record).transpose()
+    }
+
+    async fn insert_inner(&self, new: NewFit, max_queued: i64) -> StoreResult<InsertOutcome> {
+        if let Some(key) = &new.idempotency_key {
+            let existing = sqlx::query(sqlx::AssertSqlSafe(format!(
+                "SELECT {COLUMNS}, request_hash FROM fits WHERE idempotency_key = ?"
+            )))
+            .bind(key)
+            .fetch_optional(&self.pool)
+            .await?;
+            if let Some(row) = existing {
+                let hash: String = row.try_get("request_hash")?;
+                let rec = record(&row)?;
+                return Ok(if hash == new.request_hash {
+                    InsertOutcome::Replayed(rec)
+                } else {
+                    InsertOutcome::KeyConflict(rec)
+                });
+            }
+        }
+        let queued: i64 = sqlx::query("SELECT COUNT(*) FROM fits WHERE status = 'queued'")
+            .fetch_one(&self.pool)
+            .await?
+            .try_get(0)?;
+        if queued >= max_queued {
+            return Ok(InsertOutcome::QueueFull { queued });
+        }
+        let res = sqlx::query(
+            "INSERT INTO fits (id, status, created_at, spec, summary, idempotency_key, request_hash)
+             VALUES (?, 'queued', ?, ?, ?, ?, ?)",
+        )
+        .bind(&new.id)
+        .bind(now_rfc3339())
+        .bind(&new.spec)
+        .bind(new.summary.to_string())
+        .bind(&new.idempotency_key)
+        .bind(&new.request_hash)
+        .execute(&self.pool)
+        .await;
+        match res {
+            Ok(_) => {}
+            // Two requests with one key raced: the loser replays the winner.
+            Err(sqlx::Error::Database(e))
+                if e.is_unique_violation() && new.idempotency_key.is_some() =>
+            {
+                return Box::pin(self.insert_inner(new, max_queued)).await;
+            }
+            Err(e) => return Err(e.into()),
+        }
+        let rec = self
+            .get_inner(&new.id)
+            .await?
+            .ok_or_else(|| StoreError("inserted fit not found".into()))?;
+        Ok(InsertOutcome::Created(rec))
+    }
+}
+
+impl FitStore for SqliteStore {
+    fn insert(&self, new: NewFit, max_queued: i64) -> BoxFuture<'_, StoreResult<InsertOutcome>> {
+        self.insert_inner(new, max_queued).boxed()
+    }
+
+    fn get<'a>(&'a self, id: &'a str) -> BoxFuture<'a, StoreResult<Option<FitRecord>>> {
+        self.get_inner(id).boxed()
+    }
+
+    fn list(
+        &self,
+        status: Option<FitStatus>,
+        before: Option<i64>,
+        limit: i64,
+    ) -> BoxFuture<'_, StoreResult<Vec<FitRecord>>> {
+        async move {
+            let rows = sqlx::query(sqlx::AssertSqlSafe(format!(
+                "SELECT {COLUMNS} FROM fits WHERE (?1 IS NULL OR status = ?1) AND seq < ?2 ORDER BY seq DESC LIMIT ?3"
+            )))
+            .bind(status.map(|s| s.as_str()))
+            .bind(before.unwrap_or(i64::MAX))
+            .bind(limit)
+            .fetch_all(&self.pool)
+            .await?;
+            rows.iter().map(record).collect()
+        }
+        .boxed()
+    }
+
+    fn claim<'a>(
+        &'a self,
+        owner: &'a str,
+        lease_s: i64,
+    ) -> BoxFuture<'a, StoreResult<Option<FitRecord>>> {
+        async move {
+            let row = sqlx::query(sqlx::AssertSqlSafe(format!(
+                "UPDATE fits SET status = 'running', started_at = COALESCE(started_at, ?1), lease_owner = ?2,
+                        lease_expires_at = ?3, attempts = attempts + 1
+                 WHERE seq = (SELECT seq FROM fits WHERE status = 'queued' ORDER BY seq LIMIT 1)
+                 RETURNING {COLUMNS}"
+            )))
+            .bind(now_rfc3339())
+            .bind(owner)
+            .bind(now_unix() + lease_s)
+            .fetch_optional(&self.pool)
+            .await?;
+            row.as_ref().map(record).transpose()
+        }
+        .boxed()
+    }
+
+    fn heartbeat<'a>(
+        &'a self,
+        id: &'a str,
+        owner: &'a str,
+        progress: serde_json::Value,
+        lease_s: i64,
+    ) -> BoxFuture<'a, StoreResult<bool>> {
+        async move {
+            let row = sqlx::query(
+                "UPDATE fits SET progress = ?1, lease_expires_at = ?2
+                 WHERE id = ?3 AND lease_owner = ?4 AND status = 'running'
+                 RETURNING cancel_requested",
+            )
+            .bind(progress.to_string())
+            .bind(now_unix() + lease_s)
+            .bind(id)
+            .bind(owner)
+            .fetch_optional(&self.pool)
+            .await?;
+            Ok(match row {
+                Some(r) => r.try_get::<i64, _>(0)? != 0,
+                // Lost the lease: treat as cancelled so the work stops.
+                None => true,
+            })
+        }
+        .boxed()
+    }
+
+    fn finish<'a>(
+        &'a self,
+        id: &'a str,
+        owner: &'a str,
+        status: FitStatus,
+        result: Option<serde_json::Value>,
+        error: Option<serde_json::Value>,
+    ) -> BoxFuture<'a, StoreResult<()>> {
+        async move {
+            sqlx::query(
+                "UPDATE fits SET status = ?1, finished_at = ?2, result = ?3, error = ?4,
+                        lease_owner = NULL, lease_expires_at = NULL
+                 WHERE id = ?5 AND lease_owner = ?6",
+            )
+            .bind(status.as_str())
+            .bind(now_rfc3339())
+            .bind(result.map(|v| v.to_string()))
+            .bind(error.map(|v| v.to_string()))
+            .bind(id)
+            .bind(owner)
+            .execute(&self.pool)
+            .await?;
+            Ok(())
+        }
+        .boxed()
+    }
+
+    fn release<'a>(&'a self, id: &'a str, owner: &'a str) -> BoxFuture<'a, StoreResult<()>> {
+        async move {
+            sqlx::query(
+                "UPDATE fits SET status = 'queued', lease_owner = NULL, lease_expires_at = NULL
+                 WHERE id = ?1 AND lease_owner = ?2 AND status = 'running'",
+            )
+            .bind(id)
+            .bind(owner)
+            .execute(&self.pool)
+            .await?;
+            Ok(())
+        }
+        .boxed()
+    }
+
+    fn request_cancel<'a>(&'a self, id: &'a str) -> BoxFuture<'a, StoreResult<Option<FitRecord>>> {
+        async move {
+            sqlx::query(
+                "UPDATE fits SET status = CASE WHEN status = 'queued' THEN 'cancelled' ELSE status END,
+                        finished_at = CASE WHEN status = 'queued' THEN ?1 ELSE finished_at END,
+                        cancel_requested = CASE WHEN status IN ('queued', 'running') THEN 1 ELSE cancel_requested END
+                 WHERE id = ?2",
+            )
+            .bind(now_rfc3339())
+            .bind(id)
+            .execute(&self.pool)
+            .await?;
+            self.get_inner(id).await
+        }
+        .boxed()
+    }
+
+    fn delete<'a>(&'a self, id: &'a str) -> BoxFuture<'a, StoreResult<DeleteOutcome>> {
+        async move {
+            let res = sqlx::query(
+                "DELETE FROM fits WHERE id = ? AND status IN ('succeeded', 'failed', 'cancelled')",
+            )
+            .bind(id)
+            .execute(&self.pool)
+            .await?;
+            if res.rows_affected() > 0 {
+                return Ok(DeleteOutcome::Deleted);
+            }
+            Ok(match self.get_inner(id).await? {
+                None => DeleteOutcome::NotFound,
+                Some(r) => DeleteOutcome::NotFinished(r.status),
+            })
+        }
+        .boxed()
+    }
+
+    fn requeue_abandoned(&self, all: bool) -> BoxFuture<'_, StoreResult<u64>> {
+        async move {
+            let res = sqlx::query(
+                "UPDATE fits SET status = 'queued', lease_owner = NULL, lease_expires_at = NULL
+                 WHERE status = 'running' AND (?1 OR lease_expires_at < ?2)",
+            )
+            .bind(all)
+            .bind(now_unix())
+            .execute(&self.pool)
+            .await?;
+            Ok(res.rows_affected())
+        }
+        .boxed()
+    }
+
+    fn counts(&self) -> BoxFuture<'_, StoreResult<BTreeMap<FitStatus, i64>>> {
+        async move {
+            let rows = sqlx::query("SELECT status, COUNT(*) AS n FROM fits GROUP BY status")
+                .fetch_all(&self.pool)
+                .await?;
+            let mut out: BTreeMap<FitStatus, i64> =
+                FitStatus::ALL.iter().map(|s| (*s, 0)).collect();
+            for r in rows {
+                let s: String = r.try_get("status")?;
+                if let Some(st) = FitStatus::parse(&s) {
+                    out.insert(st, r.try_get("n")?);
+                }
+            }
+            Ok(out)
+        }
+        .boxed()
+    }
+
+    fn ping(&self) -> BoxFuture<'_, StoreResult<()>> {
+        async move {
+            sqlx::query("SELECT 1").execute(&self.pool).await?;
+            Ok(())
+        }
+        .boxed()
+    }
+}

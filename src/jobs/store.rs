@@ -1,0 +1,179 @@
+//! The store behind the queue. Handlers and workers see only this trait, so a
+//! Postgres backend (several worker processes claiming with
+//! `FOR UPDATE SKIP LOCKED` and leases) can replace SQLite without touching them.
+
+use futures_util::future::BoxFuture;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+
+/// Lifecycle of a fit.
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Eq,
+    Hash,
+    PartialOrd,
+    Ord,
+    Serialize,
+    Deserialize,
+    utoipa::ToSchema,
+)]
+#[schema(example = json!("running"))]
+#[serde(rename_all = "lowercase")]
+pub enum FitStatus {
+    Queued,
+    Running,
+    Succeeded,
+    Failed,
+    Cancelled,
+}
+
+impl FitStatus {
+    pub const ALL: [FitStatus; 5] = [
+        FitStatus::Queued,
+        FitStatus::Running,
+        FitStatus::Succeeded,
+        FitStatus::Failed,
+        FitStatus::Cancelled,
+    ];
+
+    pub fn as_str(self) -> &'static str {
+        match self {
+            FitStatus::Queued => "queued",
+            FitStatus::Running => "running",
+            FitStatus::Succeeded => "succeeded",
+            FitStatus::Failed => "failed",
+            FitStatus::Cancelled => "cancelled",
+        }
+    }
+
+    pub fn parse(s: &str) -> Option<Self> {
+        FitStatus::ALL.into_iter().find(|x| x.as_str() == s)
+    }
+
+    /// Whether the fit will not change any more.
+    pub fn is_finished(self) -> bool {
+        matches!(
+            self,
+            FitStatus::Succeeded | FitStatus::Failed | FitStatus::Cancelled
+        )
+    }
+}
+
+/// One stored fit.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FitRecord {
+    pub id: String,
+    /// Insertion order (newest first in listings).
+    pub seq: i64,
+    pub status: FitStatus,
+    pub created_at: String,
+    pub started_at: Option<String>,
+    pub finished_at: Option<String>,
+    /// The [`super::JobSpec`] as JSON.
+    pub spec: String,
+    /// What the client asked for, summarised for display.
+    pub summary: serde_json::Value,
+    pub progress: Option<serde_json::Value>,
+    pub result: Option<serde_json::Value>,
+    pub error: Option<serde_json::Value>,
+    pub cancel_requested: bool,
+    pub attempts: i64,
+}
+
+/// A fit to insert.
+#[derive(Debug, Clone)]
+pub struct NewFit {
+    pub id: String,
+    pub spec: String,
+    pub summary: serde_json::Value,
+    pub idempotency_key: Option<String>,
+    /// Fingerprint of the request, compared on idempotent replays.
+    pub request_hash: String,
+}
+
+/// What an insert did.
+#[derive(Debug, Clone)]
+pub enum InsertOutcome {
+    Created(FitRecord),
+    /// Same key, same request: the fit made the first time.
+    Replayed(FitRecord),
+    /// Same key, different request.
+    KeyConflict(FitRecord),
+    /// The queue holds its maximum.
+    QueueFull {
+        queued: i64,
+    },
+}
+
+/// What a delete did.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum DeleteOutcome {
+    Deleted,
+    NotFound,
+    NotFinished(FitStatus),
+}
+
+/// A storage failure (not the client's fault).
+#[derive(Debug, thiserror::Error)]
+#[error("storage: {0}")]
+pub struct StoreError(pub String);
+
+impl From<sqlx::Error> for StoreError {
+    fn from(e: sqlx::Error) -> Self {
+        StoreError(e.to_string())
+    }
+}
+
+pub type StoreResult<T> = Result<T, StoreError>;
+
+/// The durable queue and resource store.
+pub trait FitStore: Send + Sync + 'static {
+    /// Inserts a queued fit unless the key was seen or the queue is full.
+    fn insert(&self, new: NewFit, max_queued: i64) -> BoxFuture<'_, StoreResult<InsertOutcome>>;
+    fn get<'a>(&'a self, id: &'a str) -> BoxFuture<'a, StoreResult<Option<FitRecord>>>;
+    /// Newest first, with `seq < before`, at most `limit`.
+    fn list(
+        &self,
+        status: Option<FitStatus>,
+        before: Option<i64>,
+        limit: i64,
+    ) -> BoxFuture<'_, StoreResult<Vec<FitRecord>>>;
+    /// Takes the oldest queued fit for `owner` with a lease of `lease_s` seconds.
+    fn claim<'a>(
+        &'a self,
+        owner: &'a str,
+        lease_s: i64,
+    ) -> BoxFuture<'a, StoreResult<Option<FitRecord>>>;
+    /// Records progress, extends the lease; returns whether a cancel was requested.
+    fn heartbeat<'a>(
+        &'a self,
+        id: &'a str,
+        owner: &'a str,
+        progress: serde_json::Value,
+        lease_s: i64,
+    ) -> BoxFuture<'a, StoreResult<bool>>;
+    /// Ends a fit with its status, result or error.
+    fn finish<'a>(
+        &'a self,
+        id: &'a str,
+        owner: &'a str,
+        status: FitStatus,
+        result: Option<serde_json::Value>,
+        error: Option<serde_json::Value>,
+    ) -> BoxFuture<'a, StoreResult<()>>;
+    /// Puts a running fit of `owner` back in the queue (shutdown).
+    fn release<'a>(&'a self, id: &'a str, owner: &'a str) -> BoxFuture<'a, StoreResult<()>>;
+    /// Cancels a queued fit at once, flags a running one; finished fits are unchanged.
+    fn request_cancel<'a>(&'a self, id: &'a str) -> BoxFuture<'a, StoreResult<Option<FitRecord>>>;
+    fn delete<'a>(&'a self, id: &'a str) -> BoxFuture<'a, StoreResult<DeleteOutcome>>;
+    /// Re-queues running fits whose lease has expired, or all of them when
+    /// `all` (a single-process store at start-up: nobody else can be running them).
+    fn requeue_abandoned(&self, all: bool) -> BoxFuture<'_, StoreResult<u64>>;
+    /// Number of fits per status.
+    fn counts(&self) -> BoxFuture<'_, StoreResult<BTreeMap<FitStatus, i64>>>;
+    /// Checks the store answers.
+    fn ping(&self) -> BoxFuture<'_, StoreResult<()>>;
+}

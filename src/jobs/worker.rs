@@ -1,0 +1,290 @@
+//! The worker pool: claims queued fits and runs each on tokio's blocking
+//! pool, never with more fitting threads than `workers` (a fit with
+//! replicates takes extra permits for its extra threads). Progress and
+//! cancellation are exchanged with the store about once a second; a cancel
+//! made through this process reaches the running fit at once.
+
+use super::spec::JobSpec;
+use super::store::{FitRecord, FitStatus, FitStore};
+use crate::fit::{CancelToken, FitReport, Progress, StopReason, fit_with_hooks};
+use std::collections::HashMap;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+use tokio::sync::{Notify, OwnedSemaphorePermit, Semaphore};
+
+/// Pool settings.
+#[derive(Debug, Clone, Copy)]
+pub struct WorkerSettings {
+    /// Most threads busy with fitting at once.
+    pub workers: usize,
+    /// Lease on a claimed fit, s (renewed by every heartbeat).
+    pub lease_s: i64,
+    /// Interval of progress writes and cancel checks.
+    pub heartbeat: Duration,
+    /// How often an idle pool looks for work it was not told about.
+    pub poll: Duration,
+}
+
+impl Default for WorkerSettings {
+    fn default() -> Self {
+        WorkerSettings {
+            workers: std::thread::available_parallelism().map_or(1, |n| n.get()),
+            lease_s: 30,
+            heartbeat: Duration::from_secs(1),
+            poll: Duration::from_secs(1),
+        }
+    }
+}
+
+/// Runs queued fits in the background.
+pub struct WorkerPool {
+    store: Arc<dyn FitStore>,
+    settings: WorkerSettings,
+    owner: String,
+    permits: Arc<Semaphore>,
+    wake: Notify,
+    stop: Notify,
+    shutting_down: AtomicBool,
+    running: Mutex<HashMap<String, CancelToken>>,
+}
+
+fn progress_json(p: &Progress) -> serde_json::Value {
+    serde_json::json!({
+        "replicate": p.replicate,
+        "iteration": p.iteration,
+        "evaluations": p.evaluations,
+        "best_objective": if p.best_objective.is_finite() { Some(p.best_objective) } else { None },
+    })
+}
+
+fn failure(title: &str, detail: String) -> serde_json::Value {
+    serde_json::json!({
+        "type": "urn:swayfit:problem:fit-failed",
+        "title": title,
+        "status": 500,
+        "detail": detail,
+    })
+}
+
+impl WorkerPool {
+    pub fn new(store: Arc<dyn FitStore>, settings: WorkerSettings) -> Arc<Self> {
+        let workers = settings.workers.max(1);
+        Arc::new(WorkerPool {
+            store,
+            settings: WorkerSettings {
+                workers,
+                ..settings
+            },
+            owner: format!("swayfit-{}", uuid::Uuid::new_v4()),
+            permits: Arc::new(Semaphore::new(workers)),
+            wake: Notify::new(),
+            stop: Notify::new(),
+            shutting_down: AtomicBool::new(false),
+            running: Mutex::new(HashMap::new()),
+        })
+    }
+
+    /// Most fitting threads at once.
+    pub fn workers(&self) -> usize {
+        self.settings.workers
+    }
+
+    /// Threads busy with fitting now.
+    pub fn busy_threads(&self) -> usize {
+        self.settings.workers - self.permits.available_permits()
+    }
+
+    /// Tells the pool a fit was queued.
+    pub fn wake(&self) {
+        self.wake.notify_one();
+    }
+
+    /// Cancels a fit this process is running, at once.
+    pub fn cancel_local(&self, id: &str) {
+        if let Ok(map) = self.running.lock()
+            && let Some(t) = map.get(id)
+        {
+            t.cancel();
+        }
+    }
+
+    /// Starts the dispatcher.
+    pub fn start(self: &Arc<Self>) -> tokio::task::JoinHandle<()> {
+        let pool = Arc::clone(self);
+        tokio::spawn(async move { pool.dispatch().await })
+    }
+
+    /// Stops claiming, hands running fits back to the queue and waits for
+    /// their threads to finish (within one evaluation).
+    pub async fn shutdown(&self) {
+        self.shutting_down.store(true, Ordering::SeqCst);
+        self.stop.notify_waiters();
+        if let Ok(map) = self.running.lock() {
+            for t in map.values() {
+                t.cancel();
+            }
+        }
+        let _ = self
+            .permits
+            .acquire_many(self.settings.workers as u32)
+            .await;
+    }
+
+    async fn dispatch(self: Arc<Self>) {
+        loop {
+            if self.shutting_down.load(Ordering::SeqCst) {
+                return;
+            }
+            let permit = tokio::select! {
+                p = Arc::clone(&self.permits).acquire_owned() => match p { Ok(p) => p, Err(_) => return },
+                _ = self.stop.notified() => return,
+            };
+            if self.shutting_down.load(Ordering::SeqCst) {
+                return;
+            }
+            match self.store.claim(&self.owner, self.settings.lease_s).await {
+                Ok(Some(rec)) => {
+                    let pool = Arc::clone(&self);
+                    tokio::spawn(async move { pool.run(rec, permit).await });
+                }
+                Ok(None) => {
+                    drop(permit);
+                    tokio::select! {
+                        _ = self.wake.notified() => {}
+                        _ = tokio::time::sleep(self.settings.poll) => {}
+                        _ = self.stop.notified() => return,
+                    }
+                }
+                Err(e) => {
+                    drop(permit);
+                    tracing::error!(error = %e, "claiming a fit failed");
+                    tokio::time::sleep(self.settings.poll).await;
+                }
+            }
+        }
+    }
+
+    async fn run(self: Arc<Self>, rec: FitRecord, first: OwnedSemaphorePermit) {
+        let id = rec.id.clone();
+        let spec: JobSpec = match serde_json::from_str(&rec.spec) {
+            Ok(s) => s,
+            Err(e) => {
+                let err = failure("stored fit is unreadable", e.to_string());
+                let _ = self
+                    .store
+                    .finish(&id, &self.owner, FitStatus::Failed, None, Some(err))
+                    .await;
+                return;
+            }
+        };
+        // Extra threads for replicates, only as many as are free now.
+        let mut permits = vec![first];
+        let want = spec.replicates.min(self.settings.workers).saturating_sub(1);
+        for n in (1..=want).rev() {
+            if let Ok(p) = Arc::clone(&self.permits).try_acquire_many_owned(n as u32) {
+                permits.push(p);
+                break;
+            }
+        }
+        let threads = 1 + permits
+            .iter()
+            .skip(1)
+            .map(|p| p.num_permits())
+            .sum::<usize>();
+        let token = CancelToken::new();
+        if rec.cancel_requested {
+            token.cancel();
+        }
+        if let Ok(mut map) = self.running.lock() {
+            map.insert(id.clone(), token.clone());
+        }
+        tracing::info!(fit = %id, threads, attempt = rec.attempts, "fit started");
+        let latest: Arc<Mutex<Option<Progress>>> = Arc::new(Mutex::new(None));
+        let started = Instant::now();
+        let mut handle = {
+            let latest = Arc::clone(&latest);
+            let token = token.clone();
+            tokio::task::spawn_blocking(move || {
+                let opts = spec.options(threads);
+                let on_progress = |p: Progress| {
+                    if let Ok(mut l) = latest.lock() {
+                        *l = Some(p);
+                    }
+                };
+                fit_with_hooks(&spec.target, &opts, &on_progress, &token)
+            })
+        };
+        let mut tick = tokio::time::interval(self.settings.heartbeat);
+        let outcome = loop {
+            tokio::select! {
+                r = &mut handle => break r,
+                _ = tick.tick() => {
+                    let snapshot = latest.lock().ok().and_then(|l| *l);
+                    let progress = snapshot.as_ref().map_or(serde_json::Value::Null, progress_json);
+                    match self.store.heartbeat(&id, &self.owner, progress, self.settings.lease_s).await {
+                        Ok(true) => token.cancel(),
+                        Ok(false) => {}
+                        Err(e) => tracing::warn!(fit = %id, error = %e, "heartbeat failed"),
+                    }
+                }
+            }
+        };
+        if let Ok(mut map) = self.running.lock() {
+            map.remove(&id);
+        }
+        // The last progress, so a finished fit shows its final iteration count.
+        if let Some(p) = latest.lock().ok().and_then(|l| *l) {
+            let _ = self
+                .store
+                .heartbeat(&id, &self.owner, progress_json(&p), self.settings.lease_s)
+                .await;
+        }
+        let secs = started.elapsed().as_secs_f64();
+        let shutdown = self.shutting_down.load(Ordering::SeqCst);
+        let finish =
+            |status: FitStatus, report: Option<&FitReport>, err: Option<serde_json::Value>| {
+                let result = report.and_then(|r| serde_json::to_value(r).ok());
+                (status, result, err)
+            };
+        let (status, result, error) = match &outcome {
+            Ok(Ok(report)) if report.stop_reason == StopReason::Cancelled => {
+                if shutdown && !self.cancel_was_requested(&id).await {
+                    // Stopped by our own shutdown, not by the client: queue it again.
+                    if let Err(e) = self.store.release(&id, &self.owner).await {
+                        tracing::error!(fit = %id, error = %e, "re-queueing a fit failed");
+                    }
+                    tracing::info!(fit = %id, "fit handed back to the queue");
+                    return;
+                }
+                finish(FitStatus::Cancelled, Some(report), None)
+            }
+            Ok(Ok(report)) => finish(FitStatus::Succeeded, Some(report), None),
+            Ok(Err(e)) => finish(
+                FitStatus::Failed,
+                None,
+                Some(failure("the fit could not run", e.to_string())),
+            ),
+            Err(e) => finish(
+                FitStatus::Failed,
+                None,
+                Some(failure("the fit stopped unexpectedly", e.to_string())),
+            ),
+        };
+        if let Err(e) = self
+            .store
+            .finish(&id, &self.owner, status, result, error)
+            .await
+        {
+            tracing::error!(fit = %id, error = %e, "recording a finished fit failed");
+        }
+        metrics::counter!("swayfit_fits_finished_total", "outcome" => status.as_str()).increment(1);
+        metrics::histogram!("swayfit_fit_duration_seconds").record(secs);
+        tracing::info!(fit = %id, status = status.as_str(), seconds = secs, "fit finished");
+        drop(permits);
+    }
+
+    async fn cancel_was_requested(&self, id: &str) -> bool {
+        matches!(self.store.get(id).await, Ok(Some(r)) if r.cancel_requested)
+    }
+}

@@ -1,0 +1,145 @@
+//! A real server on a loopback port with a fresh database, for HTTP tests.
+#![allow(dead_code)]
+
+use std::time::{Duration, Instant};
+use swayfit::api::{ServeConfig, serve, start};
+
+pub struct TestApp {
+    pub base: String,
+    pub client: reqwest::Client,
+    _dir: tempfile::TempDir,
+    stop: Option<tokio::sync::oneshot::Sender<()>>,
+}
+
+impl TestApp {
+    pub async fn spawn(workers: usize) -> TestApp {
+        Self::spawn_with(workers, 1000).await
+    }
+
+    pub async fn spawn_with(workers: usize, max_queue: i64) -> TestApp {
+        let dir = tempfile::tempdir().expect("temp dir");
+        let url = format!("sqlite://{}", dir.path().join("test.db").display());
+        let (state, _dispatcher) = start(&ServeConfig {
+            database_url: url,
+            workers,
+            max_queue,
+        })
+        .await
+        .expect("store opens");
+        let listener = tokio::net::TcpListener::bind("127.0.0.1:0")
+            .await
+            .expect("bind");
+        let addr = listener.local_addr().expect("addr");
+        let (tx, rx) = tokio::sync::oneshot::channel::<()>();
+        tokio::spawn(async move {
+            let _ = serve(listener, state, async {
+                let _ = rx.await;
+            })
+            .await;
+        });
+        TestApp {
+            base: format!("http://{addr}"),
+            client: reqwest::Client::builder()
+                .timeout(Duration::from_secs(60))
+                .build()
+                .expect("client"),
+            _dir: dir,
+            stop: Some(tx),
+        }
+    }
+
+    pub fn url(&self, path: &str) -> String {
+        format!("{}{path}", self.base)
+    }
+
+    pub async fn get_json(&self, path: &str) -> (u16, serde_json::Value) {
+        let r = self
+            .client
+            .get(self.url(path))
+            .send()
+            .await
+            .expect("request");
+        let status = r.status().as_u16();
+        (status, r.json().await.unwrap_or(serde_json::Value::Null))
+    }
+
+    /// Polls a fit until it has finished (or the timeout passes).
+    pub async fn wait_finished(&self, id: &str, timeout: Duration) -> serde_json::Value {
+        let start = Instant::now();
+        loop {
+            let (_, v) = self.get_json(&format!("/v1/fits/{id}")).await;
+            let s = v["status"].as_str().unwrap_or("");
+            if matches!(s, "succeeded" | "failed" | "cancelled") || start.elapsed() > timeout {
+                return v;
+            }
+            tokio::time::sleep(Duration::from_millis(100)).await;
+        }
+    }
+
+    pub async fn wait_status(
+        &self,
+        id: &str,
+        status: &str,
+        timeout: Duration,
+    ) -> serde_json::Value {
+        let start = Instant::now();
+        loop {
+            let (_, v) = self.get_json(&format!("/v1/fits/{id}")).await;
+            if v["status"] == status || start.elapsed() > timeout {
+                return v;
+            }
+            tokio::time::sleep(Duration::from_millis(50)).await;
+        }
+    }
+}
+
+impl Drop for TestApp {
+    fn drop(&mut self) {
+        if let Some(tx) = self.stop.take() {
+            let _ = tx.send(());
+        }
+    }
+}
+
+pub fn shared(name: &str) -> String {
+    let path = format!("{}/../shared/data/real/{name}", env!("CARGO_MANIFEST_DIR"));
+    std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{path}: {e}"))
+}
+
+/// A CSV recording simulated at centre-normal (what `swayfit simulate` writes).
+pub fn simulated_csv(duration_s: f64, seed: u64) -> String {
+    use swayfit::model::{Body, ControlParams, SimConfig, simulate};
+    let s = simulate(
+        &ControlParams::center_normal(),
+        &Body::default(),
+        &SimConfig {
+            duration_s,
+            seed,
+            ..SimConfig::default()
+        },
+    )
+    .expect("stable");
+    let mut out = String::from("time_s,cop_ap_mm,com_ap_mm\n");
+    for (i, (c, m)) in s.cop_ap_mm.iter().zip(&s.com_ap_mm).enumerate() {
+        out.push_str(&format!("{:.2},{c:.6},{m:.6}\n", i as f64 / 100.0));
+    }
+    out
+}
+
+/// A quick fit request from reported measures.
+pub fn quick_fit_body(seed: u64) -> serde_json::Value {
+    serde_json::json!({
+        "target": {"protocol": "full-record", "measures": {"RMS": 2.9, "MV": 6.0, "DS": 2.4, "MFREQ": 0.47}},
+        "options": {"free": ["kp", "kn"], "duration_s": 100.0, "seed": seed}
+    })
+}
+
+/// A fit that runs for many seconds (for cancel and responsiveness tests).
+pub fn long_fit_body() -> serde_json::Value {
+    serde_json::json!({
+        "target": {"protocol": "full-record", "measures": {
+            "MD": 2.2, "RMS": 2.8, "MV": 5.9, "RMSV": 7.4, "MFREQ": 0.47, "P95": 0.51, "CFREQ": 0.26,
+            "FREQD": 0.91, "DS": 2.35, "TC": 1.1, "XC": 5.0}},
+        "options": {"duration_s": 3600.0, "replicates": 1, "max_evaluations": 20000, "profile_kn": false}
+    })
+}

@@ -1,0 +1,121 @@
+//! An accepted fit survives a crash: SIGKILL the server while a fit runs,
+//! restart it on the same database, and every fit still succeeds.
+
+use std::process::Stdio;
+use std::time::{Duration, Instant};
+use tokio::io::{AsyncBufReadExt, BufReader};
+use tokio::process::{Child, Command};
+
+async fn start_server(db: &str) -> (Child, String) {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_swayfit"))
+        .args([
+            "serve",
+            "--addr",
+            "127.0.0.1:0",
+            "--workers",
+            "1",
+            "--database-url",
+            db,
+        ])
+        .env("RUST_LOG", "warn")
+        .stdout(Stdio::piped())
+        .stderr(Stdio::inherit())
+        .kill_on_drop(true)
+        .spawn()
+        .expect("server starts");
+    let stdout = child.stdout.take().expect("stdout");
+    let mut lines = BufReader::new(stdout).lines();
+    let line = tokio::time::timeout(Duration::from_secs(30), lines.next_line())
+        .await
+        .expect("server prints its address")
+        .expect("readable")
+        .expect("a line");
+    let base = line.trim_start_matches("listening on ").trim().to_string();
+    (child, base)
+}
+
+fn fit_body(seed: u64) -> serde_json::Value {
+    serde_json::json!({
+        "target": {"protocol": "full-record", "measures": {
+            "MD": 2.2, "RMS": 2.8, "MV": 5.9, "RMSV": 7.4, "MFREQ": 0.47, "P95": 0.51, "FREQD": 0.91, "DS": 2.35}},
+        "options": {"seed": seed, "duration_s": 800.0}
+    })
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn accepted_fits_survive_sigkill() {
+    let dir = tempfile::tempdir().unwrap();
+    let db = format!("sqlite://{}", dir.path().join("durable.db").display());
+    let client = reqwest::Client::new();
+    let (mut child, base) = start_server(&db).await;
+
+    let mut ids = Vec::new();
+    for seed in 1..=3 {
+        let r = client
+            .post(format!("{base}/v1/fits"))
+            .json(&fit_body(seed))
+            .send()
+            .await
+            .unwrap();
+        assert_eq!(r.status(), 202);
+        let v: serde_json::Value = r.json().await.unwrap();
+        ids.push(v["id"].as_str().unwrap().to_string());
+    }
+    // Wait until one is running, then kill the process outright.
+    let t = Instant::now();
+    loop {
+        let v: serde_json::Value = client
+            .get(format!("{base}/v1/fits/{}", ids[0]))
+            .send()
+            .await
+            .unwrap()
+            .json()
+            .await
+            .unwrap();
+        if v["status"] == "running" {
+            break;
+        }
+        assert!(t.elapsed() < Duration::from_secs(30), "never started: {v}");
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+    child.start_kill().unwrap();
+    let _ = child.wait().await;
+
+    let (_child2, base2) = start_server(&db).await;
+    let t = Instant::now();
+    for id in &ids {
+        loop {
+            let v: serde_json::Value = client
+                .get(format!("{base2}/v1/fits/{id}"))
+                .send()
+                .await
+                .unwrap()
+                .json()
+                .await
+                .unwrap();
+            match v["status"].as_str() {
+                Some("succeeded") => {
+                    assert!(v["result"]["params"]["kp"].as_f64().unwrap() > 0.0);
+                    break;
+                }
+                Some("queued" | "running") => {}
+                other => panic!("fit {id} ended {other:?}: {v}"),
+            }
+            assert!(
+                t.elapsed() < Duration::from_secs(240),
+                "fit {id} did not finish: {v}"
+            );
+            tokio::time::sleep(Duration::from_millis(100)).await;
+        }
+    }
+    // The first fit was interrupted and run again.
+    let v: serde_json::Value = client
+        .get(format!("{base2}/v1/fits?page_size=10"))
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+    assert_eq!(v["fits"].as_array().unwrap().len(), 3);
+}
