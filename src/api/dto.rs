@@ -1,7 +1,7 @@
 //! Request and response bodies of the API.
 
 use crate::fit::{FitReport, Objective, Target};
-use crate::measures::{MeasureName, ProtocolKind, SwayMeasures};
+use crate::measures::{MeasureName, Protocol, ProtocolKind, SwayMeasures};
 use crate::model::{Body, ControlParams, ParamName, Preset};
 use crate::recording::{Units, UnitsSource};
 use serde::{Deserialize, Serialize};
@@ -30,6 +30,18 @@ pub struct RecordingOptions {
     pub segment_s: Option<f64>,
     /// `matched` first-order low-pass, Hz.
     pub lowpass_hz: Option<f64>,
+}
+
+/// A multipart upload of recordings (for the OpenAPI document; the handler reads the parts).
+#[derive(Debug, Clone, utoipa::ToSchema)]
+#[schema(example = json!({"recording": ["time_s,cop_ap_mm\n0.00,1.2\n0.01,1.3\n"], "options": "{\"protocol\": \"matched\"}"}))]
+pub struct RecordingUpload {
+    /// One part per trial: the recording as CSV/TSV text.
+    #[schema(value_type = Vec<String>, format = Binary)]
+    pub recording: Vec<Vec<u8>>,
+    /// JSON options: for measures a RecordingOptions object; for fits the fit
+    /// options plus a `recording` object of reading options.
+    pub options: Option<String>,
 }
 
 /// What was read from the uploaded recording(s).
@@ -179,13 +191,21 @@ pub struct FitQuery {
     pub max_evaluations: Option<usize>,
 }
 
+/// A protocol by name or with its settings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
+#[serde(untagged)]
+#[schema(example = json!("full-record"))]
+pub enum ProtocolInput {
+    Name(ProtocolKind),
+    Settings(Protocol),
+}
+
 /// A target of reported measures, as in `swayfit fit --target`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
 #[schema(example = json!({"protocol": "full-record", "measures": {"MD": 2.3, "RMS": {"value": 2.9, "sd": 0.4, "weight": 1}}}))]
 pub struct TargetInput {
-    /// A protocol name, or an object `{"name", "segment_s", "lowpass_hz"}`.
-    #[schema(value_type = Object)]
-    pub protocol: Option<serde_json::Value>,
+    /// A protocol name, or an object `{"name", "segment_s", "lowpass_hz"}` (default full-record).
+    pub protocol: Option<ProtocolInput>,
     /// Measure name → number, or `{"value", "sd", "weight"}`.
     #[schema(value_type = Object)]
     pub measures: serde_json::Value,

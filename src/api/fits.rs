@@ -3,7 +3,7 @@
 use super::AppState;
 use super::dto::{
     FitList, FitOptionsInput, FitProgress, FitQuery, FitRequest, FitResource, ListQuery,
-    RecordingOptions,
+    RecordingOptions, RecordingUpload,
 };
 use super::input::{self, BodyKind};
 use super::problem::Problem;
@@ -213,7 +213,7 @@ async fn parse_fit_request(state: &AppState, req: Request) -> Result<Accepted, P
     post, path = "/v1/fits", tag = "fits",
     params(FitQuery, ("Idempotency-Key" = Option<String>, Header, description = "Same key and same body give the same fit; same key and another body is 422.")),
     request_body(description = "Reported measures as JSON, or a recording as text/csv (fit options as query parameters) or multipart/form-data (parts `recording`, repeatable, and `options` JSON with a `recording` object of reading options and the fit options).",
-        content((FitRequest = "application/json"), (String = "text/csv"), ("multipart/form-data"))),
+        content((FitRequest = "application/json"), (String = "text/csv"), (RecordingUpload = "multipart/form-data"))),
     responses(
         (status = 202, description = "Accepted and queued; poll the Location", body = FitResource,
             headers(("Location" = String, description = "The fit's URL"), ("Retry-After" = u64, description = "Seconds until a first poll is useful"))),

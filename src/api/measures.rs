@@ -1,7 +1,7 @@
 //! `POST /v1/measures`: a recording in, the 15 measures out.
 
 use super::AppState;
-use super::dto::{MeasuresResponse, RecordingOptions};
+use super::dto::{MeasuresResponse, RecordingOptions, RecordingUpload};
 use super::input::{self, BodyKind};
 use super::problem::Problem;
 use crate::measures::{ProtocolKind, compute_measures_trials};
@@ -14,7 +14,7 @@ use axum::extract::{FromRequest, Multipart, Request, State};
     post, path = "/v1/measures", tag = "measures",
     params(RecordingOptions),
     request_body(description = "The recording as text/csv (reading options as query parameters), or multipart/form-data with parts `recording` (repeatable: trials of one condition, averaged) and `options` (RecordingOptions JSON).",
-        content((String = "text/csv"), ("multipart/form-data"))),
+        content((String = "text/csv"), (RecordingUpload = "multipart/form-data"))),
     responses(
         (status = 200, description = "The 15 measures and what was read", body = MeasuresResponse),
         (status = 400, description = "Malformed recording or query: the line and column are given", body = Problem, content_type = "application/problem+json"),
