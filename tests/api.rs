@@ -569,6 +569,51 @@ async fn simulations_presets_health_metrics_docs() {
     assert!(r.text().await.unwrap().contains("swagger"));
 }
 
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_full_queue_answers_503_and_keeps_what_it_accepted() {
+    let app = TestApp::spawn_with(1, 1).await;
+    let r = app
+        .client
+        .post(app.url("/v1/fits"))
+        .json(&long_fit_body())
+        .send()
+        .await
+        .unwrap();
+    let running: serde_json::Value = r.json().await.unwrap();
+    let rid = running["id"].as_str().unwrap().to_string();
+    app.wait_status(&rid, "running", Duration::from_secs(30))
+        .await;
+    let r = app
+        .client
+        .post(app.url("/v1/fits"))
+        .json(&quick_fit_body(1))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 202);
+    let queued: serde_json::Value = r.json().await.unwrap();
+    let r = app
+        .client
+        .post(app.url("/v1/fits"))
+        .json(&quick_fit_body(2))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 503);
+    assert!(r.headers().contains_key("retry-after"));
+    let v: serde_json::Value = r.json().await.unwrap();
+    assert_eq!(problem_type(&v), "queue-full");
+    app.client
+        .post(app.url(&format!("/v1/fits/{rid}/cancel")))
+        .send()
+        .await
+        .unwrap();
+    let done = app
+        .wait_finished(queued["id"].as_str().unwrap(), Duration::from_secs(60))
+        .await;
+    assert_eq!(done["status"], "succeeded", "{done}");
+}
+
 #[test]
 fn committed_openapi_matches_the_code() {
     let generated = swayfit::api::openapi_json();
