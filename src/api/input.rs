@@ -217,27 +217,18 @@ pub fn read_trials(
     Ok((recs, summary))
 }
 
-/// The protocol recordings are measured with; `matched` defaults to the
-/// shortest trial's length as its segment.
+/// The protocol recordings are measured with (`default` when none is asked).
 pub fn recording_protocol(
     opts: &RecordingOptions,
     default: ProtocolKind,
     recs: &[Recording],
 ) -> Protocol {
-    let kind = opts.protocol.unwrap_or(default);
-    let shortest = recs
-        .iter()
-        .map(|r| r.cop_ap_mm.len() as f64 / r.rate_hz)
-        .fold(f64::INFINITY, f64::min);
-    Protocol {
-        segment_s: if kind == ProtocolKind::Matched {
-            Some(opts.segment_s.unwrap_or(shortest))
-        } else {
-            opts.segment_s
-        },
-        lowpass_hz: opts.lowpass_hz,
-        ..Protocol::new(kind)
-    }
+    crate::recording::recording_protocol(
+        opts.protocol.unwrap_or(default),
+        opts.segment_s,
+        opts.lowpass_hz,
+        recs,
+    )
 }
 
 /// Parses a comma-separated list with `FromStr`.

@@ -6,9 +6,9 @@ use clap::{Args, Parser, Subcommand};
 use std::io::{BufWriter, Write};
 use std::path::PathBuf;
 use swayfit::fit::{CancelToken, FitOptions, Objective, Progress, Target, fit_with_hooks};
-use swayfit::measures::{MeasureName, Protocol, ProtocolKind, compute_measures};
+use swayfit::measures::{MeasureName, ProtocolKind, compute_measures};
 use swayfit::model::{Body, ControlParams, ParamName, Preset, SimConfig, simulate};
-use swayfit::recording::{ReadOptions, Recording, Units, read_recording};
+use swayfit::recording::{ReadOptions, Recording, Units, read_recording, recording_protocol};
 
 /// Fits a model of human postural control to centre-of-pressure sway.
 #[derive(Debug, Parser)]
@@ -248,30 +248,14 @@ fn run_simulate(a: SimulateArgs) -> Result<()> {
     Ok(())
 }
 
-/// The protocol a recording is measured with.
-pub fn recording_protocol(
-    kind: ProtocolKind,
-    segment_s: Option<f64>,
-    lowpass_hz: Option<f64>,
-    rec: &Recording,
-) -> Protocol {
-    match kind {
-        ProtocolKind::Matched => Protocol {
-            segment_s: Some(segment_s.unwrap_or(rec.cop_ap_mm.len() as f64 / rec.rate_hz)),
-            lowpass_hz,
-            ..Protocol::new(kind)
-        },
-        _ => Protocol {
-            segment_s,
-            lowpass_hz,
-            ..Protocol::new(kind)
-        },
-    }
-}
-
 fn run_measures(a: MeasuresArgs) -> Result<()> {
     let rec = a.recording.read(&a.file)?;
-    let protocol = recording_protocol(a.protocol, a.segment_s, a.lowpass_hz, &rec);
+    let protocol = recording_protocol(
+        a.protocol,
+        a.segment_s,
+        a.lowpass_hz,
+        std::slice::from_ref(&rec),
+    );
     let report = compute_measures(&rec.cop_ap_mm, rec.rate_hz, &protocol)?;
     print_json(&serde_json::json!({
         "protocol": report.protocol.name,
@@ -287,7 +271,12 @@ fn run_fit(a: FitArgs) -> Result<()> {
         Target::from_json(&text).with_context(|| format!("{}", path.display()))?
     } else if let Some(path) = &a.recording {
         let rec = a.recording_args.read(path)?;
-        let protocol = recording_protocol(a.protocol, a.segment_s, a.lowpass_hz, &rec);
+        let protocol = recording_protocol(
+            a.protocol,
+            a.segment_s,
+            a.lowpass_hz,
+            std::slice::from_ref(&rec),
+        );
         let m = compute_measures(&rec.cop_ap_mm, rec.rate_hz, &protocol)?;
         let t = Target::from_measures(protocol, &m.measures);
         match &a.measures {

@@ -5,7 +5,9 @@
 mod parse;
 mod resample;
 
-pub use parse::{ReadOptions, Recording, RecordingError, Units, UnitsSource, read_recording};
+pub use parse::{
+    ReadOptions, Recording, RecordingError, Units, UnitsSource, read_recording, recording_protocol,
+};
 pub use resample::resample;
 
 /// The rate every analysis runs at, Hz (spec §7: simulations are output at 100 Hz).

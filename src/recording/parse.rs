@@ -15,7 +15,7 @@
 //!   error that names the units that would fit.
 
 use super::{ANALYSIS_RATE_HZ, resample::resample};
-use crate::measures::{MIN_SEGMENT_S, remove_mean};
+use crate::measures::{MIN_SEGMENT_S, Protocol, ProtocolKind, remove_mean};
 use serde::{Deserialize, Serialize};
 use std::fmt;
 use std::str::FromStr;
@@ -358,6 +358,29 @@ fn choose_ap_column(names: &[String], time_col: Option<usize>) -> Result<usize, 
     })
 }
 
+/// The protocol recordings are measured with (spec §7): `matched` takes the
+/// shortest recording's length as its segment unless one is given.
+pub fn recording_protocol(
+    kind: ProtocolKind,
+    segment_s: Option<f64>,
+    lowpass_hz: Option<f64>,
+    recordings: &[Recording],
+) -> Protocol {
+    let shortest = recordings
+        .iter()
+        .map(|r| r.cop_ap_mm.len() as f64 / r.rate_hz)
+        .fold(f64::INFINITY, f64::min);
+    let segment_s = match kind {
+        ProtocolKind::Matched => segment_s.or(Some(shortest).filter(|s| s.is_finite())),
+        _ => segment_s,
+    };
+    Protocol {
+        segment_s,
+        lowpass_hz,
+        ..Protocol::new(kind)
+    }
+}
+
 /// Reads a recording from CSV/TSV text (see the module docs for the rules).
 pub fn read_recording(text: &str, opts: &ReadOptions) -> Result<Recording, RecordingError> {
     let text = text.strip_prefix('\u{feff}').unwrap_or(text);
@@ -367,7 +390,7 @@ pub fn read_recording(text: &str, opts: &ReadOptions) -> Result<Recording, Recor
         .map(|(i, l)| (i + 1, l.trim_end_matches('\r')))
         .filter(|(_, l)| !l.trim().is_empty() && !l.trim_start().starts_with('#'))
         .peekable();
-    let &(first_no, first) = lines.peek().ok_or(RecordingError::Empty)?;
+    let &(_, first) = lines.peek().ok_or(RecordingError::Empty)?;
     let delim = if first.contains('\t') {
         Delim::Char('\t')
     } else if first.contains(';') {
@@ -393,7 +416,6 @@ pub fn read_recording(text: &str, opts: &ReadOptions) -> Result<Recording, Recor
             .map(|i| format!("column {i}"))
             .collect()
     };
-    let _ = first_no;
 
     if let Some(r) = opts.rate_hz
         && !(r.is_finite() && r > 0.0)
@@ -516,7 +538,7 @@ pub fn read_recording(text: &str, opts: &ReadOptions) -> Result<Recording, Recor
 
     let mut warnings = Vec::new();
     let rate_from_time = if time.len() >= 2 {
-        let mut steps: Vec<f64> = time.windows(2).map(|w| w[1].1 - w[0].1).collect();
+        let steps: Vec<f64> = time.windows(2).map(|w| w[1].1 - w[0].1).collect();
         let span = time[time.len() - 1].1 - time[0].1;
         let mean_step = span / (time.len() - 1) as f64;
         for (i, &s) in steps.iter().enumerate() {
@@ -528,7 +550,6 @@ pub fn read_recording(text: &str, opts: &ReadOptions) -> Result<Recording, Recor
                 });
             }
         }
-        steps.clear();
         Some(1.0 / mean_step)
     } else {
         None
