@@ -244,6 +244,14 @@ async fn bad_inputs_get_their_status_and_problem_type() {
     assert!(head.starts_with("HTTP/1.1 413"), "{head}");
     assert!(head.contains("application/problem+json"), "{head}");
 
+    // A path that is not UTF-8, an unknown fit.
+    let (s, v) = app.get_json("/v1/fits/%FF").await;
+    assert_eq!(s, 400, "{v}");
+    assert_eq!(problem_type(&v), "invalid-path");
+    let (s, v) = app.get_json("/v1/fits/no-such-fit").await;
+    assert_eq!(s, 404);
+    assert_eq!(problem_type(&v), "not-found");
+
     // Unknown routes and methods are problems too.
     let (s, v) = app.get_json("/v1/nothing").await;
     assert_eq!(s, 404);

@@ -21,6 +21,29 @@ use futures_util::stream::{self, Stream};
 use std::convert::Infallible;
 use std::time::Duration;
 
+/// The `{id}` of a fit's path; a path that cannot be read is a problem too.
+pub struct FitId(pub String);
+
+impl<S: Send + Sync> axum::extract::FromRequestParts<S> for FitId {
+    type Rejection = Problem;
+
+    async fn from_request_parts(
+        parts: &mut axum::http::request::Parts,
+        state: &S,
+    ) -> Result<Self, Problem> {
+        Path::<String>::from_request_parts(parts, state)
+            .await
+            .map(|Path(id)| FitId(id))
+            .map_err(|e| {
+                Problem::bad_request(
+                    "invalid-path",
+                    "Invalid path",
+                    format!("the fit id in the path cannot be read: {}", e.body_text()),
+                )
+            })
+    }
+}
+
 /// A stored fit as the API shows it.
 pub fn resource(r: &FitRecord, with_result: bool) -> FitResource {
     FitResource {
@@ -335,7 +358,7 @@ async fn create_fit_inner(
 )]
 pub async fn get_fit(
     State(state): State<AppState>,
-    Path(id): Path<String>,
+    FitId(id): FitId,
 ) -> Result<Json<FitResource>, Problem> {
     match state.store.get(&id).await.map_err(Problem::storage)? {
         Some(r) => Ok(Json(resource(&r, true))),
@@ -426,7 +449,7 @@ pub async fn list_fits(
 )]
 pub async fn cancel_fit(
     State(state): State<AppState>,
-    Path(id): Path<String>,
+    FitId(id): FitId,
 ) -> Result<Json<FitResource>, Problem> {
     let rec = state
         .store
@@ -454,7 +477,7 @@ pub async fn cancel_fit(
 )]
 pub async fn delete_fit(
     State(state): State<AppState>,
-    Path(id): Path<String>,
+    FitId(id): FitId,
 ) -> Result<StatusCode, Problem> {
     match state.store.delete(&id).await.map_err(Problem::storage)? {
         DeleteOutcome::Deleted => Ok(StatusCode::NO_CONTENT),
@@ -482,7 +505,7 @@ pub async fn delete_fit(
 )]
 pub async fn fit_events(
     State(state): State<AppState>,
-    Path(id): Path<String>,
+    FitId(id): FitId,
 ) -> Result<Sse<impl Stream<Item = Result<Event, Infallible>>>, Problem> {
     if state
         .store
