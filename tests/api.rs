@@ -244,6 +244,27 @@ async fn bad_inputs_get_their_status_and_problem_type() {
     assert!(head.starts_with("HTTP/1.1 413"), "{head}");
     assert!(head.contains("application/problem+json"), "{head}");
 
+    // Over 50 MB without a Content-Length (chunked): the body limit stops it.
+    // Raw TCP, because the server answers and closes while the client is still
+    // writing, which an HTTP client reports as a broken pipe.
+    let mut s = tokio::net::TcpStream::connect(&addr).await.unwrap();
+    s.write_all(b"POST /v1/measures HTTP/1.1\r\nHost: x\r\nContent-Type: text/csv\r\nTransfer-Encoding: chunked\r\n\r\n")
+        .await
+        .unwrap();
+    let chunk = format!("{:x}\r\n{}\r\n", 1 << 20, "1".repeat(1 << 20));
+    for _ in 0..52 {
+        if s.write_all(chunk.as_bytes()).await.is_err() {
+            break;
+        }
+    }
+    let n = tokio::time::timeout(Duration::from_secs(10), s.read(&mut buf))
+        .await
+        .unwrap()
+        .unwrap_or(0);
+    let head = String::from_utf8_lossy(&buf[..n]);
+    assert!(head.starts_with("HTTP/1.1 413"), "{head}");
+    assert!(head.contains("payload-too-large"), "{head}");
+
     // A path that is not UTF-8, an unknown fit.
     let (s, v) = app.get_json("/v1/fits/%FF").await;
     assert_eq!(s, 400, "{v}");
@@ -410,6 +431,57 @@ async fn cancel_a_running_fit_and_stay_responsive() {
     assert_eq!(r.status(), 204, "{done}");
     let (s, _) = app.get_json(&format!("/v1/fits/{qid}")).await;
     assert_eq!(s, 404);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_multipart_fit_of_two_trials() {
+    let app = TestApp::spawn(2).await;
+    let form = reqwest::multipart::Form::new()
+        .part("recording", reqwest::multipart::Part::text(simulated_csv(30.0, 21)).file_name("t1.csv"))
+        .part("recording", reqwest::multipart::Part::text(simulated_csv(30.0, 22)).file_name("t2.csv"))
+        .text("options", r#"{"free": ["kp", "kn"], "duration_s": 300, "measures": ["RMS", "MV", "DS"], "recording": {"protocol": "matched"}}"#);
+    let r = app
+        .client
+        .post(app.url("/v1/fits"))
+        .multipart(form)
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 202);
+    let v: serde_json::Value = r.json().await.unwrap();
+    assert_eq!(v["request"]["recording"]["trials"], 2);
+    assert_eq!(
+        v["request"]["measures"],
+        serde_json::json!(["RMS", "MV", "DS"])
+    );
+    let done = app
+        .wait_finished(v["id"].as_str().unwrap(), Duration::from_secs(60))
+        .await;
+    assert_eq!(done["status"], "succeeded", "{done}");
+    assert_eq!(done["result"]["protocol"]["segment_s"], 30.0);
+    // A bad trial is named in the problem.
+    let form = reqwest::multipart::Form::new()
+        .part(
+            "recording",
+            reqwest::multipart::Part::text(simulated_csv(30.0, 21)).file_name("good.csv"),
+        )
+        .part(
+            "recording",
+            reqwest::multipart::Part::text("time_s,cop_ap_mm\n0,1\n0.01,x\n").file_name("bad.csv"),
+        );
+    let r = app
+        .client
+        .post(app.url("/v1/fits"))
+        .multipart(form)
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 400);
+    let v: serde_json::Value = r.json().await.unwrap();
+    assert!(
+        v["detail"].as_str().unwrap().starts_with("bad.csv: line 3"),
+        "{v}"
+    );
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
