@@ -12,19 +12,18 @@ fn problem_type(v: &serde_json::Value) -> &str {
         .trim_start_matches("urn:swayfit:problem:")
 }
 
-async fn post_csv(
+/// POSTs a raw body with an optional Content-Type: (status, content type, JSON body).
+async fn post_raw(
     app: &TestApp,
     path: &str,
+    content_type: Option<&str>,
     body: impl Into<reqwest::Body>,
 ) -> (u16, String, serde_json::Value) {
-    let r = app
-        .client
-        .post(app.url(path))
-        .header("content-type", "text/csv")
-        .body(body)
-        .send()
-        .await
-        .expect("request");
+    let mut req = app.client.post(app.url(path)).body(body);
+    if let Some(ct) = content_type {
+        req = req.header("content-type", ct);
+    }
+    let r = req.send().await.expect("request");
     let status = r.status().as_u16();
     let ct = r
         .headers()
@@ -37,6 +36,14 @@ async fn post_csv(
         ct,
         r.json().await.unwrap_or(serde_json::Value::Null),
     )
+}
+
+async fn post_csv(
+    app: &TestApp,
+    path: &str,
+    body: impl Into<reqwest::Body>,
+) -> (u16, String, serde_json::Value) {
+    post_raw(app, path, Some("text/csv"), body).await
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -155,37 +162,15 @@ async fn bad_inputs_get_their_status_and_problem_type() {
     assert_eq!(problem_type(&v), "ambiguous-column");
 
     // Wrong and missing content types.
-    let r = app
-        .client
-        .post(app.url("/v1/measures"))
-        .header("content-type", "image/png")
-        .body("x")
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(r.status(), 415);
-    let r = app
-        .client
-        .post(app.url("/v1/fits"))
-        .body("{}")
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(r.status(), 415);
-    let v: serde_json::Value = r.json().await.unwrap();
+    let (s, _, _) = post_raw(&app, "/v1/measures", Some("image/png"), "x").await;
+    assert_eq!(s, 415);
+    let (s, _, v) = post_raw(&app, "/v1/fits", None, "{}").await;
+    assert_eq!(s, 415);
     assert_eq!(problem_type(&v), "missing-content-type");
 
     // Malformed JSON: 400 with the position.
-    let r = app
-        .client
-        .post(app.url("/v1/fits"))
-        .header("content-type", "application/json")
-        .body("{\"target\": [")
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(r.status(), 400);
-    let v: serde_json::Value = r.json().await.unwrap();
+    let (s, _, v) = post_raw(&app, "/v1/fits", Some("application/json"), "{\"target\": [").await;
+    assert_eq!(s, 400);
     assert_eq!(problem_type(&v), "malformed-json");
     assert_eq!(v["line"], 1);
 
@@ -213,13 +198,7 @@ async fn bad_inputs_get_their_status_and_problem_type() {
         ),
     ];
     for (body, kind) in bad_bodies {
-        let r = app
-            .client
-            .post(app.url("/v1/fits"))
-            .json(&body)
-            .send()
-            .await
-            .unwrap();
+        let r = app.post_json("/v1/fits", &body).await;
         assert_eq!(r.status(), 422, "{body}");
         let v: serde_json::Value = r.json().await.unwrap();
         assert_eq!(problem_type(&v), kind, "{body}: {v}");
@@ -284,13 +263,7 @@ async fn bad_inputs_get_their_status_and_problem_type() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn fits_from_reported_measures_and_from_a_csv_upload_succeed() {
     let app = TestApp::spawn(2).await;
-    let r = app
-        .client
-        .post(app.url("/v1/fits"))
-        .json(&quick_fit_body(1))
-        .send()
-        .await
-        .unwrap();
+    let r = app.post_json("/v1/fits", &quick_fit_body(1)).await;
     assert_eq!(r.status(), 202);
     let loc = r.headers()["location"].to_str().unwrap().to_string();
     assert!(r.headers().contains_key("retry-after"));
@@ -334,13 +307,7 @@ async fn fits_from_reported_measures_and_from_a_csv_upload_succeed() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn cancel_a_running_fit_and_stay_responsive() {
     let app = TestApp::spawn(1).await;
-    let r = app
-        .client
-        .post(app.url("/v1/fits"))
-        .json(&long_fit_body())
-        .send()
-        .await
-        .unwrap();
+    let r = app.post_json("/v1/fits", &long_fit_body()).await;
     assert_eq!(r.status(), 202);
     let v: serde_json::Value = r.json().await.unwrap();
     let id = v["id"].as_str().unwrap().to_string();
@@ -365,30 +332,14 @@ async fn cancel_a_running_fit_and_stay_responsive() {
         );
     }
     // A queued fit behind it cannot be deleted, but can be cancelled at once.
-    let r = app
-        .client
-        .post(app.url("/v1/fits"))
-        .json(&quick_fit_body(3))
-        .send()
-        .await
-        .unwrap();
+    let r = app.post_json("/v1/fits", &quick_fit_body(3)).await;
     let queued: serde_json::Value = r.json().await.unwrap();
     let qid = queued["id"].as_str().unwrap().to_string();
-    let r = app
-        .client
-        .delete(app.url(&format!("/v1/fits/{qid}")))
-        .send()
-        .await
-        .unwrap();
+    let r = app.delete(&format!("/v1/fits/{qid}")).await;
     assert_eq!(r.status(), 409);
 
     let t = Instant::now();
-    let r = app
-        .client
-        .post(app.url(&format!("/v1/fits/{id}/cancel")))
-        .send()
-        .await
-        .unwrap();
+    let r = app.post_empty(&format!("/v1/fits/{id}/cancel")).await;
     assert_eq!(r.status(), 200);
     let done = app.wait_finished(&id, Duration::from_secs(10)).await;
     assert_eq!(done["status"], "cancelled", "{done}");
@@ -399,22 +350,12 @@ async fn cancel_a_running_fit_and_stay_responsive() {
     );
     assert_eq!(done["result"]["stop_reason"], "cancelled");
     // Idempotent.
-    let r = app
-        .client
-        .post(app.url(&format!("/v1/fits/{id}/cancel")))
-        .send()
-        .await
-        .unwrap();
+    let r = app.post_empty(&format!("/v1/fits/{id}/cancel")).await;
     assert_eq!(r.status(), 200);
     let again: serde_json::Value = r.json().await.unwrap();
     assert_eq!(again["status"], "cancelled");
 
-    let r = app
-        .client
-        .post(app.url(&format!("/v1/fits/{qid}/cancel")))
-        .send()
-        .await
-        .unwrap();
+    let r = app.post_empty(&format!("/v1/fits/{qid}/cancel")).await;
     let v: serde_json::Value = r.json().await.unwrap();
     assert!(
         v["status"] == "cancelled" || v["status"] == "running" || v["status"] == "succeeded",
@@ -422,12 +363,7 @@ async fn cancel_a_running_fit_and_stay_responsive() {
     );
     let done = app.wait_finished(&qid, Duration::from_secs(30)).await;
     // Deleting a finished fit removes it.
-    let r = app
-        .client
-        .delete(app.url(&format!("/v1/fits/{qid}")))
-        .send()
-        .await
-        .unwrap();
+    let r = app.delete(&format!("/v1/fits/{qid}")).await;
     assert_eq!(r.status(), 204, "{done}");
     let (s, _) = app.get_json(&format!("/v1/fits/{qid}")).await;
     assert_eq!(s, 404);
@@ -508,13 +444,7 @@ async fn idempotency_and_pagination() {
 
     let mut ids = vec![a["id"].as_str().unwrap().to_string()];
     for seed in 10..14 {
-        let r = app
-            .client
-            .post(app.url("/v1/fits"))
-            .json(&quick_fit_body(seed))
-            .send()
-            .await
-            .unwrap();
+        let r = app.post_json("/v1/fits", &quick_fit_body(seed)).await;
         let v: serde_json::Value = r.json().await.unwrap();
         ids.push(v["id"].as_str().unwrap().to_string());
     }
@@ -560,13 +490,7 @@ async fn idempotency_and_pagination() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn events_stream_ends_with_the_final_state() {
     let app = TestApp::spawn(1).await;
-    let r = app
-        .client
-        .post(app.url("/v1/fits"))
-        .json(&quick_fit_body(4))
-        .send()
-        .await
-        .unwrap();
+    let r = app.post_json("/v1/fits", &quick_fit_body(4)).await;
     let v: serde_json::Value = r.json().await.unwrap();
     let id = v["id"].as_str().unwrap();
     let r = app
@@ -594,12 +518,11 @@ async fn events_stream_ends_with_the_final_state() {
 async fn simulations_presets_health_metrics_docs() {
     let app = TestApp::spawn(1).await;
     let r = app
-        .client
-        .post(app.url("/v1/simulations"))
-        .json(&serde_json::json!({"duration_s": 30.0, "seed": 2}))
-        .send()
-        .await
-        .unwrap();
+        .post_json(
+            "/v1/simulations",
+            &serde_json::json!({"duration_s": 30.0, "seed": 2}),
+        )
+        .await;
     assert_eq!(r.status(), 200);
     let v: serde_json::Value = r.json().await.unwrap();
     assert_eq!(v["cop_ap_mm"].as_array().unwrap().len(), 3000);
@@ -616,12 +539,8 @@ async fn simulations_presets_health_metrics_docs() {
     assert!(text.starts_with("time_s,cop_ap_mm,com_ap_mm\n"));
     assert_eq!(text.lines().count(), 1001);
     let r = app
-        .client
-        .post(app.url("/v1/simulations"))
-        .json(&serde_json::json!({"duration_s": 1e6}))
-        .send()
-        .await
-        .unwrap();
+        .post_json("/v1/simulations", &serde_json::json!({"duration_s": 1e6}))
+        .await;
     assert_eq!(r.status(), 422);
 
     let (s, v) = app.get_json("/v1/presets").await;
@@ -652,42 +571,20 @@ async fn simulations_presets_health_metrics_docs() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_full_queue_answers_503_and_keeps_what_it_accepted() {
     let app = TestApp::spawn_with(1, 1).await;
-    let r = app
-        .client
-        .post(app.url("/v1/fits"))
-        .json(&long_fit_body())
-        .send()
-        .await
-        .unwrap();
+    let r = app.post_json("/v1/fits", &long_fit_body()).await;
     let running: serde_json::Value = r.json().await.unwrap();
     let rid = running["id"].as_str().unwrap().to_string();
     app.wait_status(&rid, "running", Duration::from_secs(30))
         .await;
-    let r = app
-        .client
-        .post(app.url("/v1/fits"))
-        .json(&quick_fit_body(1))
-        .send()
-        .await
-        .unwrap();
+    let r = app.post_json("/v1/fits", &quick_fit_body(1)).await;
     assert_eq!(r.status(), 202);
     let queued: serde_json::Value = r.json().await.unwrap();
-    let r = app
-        .client
-        .post(app.url("/v1/fits"))
-        .json(&quick_fit_body(2))
-        .send()
-        .await
-        .unwrap();
+    let r = app.post_json("/v1/fits", &quick_fit_body(2)).await;
     assert_eq!(r.status(), 503);
     assert!(r.headers().contains_key("retry-after"));
     let v: serde_json::Value = r.json().await.unwrap();
     assert_eq!(problem_type(&v), "queue-full");
-    app.client
-        .post(app.url(&format!("/v1/fits/{rid}/cancel")))
-        .send()
-        .await
-        .unwrap();
+    app.post_empty(&format!("/v1/fits/{rid}/cancel")).await;
     let done = app
         .wait_finished(queued["id"].as_str().unwrap(), Duration::from_secs(60))
         .await;
