@@ -10,6 +10,16 @@ fn percentile(sorted: &[f64], q: f64) -> f64 {
     sorted[i.min(sorted.len() - 1)]
 }
 
+fn report(what: &str, lat: &[f64]) {
+    println!(
+        "{what} at 200/s, 10 s: p50 {:.2} ms, p99 {:.2} ms, max {:.2} ms ({} requests)",
+        percentile(lat, 0.5),
+        percentile(lat, 0.99),
+        lat[lat.len() - 1],
+        lat.len()
+    );
+}
+
 /// Open-loop load: one request every 1/rate s for `secs`, latencies in ms.
 async fn load<F, Fut>(rate: f64, secs: f64, make: F) -> Vec<f64>
 where
@@ -137,13 +147,7 @@ async fn main() {
         }
     })
     .await;
-    println!(
-        "GET /v1/fits/{{id}} at 200/s, 10 s: p50 {:.2} ms, p99 {:.2} ms, max {:.2} ms ({} requests)",
-        percentile(&get, 0.5),
-        percentile(&get, 0.99),
-        get[get.len() - 1],
-        get.len()
-    );
+    report("GET /v1/fits/{id}", &get);
     let post = load(200.0, 10.0, || {
         let c = client.clone();
         let url = format!("{base}/v1/measures");
@@ -159,13 +163,7 @@ async fn main() {
         }
     })
     .await;
-    println!(
-        "POST /v1/measures (60-s recording) at 200/s, 10 s: p50 {:.2} ms, p99 {:.2} ms, max {:.2} ms ({} requests)",
-        percentile(&post, 0.5),
-        percentile(&post, 0.99),
-        post[post.len() - 1],
-        post.len()
-    );
+    report("POST /v1/measures (60-s recording)", &post);
     for id in &busy {
         client
             .post(format!("{base}/v1/fits/{id}/cancel"))

@@ -12,8 +12,7 @@ use crate::jobs::{DeleteOutcome, FitRecord, FitStatus, InsertOutcome, JobSpec, N
 use crate::measures::{ProtocolKind, compute_measures_trials};
 use crate::model::{SimConfig, simulate};
 use axum::Json;
-use axum::body::Bytes;
-use axum::extract::{FromRequest, Multipart, Path, RawQuery, Request, State};
+use axum::extract::{Path, RawQuery, Request, State};
 use axum::http::{HeaderMap, HeaderValue, StatusCode, header};
 use axum::response::sse::{Event, KeepAlive, Sse};
 use axum::response::{IntoResponse, Response};
@@ -126,9 +125,7 @@ async fn parse_fit_request(state: &AppState, req: Request) -> Result<Accepted, P
     let raw_query = req.uri().query().unwrap_or("").to_string();
     match kind {
         BodyKind::Json => {
-            let body = Bytes::from_request(req, state)
-                .await
-                .map_err(|e| input::body_error(e.status(), e.body_text()))?;
+            let body = input::bytes(req, state).await?;
             let fingerprint = input::fingerprint("json", &raw_query, &body);
             let r: FitRequest = input::json(&body, "the request body")?;
             let target = r.target;
@@ -153,9 +150,7 @@ async fn parse_fit_request(state: &AppState, req: Request) -> Result<Accepted, P
         }
         BodyKind::Csv => {
             let q: FitQuery = input::query(Some(&raw_query))?;
-            let body = Bytes::from_request(req, state)
-                .await
-                .map_err(|e| input::body_error(e.status(), e.body_text()))?;
+            let body = input::bytes(req, state).await?;
             let fingerprint = input::fingerprint("csv", &raw_query, &body);
             let text = input::utf8(&body, "the recording")?;
             let ro = RecordingOptions {
@@ -195,10 +190,7 @@ async fn parse_fit_request(state: &AppState, req: Request) -> Result<Accepted, P
             })
         }
         BodyKind::Multipart => {
-            let mp = Multipart::from_request(req, state)
-                .await
-                .map_err(|e| input::body_error(e.status(), e.body_text()))?;
-            let up = input::multipart(mp).await?;
+            let up = input::multipart(req, state).await?;
             let mut canonical: Vec<u8> = Vec::new();
             for (_, t) in &up.recordings {
                 canonical.extend_from_slice(t.as_bytes());

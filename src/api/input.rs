@@ -9,7 +9,7 @@ use crate::measures::{MeasureName, Protocol, ProtocolKind};
 use crate::model::ParamName;
 use crate::recording::{ReadOptions, Recording, read_recording};
 use axum::body::Bytes;
-use axum::extract::multipart::Multipart;
+use axum::extract::{FromRequest, Multipart, Request};
 use axum::http::{HeaderMap, StatusCode, header};
 use sha2::{Digest, Sha256};
 
@@ -120,8 +120,18 @@ pub struct Upload {
     pub options: Option<Bytes>,
 }
 
+/// Reads the whole body (within the body limit).
+pub async fn bytes<S: Send + Sync>(req: Request, state: &S) -> Result<Bytes, Problem> {
+    Bytes::from_request(req, state)
+        .await
+        .map_err(|e| body_error(e.status(), e.body_text()))
+}
+
 /// Collects a multipart upload (parts `recording`, repeatable, and `options`).
-pub async fn multipart(mut mp: Multipart) -> Result<Upload, Problem> {
+pub async fn multipart<S: Send + Sync>(req: Request, state: &S) -> Result<Upload, Problem> {
+    let mut mp = Multipart::from_request(req, state)
+        .await
+        .map_err(|e| body_error(e.status(), e.body_text()))?;
     let mut up = Upload {
         recordings: Vec::new(),
         options: None,

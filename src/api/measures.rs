@@ -6,8 +6,7 @@ use super::input::{self, BodyKind};
 use super::problem::Problem;
 use crate::measures::{ProtocolKind, compute_measures_trials};
 use axum::Json;
-use axum::body::Bytes;
-use axum::extract::{FromRequest, Multipart, Request, State};
+use axum::extract::{Request, State};
 
 /// Compute the measures of a recording.
 #[utoipa::path(
@@ -31,9 +30,7 @@ pub async fn post_measures(
     let (trials, opts) = match kind {
         BodyKind::Csv => {
             let opts: RecordingOptions = input::query(req.uri().query())?;
-            let body = Bytes::from_request(req, &state)
-                .await
-                .map_err(|e| input::body_error(e.status(), e.body_text()))?;
+            let body = input::bytes(req, &state).await?;
             (
                 vec![(
                     "recording".to_string(),
@@ -43,10 +40,7 @@ pub async fn post_measures(
             )
         }
         BodyKind::Multipart => {
-            let mp = Multipart::from_request(req, &state)
-                .await
-                .map_err(|e| input::body_error(e.status(), e.body_text()))?;
-            let up = input::multipart(mp).await?;
+            let up = input::multipart(req, &state).await?;
             let opts = match &up.options {
                 Some(b) => input::json(b, "part 'options'")?,
                 None => RecordingOptions::default(),
