@@ -1,5 +1,6 @@
 //! `/v1/fits`: queue, read, list, cancel, delete and follow fits.
 
+use super::auth::Caller;
 use super::dto::{FitList, FitQuery, FitRequest, FitResource, ListQuery, RecordingUpload};
 use super::input::ProblemQuery;
 use super::problem::Problem;
@@ -77,12 +78,14 @@ fn location(id: &str) -> HeaderValue {
 )]
 pub async fn create_fit(
     State(state): State<AppState>,
+    caller: Caller,
     IdempotencyKey(key): IdempotencyKey,
     submission: FitSubmission,
 ) -> Result<Response, Problem> {
     let acc = submission;
     let new = NewFit {
         id: uuid::Uuid::new_v4().to_string(),
+        lab: caller.owner(),
         spec: serde_json::to_string(&acc.spec).map_err(|e| Problem::internal(e.to_string()))?,
         summary: acc.summary,
         idempotency_key: key,
@@ -138,9 +141,15 @@ pub async fn create_fit(
 )]
 pub async fn get_fit(
     State(state): State<AppState>,
+    caller: Caller,
     FitId(id): FitId,
 ) -> Result<Json<FitResource>, Problem> {
-    match state.store.get(&id).await.map_err(Problem::storage)? {
+    match state
+        .store
+        .get(&id, caller.scope())
+        .await
+        .map_err(Problem::storage)?
+    {
         Some(r) => Ok(Json(resource(&r, true))),
         None => Err(Problem::not_found("fit", &id)),
     }
@@ -168,6 +177,7 @@ fn decode_token(t: &str) -> Option<i64> {
 )]
 pub async fn list_fits(
     State(state): State<AppState>,
+    caller: Caller,
     headers: axum::http::HeaderMap,
     ProblemQuery(q): ProblemQuery<ListQuery>,
 ) -> Result<Response, Problem> {
@@ -220,7 +230,7 @@ pub async fn list_fits(
     };
     let mut rows = state
         .store
-        .list(status, before, size + 1)
+        .list(caller.scope(), status, before, size + 1)
         .await
         .map_err(Problem::storage)?;
     let next = if rows.len() as i64 > size {
@@ -310,11 +320,12 @@ fn results_table(rows: &[FitRecord]) -> Result<String, Problem> {
 )]
 pub async fn cancel_fit(
     State(state): State<AppState>,
+    caller: Caller,
     FitId(id): FitId,
 ) -> Result<Json<FitResource>, Problem> {
     let rec = state
         .store
-        .request_cancel(&id)
+        .request_cancel(&id, caller.scope())
         .await
         .map_err(Problem::storage)?;
     match rec {
@@ -338,9 +349,15 @@ pub async fn cancel_fit(
 )]
 pub async fn delete_fit(
     State(state): State<AppState>,
+    caller: Caller,
     FitId(id): FitId,
 ) -> Result<StatusCode, Problem> {
-    match state.store.delete(&id).await.map_err(Problem::storage)? {
+    match state
+        .store
+        .delete(&id, caller.scope())
+        .await
+        .map_err(Problem::storage)?
+    {
         DeleteOutcome::Deleted => Ok(StatusCode::NO_CONTENT),
         DeleteOutcome::NotFound => Err(Problem::not_found("fit", &id)),
         DeleteOutcome::NotFinished(s) => Err(Problem::new(
@@ -366,11 +383,12 @@ pub async fn delete_fit(
 )]
 pub async fn fit_events(
     State(state): State<AppState>,
+    caller: Caller,
     FitId(id): FitId,
 ) -> Result<Sse<impl Stream<Item = Result<Event, Infallible>>>, Problem> {
     if state
         .store
-        .get(&id)
+        .get(&id, caller.scope())
         .await
         .map_err(Problem::storage)?
         .is_none()
@@ -400,7 +418,8 @@ pub async fn fit_events(
                 tokio::time::sleep(Duration::from_millis(500)).await;
             }
             s.first = false;
-            let rec = match s.state.store.get(&s.id).await {
+            // The fit was checked to be the caller's; ids are never reused.
+            let rec = match s.state.store.get(&s.id, None).await {
                 Ok(Some(r)) => r,
                 Ok(None) => {
                     s.done = true;
@@ -439,11 +458,12 @@ pub async fn fit_events(
 )]
 pub async fn fit_report(
     State(state): State<AppState>,
+    caller: Caller,
     FitId(id): FitId,
 ) -> Result<Response, Problem> {
     let rec = state
         .store
-        .get(&id)
+        .get(&id, caller.scope())
         .await
         .map_err(Problem::storage)?
         .ok_or_else(|| Problem::not_found("fit", &id))?;

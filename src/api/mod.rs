@@ -6,6 +6,7 @@
 // boxing it would only add an allocation on the error path.
 #![allow(clippy::result_large_err)]
 
+mod auth;
 mod dto;
 mod expected;
 mod fits;
@@ -17,11 +18,12 @@ mod problem;
 mod simulations;
 mod submission;
 
+pub use auth::{AccessControl, ApiKeys, Caller, KeyFileError};
 pub use dto::*;
 pub use openapi::{ApiDoc, openapi, openapi_json};
 pub use problem::Problem;
 
-use crate::jobs::{FitStore, SqliteStore, WorkerPool, WorkerSettings};
+use crate::jobs::{FitStore, RetentionPolicy, WorkerPool, WorkerSettings};
 use axum::Router;
 use axum::extract::DefaultBodyLimit;
 use axum::http::StatusCode;
@@ -77,6 +79,8 @@ pub struct AppState {
     pub limits: Limits,
     /// Origins allowed cross-origin requests (`--cors-origin`; none by default).
     pub cors_origins: Vec<axum::http::HeaderValue>,
+    /// API keys and the open paths.
+    pub access: Arc<AccessControl>,
 }
 
 /// The process-wide Prometheus recorder (installed once).
@@ -205,6 +209,7 @@ pub(crate) fn routes() -> OpenApiRouter<AppState> {
 pub fn router(state: AppState) -> Router {
     let limits = state.limits;
     let cors = cors_layer(&state.cors_origins);
+    let access = Arc::clone(&state.access);
     let (api, doc) = routes().split_for_parts();
     let doc = Arc::new(doc);
     let api = api
@@ -226,6 +231,11 @@ pub fn router(state: AppState) -> Router {
         .layer(axum::middleware::from_fn_with_state(
             limits,
             refuse_oversized,
+        ))
+        // Outside the size check: a caller without a key learns nothing else.
+        .layer(axum::middleware::from_fn_with_state(
+            access,
+            auth::authenticate,
         ));
     let app = match cors {
         Some(layer) => app.layer(layer),
@@ -250,6 +260,7 @@ fn cors_layer(origins: &[axum::http::HeaderValue]) -> Option<tower_http::cors::C
             .allow_methods([Method::GET, Method::POST, Method::DELETE])
             .allow_headers([
                 header::CONTENT_TYPE,
+                header::AUTHORIZATION,
                 header::HeaderName::from_static("idempotency-key"),
             ])
             .expose_headers([header::LOCATION, header::RETRY_AFTER])
@@ -259,24 +270,68 @@ fn cors_layer(origins: &[axum::http::HeaderValue]) -> Option<tower_http::cors::C
 /// Server settings.
 #[derive(Debug, Clone)]
 pub struct ServeConfig {
+    /// `sqlite://PATH` (embedded, one process) or `postgres://…` (shared by instances).
     pub database_url: String,
     pub workers: usize,
     pub limits: Limits,
     /// Origins allowed cross-origin requests (none by default).
     pub cors_origins: Vec<axum::http::HeaderValue>,
+    /// API keys (none: open) and whether `/metrics` is open.
+    pub access: AccessControl,
+    /// Delete finished fits this long after they finished (none: keep them).
+    pub retention: Option<RetentionPolicy>,
 }
 
-/// Opens the store, re-queues what a crash left running, starts the workers.
+impl ServeConfig {
+    /// Settings with the defaults: no keys, no CORS, no retention.
+    pub fn new(database_url: impl Into<String>, workers: usize) -> Self {
+        ServeConfig {
+            database_url: database_url.into(),
+            workers,
+            limits: Limits::default(),
+            cors_origins: Vec::new(),
+            access: AccessControl::default(),
+            retention: None,
+        }
+    }
+}
+
+/// The database URL with any password replaced, for logs and messages.
+pub fn redact_database_url(url: &str) -> String {
+    match url.split_once("://") {
+        Some((scheme, rest)) => match rest.rsplit_once('@') {
+            Some((userinfo, host)) => {
+                let user = userinfo.split(':').next().unwrap_or("");
+                if userinfo.contains(':') {
+                    format!("{scheme}://{user}:***@{host}")
+                } else {
+                    url.to_string()
+                }
+            }
+            None => url.to_string(),
+        },
+        None => url.to_string(),
+    }
+}
+
+/// Opens the store, re-queues what a crash left running, starts the workers
+/// (and the retention sweep, if any).
 pub async fn start(
     cfg: &ServeConfig,
 ) -> Result<(AppState, tokio::task::JoinHandle<()>), crate::jobs::StoreError> {
-    let store = Arc::new(SqliteStore::open(&cfg.database_url).await?);
-    let requeued = store.requeue_abandoned(true).await?;
+    let store = crate::jobs::open(&cfg.database_url).await?;
+    let requeued = store.recover_at_start().await?;
     if requeued > 0 {
         tracing::warn!(
             requeued,
-            "fits left running by an earlier process were queued again"
+            "fits left running by an instance that stopped were queued again"
         );
+    }
+    if let Some(policy) = cfg.retention {
+        tokio::spawn(crate::jobs::keep_deleting_expired(
+            Arc::clone(&store),
+            policy,
+        ));
     }
     let pool = WorkerPool::new(
         store.clone(),
@@ -293,6 +348,7 @@ pub async fn start(
         metrics: prometheus(),
         limits: cfg.limits,
         cors_origins: cfg.cors_origins.clone(),
+        access: Arc::new(cfg.access.clone()),
     };
     Ok((state, dispatcher))
 }

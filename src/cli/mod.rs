@@ -56,7 +56,9 @@ pub struct ServeArgs {
     /// Address to listen on.
     #[arg(long, default_value = "127.0.0.1:8080")]
     pub addr: String,
-    /// Database: `sqlite://PATH` (created if missing).
+    /// Database: `sqlite://PATH` (embedded, created if missing; one
+    /// process) or `postgres://USER:PASSWORD@HOST:PORT/DB` (shared by several
+    /// instances behind a load balancer).
     #[arg(
         long,
         env = "SWAYFIT_DATABASE_URL",
@@ -73,6 +75,23 @@ pub struct ServeArgs {
     /// Most queued fits before new ones get 503.
     #[arg(long, default_value_t = swayfit::api::Limits::default().max_queue)]
     pub max_queue: i64,
+    /// API keys, one `LABEL TOKEN` per line: requests then need
+    /// `Authorization: Bearer TOKEN` and see only their label's fits.
+    /// Without it the service is open to anyone who reaches the port.
+    #[arg(long, env = "SWAYFIT_API_KEY_FILE")]
+    pub api_key_file: Option<std::path::PathBuf>,
+    /// Serve `/metrics` without a key (counts only; for a scraper on a private network).
+    #[arg(long, env = "SWAYFIT_PUBLIC_METRICS")]
+    pub public_metrics: bool,
+    /// Delete finished fits (their recordings, results and reports) this many
+    /// days after they finished; fractions allowed. Default: keep them.
+    #[arg(long, env = "SWAYFIT_RETENTION_DAYS")]
+    pub retention_days: Option<f64>,
+    /// Lease on a running fit, s: an instance that dies loses its fits to
+    /// the others this long after its last heartbeat (one a second).
+    #[arg(long, env = "SWAYFIT_LEASE_SECONDS", default_value_t = swayfit::api::Limits::default().lease_s,
+          value_parser = clap::value_parser!(i64).range(3..=3600))]
+    pub lease_seconds: i64,
 }
 
 #[derive(Debug, Args)]
@@ -507,14 +526,40 @@ fn run_serve(a: ServeArgs) -> Result<()> {
         .enable_all()
         .build()
         .context("cannot start the runtime")?;
+    let keys = a
+        .api_key_file
+        .as_deref()
+        .map(swayfit::api::ApiKeys::load)
+        .transpose()?;
+    let retention = a
+        .retention_days
+        .map(swayfit::jobs::RetentionPolicy::from_days)
+        .transpose()
+        .context("--retention-days")?;
+    let database = swayfit::api::redact_database_url(&a.database_url);
     rt.block_on(async move {
+        match &keys {
+            Some(k) => tracing::info!(labs = ?k.labs(), "API keys required"),
+            None => tracing::warn!(
+                "no --api-key-file: the service is open, anyone who reaches the port reads every fit"
+            ),
+        }
+        if let Some(r) = &retention {
+            tracing::info!(days = r.keep().as_secs_f64() / 86_400.0, "finished fits are deleted after their retention");
+        }
         let cfg = swayfit::api::ServeConfig {
             database_url: a.database_url.clone(),
             workers,
             limits: swayfit::api::Limits {
                 max_queue: a.max_queue,
+                lease_s: a.lease_seconds,
                 ..swayfit::api::Limits::default()
             },
+            access: swayfit::api::AccessControl {
+                keys,
+                public_metrics: a.public_metrics,
+            },
+            retention,
             cors_origins: a
                 .cors_origin
                 .iter()
@@ -526,12 +571,12 @@ fn run_serve(a: ServeArgs) -> Result<()> {
         };
         let (state, _dispatcher) = swayfit::api::start(&cfg)
             .await
-            .with_context(|| format!("cannot open the database {}", a.database_url))?;
+            .with_context(|| format!("cannot open the database {database}"))?;
         let listener = tokio::net::TcpListener::bind(&a.addr)
             .await
             .with_context(|| format!("cannot listen on {}", a.addr))?;
         let local = listener.local_addr()?;
-        tracing::info!(addr = %local, workers, database = %a.database_url, "swayfit listening");
+        tracing::info!(addr = %local, workers, database = %database, "swayfit listening");
         // Scripts (and tests) read the bound address from stdout.
         println!("listening on http://{local}");
         swayfit::api::serve(listener, state, shutdown_signal()).await?;

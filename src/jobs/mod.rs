@@ -1,15 +1,22 @@
 //! Background fits: the job specification, the durable store (a `fits` table
-//! that is both the API resource and the queue, claimed with a lease) and the
-//! bounded worker pool that runs fits on blocking threads.
+//! that is both the API resource and the queue, claimed with a lease), the
+//! bounded worker pool that runs fits on blocking threads, and the retention
+//! sweep that deletes finished fits after a set time.
 
+mod postgres;
 mod record;
+mod retention;
 mod spec;
 mod sqlite;
 mod store;
 mod worker;
 
+pub use postgres::PostgresStore;
 pub use record::{FitFailure, FitProgress};
+pub use retention::{RetentionError, RetentionPolicy, keep_deleting_expired};
 pub use spec::JobSpec;
 pub use sqlite::SqliteStore;
-pub use store::{DeleteOutcome, FitRecord, FitStatus, FitStore, InsertOutcome, NewFit, StoreError};
+pub use store::{
+    DeleteOutcome, FitRecord, FitStatus, FitStore, InsertOutcome, NewFit, StoreError, open,
+};
 pub use worker::{WorkerPool, WorkerSettings};

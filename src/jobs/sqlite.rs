@@ -1,8 +1,10 @@
-//! The SQLite store (the embedded default): one `fits` table, WAL journal.
+//! The SQLite store (the embedded default): one `fits` table, WAL journal,
+//! one process (two processes on one file are not supported: use PostgreSQL).
 
 use super::record::{FitFailure, FitProgress};
 use super::store::{
     DeleteOutcome, FitRecord, FitStatus, FitStore, InsertOutcome, NewFit, StoreError, StoreResult,
+    rfc3339,
 };
 use futures_util::FutureExt;
 use futures_util::future::BoxFuture;
@@ -18,10 +20,10 @@ use std::time::Duration;
 /// Schema changes, applied in order at open (`migrations/sqlite/*.sql`).
 static MIGRATOR: sqlx::migrate::Migrator = sqlx::migrate!("./migrations/sqlite");
 
-const COLUMNS: &str = "seq, id, status, created_at, started_at, finished_at, spec, summary, progress, result, error, cancel_requested, attempts";
+const COLUMNS: &str = "seq, id, lab, status, created_at, started_at, finished_at, spec, summary, progress, result, error, cancel_requested, attempts";
 
 fn now_rfc3339() -> String {
-    chrono::Utc::now().to_rfc3339_opts(chrono::SecondsFormat::Millis, true)
+    rfc3339(chrono::Utc::now())
 }
 
 fn now_unix() -> i64 {
@@ -53,6 +55,7 @@ fn record(row: &SqliteRow) -> StoreResult<FitRecord> {
         error: json_col(row, "error")?,
         cancel_requested: row.try_get::<i64, _>("cancel_requested")? != 0,
         attempts: row.try_get("attempts")?,
+        lab: row.try_get("lab")?,
     })
 }
 
@@ -87,11 +90,12 @@ impl SqliteStore {
         Ok(SqliteStore { pool })
     }
 
-    async fn get_inner(&self, id: &str) -> StoreResult<Option<FitRecord>> {
+    async fn get_inner(&self, id: &str, lab: Option<&str>) -> StoreResult<Option<FitRecord>> {
         let row = sqlx::query(sqlx::AssertSqlSafe(format!(
-            "SELECT {COLUMNS} FROM fits WHERE id = ?"
+            "SELECT {COLUMNS} FROM fits WHERE id = ?1 AND (?2 IS NULL OR lab = ?2)"
         )))
         .bind(id)
+        .bind(lab)
         .fetch_optional(&self.pool)
         .await?;
         row.as_ref().map(record).transpose()
@@ -100,8 +104,9 @@ impl SqliteStore {
     async fn insert_inner(&self, new: NewFit, max_queued: i64) -> StoreResult<InsertOutcome> {
         if let Some(key) = &new.idempotency_key {
             let existing = sqlx::query(sqlx::AssertSqlSafe(format!(
-                "SELECT {COLUMNS}, request_hash FROM fits WHERE idempotency_key = ?"
+                "SELECT {COLUMNS}, request_hash FROM fits WHERE lab = ? AND idempotency_key = ?"
             )))
+            .bind(&new.lab)
             .bind(key)
             .fetch_optional(&self.pool)
             .await?;
@@ -123,10 +128,11 @@ impl SqliteStore {
             return Ok(InsertOutcome::QueueFull { queued });
         }
         let res = sqlx::query(
-            "INSERT INTO fits (id, status, created_at, spec, summary, idempotency_key, request_hash)
-             VALUES (?, 'queued', ?, ?, ?, ?, ?)",
+            "INSERT INTO fits (id, lab, status, created_at, spec, summary, idempotency_key, request_hash)
+             VALUES (?, ?, 'queued', ?, ?, ?, ?, ?)",
         )
         .bind(&new.id)
+        .bind(&new.lab)
         .bind(now_rfc3339())
         .bind(&new.spec)
         .bind(Json(&new.summary))
@@ -145,7 +151,7 @@ impl SqliteStore {
             Err(e) => return Err(e.into()),
         }
         let rec = self
-            .get_inner(&new.id)
+            .get_inner(&new.id, None)
             .await?
             .ok_or_else(|| StoreError("inserted fit not found".into()))?;
         Ok(InsertOutcome::Created(rec))
@@ -157,23 +163,30 @@ impl FitStore for SqliteStore {
         self.insert_inner(new, max_queued).boxed()
     }
 
-    fn get<'a>(&'a self, id: &'a str) -> BoxFuture<'a, StoreResult<Option<FitRecord>>> {
-        self.get_inner(id).boxed()
+    fn get<'a>(
+        &'a self,
+        id: &'a str,
+        lab: Option<&'a str>,
+    ) -> BoxFuture<'a, StoreResult<Option<FitRecord>>> {
+        self.get_inner(id, lab).boxed()
     }
 
-    fn list(
-        &self,
+    fn list<'a>(
+        &'a self,
+        lab: Option<&'a str>,
         status: Option<FitStatus>,
         before: Option<i64>,
         limit: i64,
-    ) -> BoxFuture<'_, StoreResult<Vec<FitRecord>>> {
+    ) -> BoxFuture<'a, StoreResult<Vec<FitRecord>>> {
         async move {
             let rows = sqlx::query(sqlx::AssertSqlSafe(format!(
-                "SELECT {COLUMNS} FROM fits WHERE (?1 IS NULL OR status = ?1) AND seq < ?2 ORDER BY seq DESC LIMIT ?3"
+                "SELECT {COLUMNS} FROM fits WHERE (?4 IS NULL OR lab = ?4) AND (?1 IS NULL OR status = ?1)
+                 AND seq < ?2 ORDER BY seq DESC LIMIT ?3"
             )))
             .bind(status.map(|s| s.as_str()))
             .bind(before.unwrap_or(i64::MAX))
             .bind(limit)
+            .bind(lab)
             .fetch_all(&self.pool)
             .await?;
             rows.iter().map(record).collect()
@@ -190,12 +203,15 @@ impl FitStore for SqliteStore {
             let row = sqlx::query(sqlx::AssertSqlSafe(format!(
                 "UPDATE fits SET status = 'running', started_at = COALESCE(started_at, ?1), lease_owner = ?2,
                         lease_expires_at = ?3, attempts = attempts + 1
-                 WHERE seq = (SELECT seq FROM fits WHERE status = 'queued' ORDER BY seq LIMIT 1)
+                 WHERE seq = (SELECT seq FROM fits
+                              WHERE status = 'queued' OR (status = 'running' AND lease_expires_at < ?4)
+                              ORDER BY seq LIMIT 1)
                  RETURNING {COLUMNS}"
             )))
             .bind(now_rfc3339())
             .bind(owner)
             .bind(now_unix() + lease_s)
+            .bind(now_unix())
             .fetch_optional(&self.pool)
             .await?;
             row.as_ref().map(record).transpose()
@@ -238,12 +254,12 @@ impl FitStore for SqliteStore {
         status: FitStatus,
         result: Option<serde_json::Value>,
         error: Option<FitFailure>,
-    ) -> BoxFuture<'a, StoreResult<()>> {
+    ) -> BoxFuture<'a, StoreResult<bool>> {
         async move {
-            sqlx::query(
+            let res = sqlx::query(
                 "UPDATE fits SET status = ?1, finished_at = ?2, result = ?3, error = ?4,
                         lease_owner = NULL, lease_expires_at = NULL
-                 WHERE id = ?5 AND lease_owner = ?6",
+                 WHERE id = ?5 AND lease_owner = ?6 AND status = 'running'",
             )
             .bind(status.as_str())
             .bind(now_rfc3339())
@@ -253,7 +269,7 @@ impl FitStore for SqliteStore {
             .bind(owner)
             .execute(&self.pool)
             .await?;
-            Ok(())
+            Ok(res.rows_affected() == 1)
         }
         .boxed()
     }
@@ -273,35 +289,46 @@ impl FitStore for SqliteStore {
         .boxed()
     }
 
-    fn request_cancel<'a>(&'a self, id: &'a str) -> BoxFuture<'a, StoreResult<Option<FitRecord>>> {
+    fn request_cancel<'a>(
+        &'a self,
+        id: &'a str,
+        lab: Option<&'a str>,
+    ) -> BoxFuture<'a, StoreResult<Option<FitRecord>>> {
         async move {
             sqlx::query(
                 "UPDATE fits SET status = CASE WHEN status = 'queued' THEN 'cancelled' ELSE status END,
                         finished_at = CASE WHEN status = 'queued' THEN ?1 ELSE finished_at END,
                         cancel_requested = CASE WHEN status IN ('queued', 'running') THEN 1 ELSE cancel_requested END
-                 WHERE id = ?2",
+                 WHERE id = ?2 AND (?3 IS NULL OR lab = ?3)",
             )
             .bind(now_rfc3339())
             .bind(id)
+            .bind(lab)
             .execute(&self.pool)
             .await?;
-            self.get_inner(id).await
+            self.get_inner(id, lab).await
         }
         .boxed()
     }
 
-    fn delete<'a>(&'a self, id: &'a str) -> BoxFuture<'a, StoreResult<DeleteOutcome>> {
+    fn delete<'a>(
+        &'a self,
+        id: &'a str,
+        lab: Option<&'a str>,
+    ) -> BoxFuture<'a, StoreResult<DeleteOutcome>> {
         async move {
             let res = sqlx::query(
-                "DELETE FROM fits WHERE id = ? AND status IN ('succeeded', 'failed', 'cancelled')",
+                "DELETE FROM fits WHERE id = ?1 AND (?2 IS NULL OR lab = ?2)
+                 AND status IN ('succeeded', 'failed', 'cancelled')",
             )
             .bind(id)
+            .bind(lab)
             .execute(&self.pool)
             .await?;
             if res.rows_affected() > 0 {
                 return Ok(DeleteOutcome::Deleted);
             }
-            Ok(match self.get_inner(id).await? {
+            Ok(match self.get_inner(id, lab).await? {
                 None => DeleteOutcome::NotFound,
                 Some(r) => DeleteOutcome::NotFinished(r.status),
             })
@@ -317,6 +344,27 @@ impl FitStore for SqliteStore {
             )
             .bind(all)
             .bind(now_unix())
+            .execute(&self.pool)
+            .await?;
+            Ok(res.rows_affected())
+        }
+        .boxed()
+    }
+
+    fn recover_at_start(&self) -> BoxFuture<'_, StoreResult<u64>> {
+        self.requeue_abandoned(true)
+    }
+
+    fn delete_finished_before(
+        &self,
+        cutoff: chrono::DateTime<chrono::Utc>,
+    ) -> BoxFuture<'_, StoreResult<u64>> {
+        async move {
+            // finished_at is RFC 3339 in UTC with milliseconds: it sorts as text.
+            let res = sqlx::query(
+                "DELETE FROM fits WHERE status IN ('succeeded', 'failed', 'cancelled') AND finished_at < ?1",
+            )
+            .bind(rfc3339(cutoff))
             .execute(&self.pool)
             .await?;
             Ok(res.rows_affected())
@@ -384,14 +432,15 @@ mod tests {
             pool.close().await;
         }
         let store = SqliteStore::open(&url).await.unwrap();
-        let rec = store.get("old-1").await.unwrap().unwrap();
+        let rec = store.get("old-1", None).await.unwrap().unwrap();
+        assert_eq!(rec.lab, "");
         assert_eq!(rec.status, FitStatus::Failed);
         assert_eq!(rec.progress.unwrap().iteration, 7);
         assert_eq!(rec.error.unwrap().title, "the fit could not run");
         assert_eq!(rec.summary["source"], "measures");
         // Opening again applies nothing new and keeps the row.
         let again = SqliteStore::open(&url).await.unwrap();
-        assert!(again.get("old-1").await.unwrap().is_some());
+        assert!(again.get("old-1", None).await.unwrap().is_some());
         let applied: i64 = sqlx::query("SELECT COUNT(*) FROM _sqlx_migrations")
             .fetch_one(&again.pool)
             .await

@@ -1,6 +1,10 @@
-//! The store behind the queue. Handlers and workers see only this trait, so a
-//! Postgres backend (several worker processes claiming with
-//! `FOR UPDATE SKIP LOCKED` and leases) can replace SQLite without touching them.
+//! The store behind the queue. Handlers and workers see only this trait:
+//! SQLite for one embedded process, PostgreSQL for several instances that
+//! claim with `FOR UPDATE SKIP LOCKED` and leases ([`open`] picks by URL).
+//!
+//! Every read or change a request makes names the lab it may touch
+//! (`lab: Some(label)`, the label of its API key) or `None` (a service
+//! without keys, and the workers): a fit of another lab is "not found".
 
 use super::record::{FitFailure, FitProgress};
 use futures_util::future::BoxFuture;
@@ -70,13 +74,18 @@ pub struct FitRecord {
     pub result: Option<serde_json::Value>,
     pub error: Option<FitFailure>,
     pub cancel_requested: bool,
+    /// Times a worker claimed it (more than 1 after an instance died or stopped).
     pub attempts: i64,
+    /// The label of the API key that created it ('' without keys).
+    pub lab: String,
 }
 
 /// A fit to insert.
 #[derive(Debug, Clone)]
 pub struct NewFit {
     pub id: String,
+    /// The creating key's label ('' without keys); scopes the idempotency key too.
+    pub lab: String,
     pub spec: String,
     pub summary: serde_json::Value,
     pub idempotency_key: Option<String>,
@@ -119,19 +128,41 @@ impl From<sqlx::Error> for StoreError {
 
 pub type StoreResult<T> = Result<T, StoreError>;
 
+/// A timestamp as the API shows it (RFC 3339, UTC, milliseconds).
+pub(crate) fn rfc3339(t: chrono::DateTime<chrono::Utc>) -> String {
+    t.to_rfc3339_opts(chrono::SecondsFormat::Millis, true)
+}
+
+/// Opens the store a database URL names: `postgres://…` (or `postgresql://…`)
+/// for PostgreSQL, anything else as SQLite (`sqlite://PATH`, a plain path).
+pub async fn open(url: &str) -> StoreResult<std::sync::Arc<dyn FitStore>> {
+    if url.starts_with("postgres://") || url.starts_with("postgresql://") {
+        Ok(std::sync::Arc::new(super::PostgresStore::open(url).await?))
+    } else {
+        Ok(std::sync::Arc::new(super::SqliteStore::open(url).await?))
+    }
+}
+
 /// The durable queue and resource store.
 pub trait FitStore: Send + Sync + 'static {
-    /// Inserts a queued fit unless the key was seen or the queue is full.
+    /// Inserts a queued fit unless its lab used the key already or the queue is full.
     fn insert(&self, new: NewFit, max_queued: i64) -> BoxFuture<'_, StoreResult<InsertOutcome>>;
-    fn get<'a>(&'a self, id: &'a str) -> BoxFuture<'a, StoreResult<Option<FitRecord>>>;
-    /// Newest first, with `seq < before`, at most `limit`.
-    fn list(
-        &self,
+    /// The fit, if it exists and `lab` may see it.
+    fn get<'a>(
+        &'a self,
+        id: &'a str,
+        lab: Option<&'a str>,
+    ) -> BoxFuture<'a, StoreResult<Option<FitRecord>>>;
+    /// `lab`'s fits newest first, with `seq < before`, at most `limit`.
+    fn list<'a>(
+        &'a self,
+        lab: Option<&'a str>,
         status: Option<FitStatus>,
         before: Option<i64>,
         limit: i64,
-    ) -> BoxFuture<'_, StoreResult<Vec<FitRecord>>>;
-    /// Takes the oldest queued fit for `owner` with a lease of `lease_s` seconds.
+    ) -> BoxFuture<'a, StoreResult<Vec<FitRecord>>>;
+    /// Takes the oldest fit that is queued, or running on a lease that has
+    /// expired (its instance died), for `owner` with a lease of `lease_s` s.
     fn claim<'a>(
         &'a self,
         owner: &'a str,
@@ -145,7 +176,9 @@ pub trait FitStore: Send + Sync + 'static {
         progress: Option<&'a FitProgress>,
         lease_s: i64,
     ) -> BoxFuture<'a, StoreResult<bool>>;
-    /// Ends a fit with its status, result or error.
+    /// Ends a fit with its status, result or error, if `owner` still holds
+    /// its lease; false when it does not (another instance took the fit over,
+    /// and only that one's outcome counts).
     fn finish<'a>(
         &'a self,
         id: &'a str,
@@ -153,15 +186,34 @@ pub trait FitStore: Send + Sync + 'static {
         status: FitStatus,
         result: Option<serde_json::Value>,
         error: Option<FitFailure>,
-    ) -> BoxFuture<'a, StoreResult<()>>;
+    ) -> BoxFuture<'a, StoreResult<bool>>;
     /// Puts a running fit of `owner` back in the queue (shutdown).
     fn release<'a>(&'a self, id: &'a str, owner: &'a str) -> BoxFuture<'a, StoreResult<()>>;
     /// Cancels a queued fit at once, flags a running one; finished fits are unchanged.
-    fn request_cancel<'a>(&'a self, id: &'a str) -> BoxFuture<'a, StoreResult<Option<FitRecord>>>;
-    fn delete<'a>(&'a self, id: &'a str) -> BoxFuture<'a, StoreResult<DeleteOutcome>>;
+    fn request_cancel<'a>(
+        &'a self,
+        id: &'a str,
+        lab: Option<&'a str>,
+    ) -> BoxFuture<'a, StoreResult<Option<FitRecord>>>;
+    /// Deletes a finished fit with its request (the uploaded recordings).
+    fn delete<'a>(
+        &'a self,
+        id: &'a str,
+        lab: Option<&'a str>,
+    ) -> BoxFuture<'a, StoreResult<DeleteOutcome>>;
     /// Re-queues running fits whose lease has expired, or all of them when
     /// `all` (a single-process store at start-up: nobody else can be running them).
     fn requeue_abandoned(&self, all: bool) -> BoxFuture<'_, StoreResult<u64>>;
+    /// What a starting instance hands back to the queue: the embedded store
+    /// is one process, so every fit left running is abandoned; a shared
+    /// store re-queues only expired leases (other instances are alive).
+    fn recover_at_start(&self) -> BoxFuture<'_, StoreResult<u64>>;
+    /// Deletes fits that finished before `cutoff`, with their requests
+    /// (the data lifecycle: `--retention-days`); returns how many.
+    fn delete_finished_before(
+        &self,
+        cutoff: chrono::DateTime<chrono::Utc>,
+    ) -> BoxFuture<'_, StoreResult<u64>>;
     /// Number of fits per status.
     fn counts(&self) -> BoxFuture<'_, StoreResult<BTreeMap<FitStatus, i64>>>;
     /// Checks the store answers.

@@ -300,12 +300,22 @@ impl WorkerPool {
                 Some(failure("the fit stopped unexpectedly", e.to_string())),
             ),
         };
-        if let Err(e) = self
+        match self
             .store
             .finish(id, &self.owner, status, result, error)
             .await
         {
-            tracing::error!(fit = %id, error = %e, "recording a finished fit failed");
+            Ok(true) => {}
+            Ok(false) => {
+                // Another instance took the fit over (this one's lease expired):
+                // only its outcome counts, so this one is dropped.
+                tracing::warn!(fit = %id, "fit outcome dropped: its lease had passed to another instance");
+                return;
+            }
+            Err(e) => {
+                tracing::error!(fit = %id, error = %e, "recording a finished fit failed");
+                return;
+            }
         }
         metrics::counter!("swayfit_fits_finished_total", "outcome" => status.as_str()).increment(1);
         metrics::histogram!("swayfit_fit_duration_seconds").record(secs);
@@ -313,6 +323,6 @@ impl WorkerPool {
     }
 
     async fn cancel_was_requested(&self, id: &str) -> bool {
-        matches!(self.store.get(id).await, Ok(Some(r)) if r.cancel_requested)
+        matches!(self.store.get(id, None).await, Ok(Some(r)) if r.cancel_requested)
     }
 }

@@ -2,7 +2,7 @@
 #![allow(dead_code)]
 
 use std::time::{Duration, Instant};
-use swayfit::api::{Limits, ServeConfig, serve, start};
+use swayfit::api::{ServeConfig, serve, start};
 
 pub struct TestApp {
     pub base: String,
@@ -22,22 +22,26 @@ impl TestApp {
 
     /// A server that allows cross-origin requests from `origins`.
     pub async fn spawn_cors(workers: usize, max_queue: i64, origins: &[&str]) -> TestApp {
-        let dir = tempfile::tempdir().expect("temp dir");
-        let url = format!("sqlite://{}", dir.path().join("test.db").display());
-        let (state, _dispatcher) = start(&ServeConfig {
-            database_url: url,
-            workers,
-            limits: Limits {
-                max_queue,
-                ..Limits::default()
-            },
-            cors_origins: origins
+        Self::spawn_configured(workers, |cfg| {
+            cfg.limits.max_queue = max_queue;
+            cfg.cors_origins = origins
                 .iter()
                 .map(|o| axum::http::HeaderValue::from_str(o).expect("origin"))
-                .collect(),
+                .collect();
         })
         .await
-        .expect("store opens");
+    }
+
+    /// A server on a fresh SQLite database with the settings `configure` makes.
+    pub async fn spawn_configured(
+        workers: usize,
+        configure: impl FnOnce(&mut ServeConfig),
+    ) -> TestApp {
+        let dir = tempfile::tempdir().expect("temp dir");
+        let url = format!("sqlite://{}", dir.path().join("test.db").display());
+        let mut cfg = ServeConfig::new(url, workers);
+        configure(&mut cfg);
+        let (state, _dispatcher) = start(&cfg).await.expect("store opens");
         let listener = tokio::net::TcpListener::bind("127.0.0.1:0")
             .await
             .expect("bind");
@@ -221,4 +225,34 @@ pub fn long_fit_body() -> serde_json::Value {
             "FREQD": 0.91, "DS": 2.35, "TC": 1.1, "XC": 5.0}},
         "options": {"duration_s": 3600.0, "replicates": 1, "max_evaluations": 20000, "profile_kn": false, "engine": "simulation"}
     })
+}
+
+/// A fresh, empty PostgreSQL database on the test cluster
+/// (`SWAYFIT_TEST_POSTGRES_URL`, a superuser URL; `.ci/run` starts one with
+/// `scripts/pg-throwaway.sh`). None, with a note, when no cluster is given,
+/// unless `SWAYFIT_REQUIRE_POSTGRES` is set: then a missing cluster fails.
+pub async fn postgres_database() -> Option<String> {
+    use sqlx::Connection;
+    let Ok(admin) = std::env::var("SWAYFIT_TEST_POSTGRES_URL") else {
+        assert!(
+            std::env::var_os("SWAYFIT_REQUIRE_POSTGRES").is_none(),
+            "SWAYFIT_REQUIRE_POSTGRES is set but SWAYFIT_TEST_POSTGRES_URL is not"
+        );
+        eprintln!(
+            "PostgreSQL part skipped: set SWAYFIT_TEST_POSTGRES_URL (scripts/pg-throwaway.sh start prints one)"
+        );
+        return None;
+    };
+    let name = format!("swayfit_test_{}", uuid::Uuid::new_v4().simple());
+    let mut conn = sqlx::PgConnection::connect(&admin)
+        .await
+        .expect("the test PostgreSQL cluster answers");
+    sqlx::query(sqlx::AssertSqlSafe(format!("CREATE DATABASE {name}")))
+        .execute(&mut conn)
+        .await
+        .expect("create a test database");
+    let _ = conn.close().await;
+    let (base, _db) = admin.rsplit_once('/').expect("URL has a database");
+    let base = base.to_string();
+    Some(format!("{base}/{name}"))
 }

@@ -1,0 +1,44 @@
+#!/usr/bin/env bash
+# A throwaway PostgreSQL cluster for the tests: Debian's postgresql package
+# (installed if missing), initdb into a temporary folder, started on a free
+# loopback port with trust authentication. Prints the superuser URL on stdout.
+#   url=$(scripts/pg-throwaway.sh start)   # folder in $url's line on stderr
+#   scripts/pg-throwaway.sh stop DIR
+# As root, the server runs as the `postgres` user (initdb refuses root).
+set -euo pipefail
+
+bindir() { ls -d /usr/lib/postgresql/*/bin 2>/dev/null | sort -V | tail -n 1; }
+as_pg() { if [ "$(id -u)" = 0 ]; then runuser -u postgres -- "$@"; else "$@"; fi; }
+
+case "${1:-}" in
+start)
+  if [ -z "$(bindir)" ]; then
+    echo "installing Debian's postgresql" >&2
+    export DEBIAN_FRONTEND=noninteractive
+    (apt-get update -qq && apt-get install -y -qq postgresql) > /tmp/swayfit-apt-postgresql.log 2>&1 \
+      || { tail -20 /tmp/swayfit-apt-postgresql.log >&2; echo "could not install postgresql" >&2; exit 1; }
+  fi
+  bin=$(bindir)
+  dir=$(mktemp -d /tmp/swayfit-pg.XXXXXX)
+  chmod 755 "$dir"
+  [ "$(id -u)" = 0 ] && chown postgres "$dir"
+  port=$(python3 -c 'import socket; s = socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')
+  as_pg "$bin/initdb" -D "$dir/data" -U postgres --auth=trust -E UTF8 > "$dir/initdb.log" 2>&1 \
+    || { cat "$dir/initdb.log" >&2; exit 1; }
+  # fsync off: a throwaway cluster need not survive a power cut.
+  as_pg "$bin/pg_ctl" -D "$dir/data" -l "$dir/server.log" -w -t 60 \
+    -o "-p $port -k $dir -c listen_addresses=127.0.0.1 -c fsync=off -c max_connections=200" start > /dev/null \
+    || { cat "$dir/server.log" >&2; exit 1; }
+  echo "PostgreSQL in $dir on port $port" >&2
+  echo "postgres://postgres@127.0.0.1:$port/postgres"
+  ;;
+stop)
+  dir=${2:?usage: pg-throwaway.sh stop DIR}
+  as_pg "$(bindir)/pg_ctl" -D "$dir/data" -m immediate stop > /dev/null 2>&1 || true
+  rm -rf "$dir"
+  ;;
+*)
+  echo "usage: pg-throwaway.sh start | stop DIR" >&2
+  exit 2
+  ;;
+esac
