@@ -4,8 +4,12 @@ FROM rust:1.95-slim-bookworm AS build
 WORKDIR /src
 COPY Cargo.toml Cargo.lock ./
 COPY src ./src
+# sqlx::migrate! embeds the schema at compile time; cargo reads every
+# declared target's folder even for one binary.
+COPY migrations ./migrations
 COPY benches ./benches
 COPY examples ./examples
+COPY tests ./tests
 RUN cargo build --release --locked --bin swayfit
 
 FROM debian:bookworm-slim

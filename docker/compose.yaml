@@ -1,19 +1,56 @@
-# docker compose -f docker/compose.yaml up --build
+# Two swayfit instances on one PostgreSQL database (README, "Deploying"):
+#   cp docker/api-keys.example.txt docker/api-keys.txt   # then put real tokens in it
+#   SWAYFIT_DB_PASSWORD=$(openssl rand -hex 16) docker compose -f docker/compose.yaml up --build
+# Put a load balancer (or the lab's reverse proxy with TLS) in front of
+# ports 8081 and 8082; either instance may die: the other takes its fits
+# over when their leases expire.
+x-swayfit: &swayfit
+  build:
+    context: ..
+    dockerfile: docker/Dockerfile
+  environment:
+    SWAYFIT_DATABASE_URL: postgres://swayfit:${SWAYFIT_DB_PASSWORD:?set SWAYFIT_DB_PASSWORD}@postgres:5432/swayfit
+    SWAYFIT_API_KEY_FILE: /run/secrets/swayfit_api_keys
+    SWAYFIT_RETENTION_DAYS: "365"
+    RUST_LOG: info
+  secrets:
+    - swayfit_api_keys
+  depends_on:
+    postgres:
+      condition: service_healthy
+  stop_signal: SIGTERM
+  stop_grace_period: 30s
+  restart: unless-stopped
+
 services:
-  swayfit:
-    build:
-      context: ..
-      dockerfile: docker/Dockerfile
-    ports:
-      - "8080:8080"
-    volumes:
-      - swayfit-data:/data
+  postgres:
+    image: postgres:15
     environment:
-      SWAYFIT_DATABASE_URL: sqlite:///data/swayfit.db
-      RUST_LOG: info
-    stop_signal: SIGTERM
-    stop_grace_period: 30s
+      POSTGRES_USER: swayfit
+      POSTGRES_PASSWORD: ${SWAYFIT_DB_PASSWORD:?set SWAYFIT_DB_PASSWORD}
+      POSTGRES_DB: swayfit
+    volumes:
+      - postgres-data:/var/lib/postgresql/data
+    healthcheck:
+      test: ["CMD", "pg_isready", "-U", "swayfit", "-d", "swayfit"]
+      interval: 5s
+      timeout: 3s
+      retries: 10
     restart: unless-stopped
 
+  swayfit-1:
+    <<: *swayfit
+    ports:
+      - "8081:8080"
+
+  swayfit-2:
+    <<: *swayfit
+    ports:
+      - "8082:8080"
+
+secrets:
+  swayfit_api_keys:
+    file: ./api-keys.txt
+
 volumes:
-  swayfit-data:
+  postgres-data:

@@ -3,8 +3,13 @@
 1. The upload page: choose a real recording, fit it, and the report appears
    in the page with its figures.
 2. The report on its own: every figure has labelled axes and drawn data.
+3. A bad file: the problem is shown beside it.
 
-usage: browser_check.py BASE_URL RECORDING [--screenshot PNG]
+With --api-key TOKEN (a service run with --api-key-file), instead: without
+the key the page says the key is needed; with it the fit runs and the
+report (fetched with the key) appears with its figures.
+
+usage: browser_check.py BASE_URL RECORDING [--screenshot PNG | --api-key TOKEN]
 """
 
 import sys
@@ -49,9 +54,41 @@ def check_figures(frame):
         print(f"  {fid}: {len(texts)} labels, longest line {points} points, {circles} marks")
 
 
+def keyed(base, recording, token):
+    """The upload page on a service with API keys."""
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path="/usr/bin/chromium", args=CHROMIUM_ARGS)
+        page = browser.new_page(viewport={"width": 1100, "height": 900})
+        print("upload page without a key: refused, and told what to do")
+        page.goto(base + "/")
+        page.set_input_files("#file-input", recording)
+        page.click("#submit")
+        page.wait_for_function("document.getElementById('status').textContent.includes('Refused')", timeout=30_000)
+        status = page.inner_text("#status")
+        assert "401" in status and "API key" in status, status
+        print("  " + status[:100])
+        print("upload page with the lab's key: the report appears")
+        page.fill("#api-key", token)
+        page.dispatch_event("#api-key", "change")
+        page.fill("#label", "keyed check")
+        page.click("#submit")
+        page.wait_for_selector("#report:not([hidden])", timeout=120_000)
+        frame = page.frame_locator("#report")
+        frame.locator("figure#figure-spectrum svg").wait_for(timeout=60_000)
+        assert "keyed check" in frame.locator("h1").inner_text()
+        # The frame shows the report from memory (a blob: URL), not the route.
+        shown = next(f for f in page.frames if f.url.startswith("blob:"))
+        check_figures(shown)
+        browser.close()
+    print("browser with keys: 2 passed, 0 failed")
+
+
 def main():
     base, recording = sys.argv[1].rstrip("/"), sys.argv[2]
     screenshot = sys.argv[sys.argv.index("--screenshot") + 1] if "--screenshot" in sys.argv else None
+    if "--api-key" in sys.argv:
+        keyed(base, recording, sys.argv[sys.argv.index("--api-key") + 1])
+        return
     with sync_playwright() as p:
         browser = p.chromium.launch(executable_path="/usr/bin/chromium", args=CHROMIUM_ARGS)
         page = browser.new_page(viewport={"width": 1100, "height": 900})

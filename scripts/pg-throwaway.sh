@@ -2,7 +2,7 @@
 # A throwaway PostgreSQL cluster for the tests: Debian's postgresql package
 # (installed if missing), initdb into a temporary folder, started on a free
 # loopback port with trust authentication. Prints the superuser URL on stdout.
-#   url=$(scripts/pg-throwaway.sh start)   # folder in $url's line on stderr
+#   url=$(scripts/pg-throwaway.sh start [DIR])   # DIR: a new folder (default: one in /tmp)
 #   scripts/pg-throwaway.sh stop DIR
 # As root, the server runs as the `postgres` user (initdb refuses root).
 set -euo pipefail
@@ -19,7 +19,8 @@ start)
       || { tail -20 /tmp/swayfit-apt-postgresql.log >&2; echo "could not install postgresql" >&2; exit 1; }
   fi
   bin=$(bindir)
-  dir=$(mktemp -d /tmp/swayfit-pg.XXXXXX)
+  dir=${2:-}
+  if [ -n "$dir" ]; then mkdir -p "$dir"; else dir=$(mktemp -d /tmp/swayfit-pg.XXXXXX); fi
   chmod 755 "$dir"
   [ "$(id -u)" = 0 ] && chown postgres "$dir"
   port=$(python3 -c 'import socket; s = socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')
@@ -38,7 +39,7 @@ stop)
   rm -rf "$dir"
   ;;
 *)
-  echo "usage: pg-throwaway.sh start | stop DIR" >&2
+  echo "usage: pg-throwaway.sh start [DIR] | stop DIR" >&2
   exit 2
   ;;
 esac

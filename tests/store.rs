@@ -42,11 +42,11 @@ async fn labs_see_only_their_fits(store: Arc<dyn FitStore>) {
     let ids = |v: Vec<swayfit::jobs::FitRecord>| v.into_iter().map(|r| r.id).collect::<Vec<_>>();
     assert_eq!(
         ids(store.list(Some("lab-a"), None, None, 10).await.unwrap()),
-        [a.clone()]
+        std::slice::from_ref(&a)
     );
     assert_eq!(
         ids(store.list(Some("lab-b"), None, None, 10).await.unwrap()),
-        [b.clone()]
+        std::slice::from_ref(&b)
     );
     // Newest first for the open scope.
     assert_eq!(

@@ -23,7 +23,7 @@ pub const MIN_TOKEN_CHARS: usize = 16;
 /// A key file that cannot be used, with the line that is wrong.
 #[derive(Debug, thiserror::Error)]
 pub enum KeyFileError {
-    #[error("cannot read the API key file {path}: {source}")]
+    #[error("cannot read the API key file {path}")]
     Read {
         path: String,
         source: std::io::Error,

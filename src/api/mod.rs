@@ -211,7 +211,7 @@ pub fn router(state: AppState) -> Router {
     let cors = cors_layer(&state.cors_origins);
     let access = Arc::clone(&state.access);
     let (api, doc) = routes().split_for_parts();
-    let doc = Arc::new(doc);
+    let doc = Arc::new(openapi::with_api_keys(doc));
     let api = api
         .route(
             "/openapi.json",

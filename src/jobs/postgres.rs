@@ -14,9 +14,9 @@ use super::store::{
 use chrono::{DateTime, Utc};
 use futures_util::FutureExt;
 use futures_util::future::BoxFuture;
-use sqlx::Row;
 use sqlx::postgres::{PgConnectOptions, PgPool, PgPoolOptions, PgRow};
 use sqlx::types::Json;
+use sqlx::{Connection, Row};
 use std::collections::BTreeMap;
 use std::str::FromStr;
 use std::time::Duration;
@@ -81,6 +81,13 @@ impl PostgresStore {
             opts.get_port(),
             opts.get_database().unwrap_or("")
         );
+        // One connection first: a pool that cannot connect only says it
+        // timed out, this says why (refused, unknown database, password).
+        sqlx::PgConnection::connect_with(&opts)
+            .await
+            .map_err(|e| StoreError(format!("connecting to {place}: {e}")))?
+            .close()
+            .await?;
         let pool = PgPoolOptions::new()
             .max_connections(8)
             .acquire_timeout(Duration::from_secs(10))
