@@ -296,24 +296,6 @@ impl ServeConfig {
     }
 }
 
-/// The database URL with any password replaced, for logs and messages.
-pub fn redact_database_url(url: &str) -> String {
-    match url.split_once("://") {
-        Some((scheme, rest)) => match rest.rsplit_once('@') {
-            Some((userinfo, host)) => {
-                let user = userinfo.split(':').next().unwrap_or("");
-                if userinfo.contains(':') {
-                    format!("{scheme}://{user}:***@{host}")
-                } else {
-                    url.to_string()
-                }
-            }
-            None => url.to_string(),
-        },
-        None => url.to_string(),
-    }
-}
-
 /// Opens the store, re-queues what a crash left running, starts the workers
 /// (and the retention sweep, if any).
 pub async fn start(

@@ -536,7 +536,7 @@ fn run_serve(a: ServeArgs) -> Result<()> {
         .map(swayfit::jobs::RetentionPolicy::from_days)
         .transpose()
         .context("--retention-days")?;
-    let database = swayfit::api::redact_database_url(&a.database_url);
+    let database = swayfit::jobs::redact_database_url(&a.database_url);
     rt.block_on(async move {
         match &keys {
             Some(k) => tracing::info!(labs = ?k.labs(), "API keys required"),

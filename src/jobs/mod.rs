@@ -18,5 +18,6 @@ pub use spec::JobSpec;
 pub use sqlite::SqliteStore;
 pub use store::{
     DeleteOutcome, FitRecord, FitStatus, FitStore, InsertOutcome, NewFit, StoreError, open,
+    redact_database_url,
 };
 pub use worker::{WorkerPool, WorkerSettings};

@@ -143,6 +143,39 @@ pub async fn open(url: &str) -> StoreResult<std::sync::Arc<dyn FitStore>> {
     }
 }
 
+/// The database URL with its password replaced (in the user part or a
+/// `password=` parameter), for logs and messages.
+pub fn redact_database_url(url: &str) -> String {
+    let (scheme, rest) = match url.split_once("://") {
+        Some(parts) => parts,
+        None => return url.to_string(),
+    };
+    let (before_query, query) = match rest.split_once('?') {
+        Some((b, q)) => (b, Some(q)),
+        None => (rest, None),
+    };
+    let mut out = format!("{scheme}://");
+    match before_query.rsplit_once('@') {
+        Some((userinfo, host)) => match userinfo.split_once(':') {
+            Some((user, _password)) => out.push_str(&format!("{user}:***@{host}")),
+            None => out.push_str(before_query),
+        },
+        None => out.push_str(before_query),
+    }
+    if let Some(q) = query {
+        let params: Vec<String> = q
+            .split('&')
+            .map(|p| match p.split_once('=') {
+                Some((k, _)) if k.eq_ignore_ascii_case("password") => format!("{k}=***"),
+                _ => p.to_string(),
+            })
+            .collect();
+        out.push('?');
+        out.push_str(&params.join("&"));
+    }
+    out
+}
+
 /// The durable queue and resource store.
 pub trait FitStore: Send + Sync + 'static {
     /// Inserts a queued fit unless its lab used the key already or the queue is full.
@@ -218,4 +251,24 @@ pub trait FitStore: Send + Sync + 'static {
     fn counts(&self) -> BoxFuture<'_, StoreResult<BTreeMap<FitStatus, i64>>>;
     /// Checks the store answers.
     fn ping(&self) -> BoxFuture<'_, StoreResult<()>>;
+}
+
+#[cfg(test)]
+mod tests {
+    use super::redact_database_url as redact;
+
+    #[test]
+    fn passwords_never_reach_a_log_line() {
+        assert_eq!(
+            redact("postgres://swayfit:s3cr3t@db:5432/swayfit"),
+            "postgres://swayfit:***@db:5432/swayfit"
+        );
+        assert_eq!(
+            redact("postgres://swayfit@db/swayfit?sslmode=require&password=s3cr3t"),
+            "postgres://swayfit@db/swayfit?sslmode=require&password=***"
+        );
+        assert_eq!(redact("postgres://a:b:c@h/d"), "postgres://a:***@h/d");
+        assert_eq!(redact("sqlite://swayfit.db"), "sqlite://swayfit.db");
+        assert_eq!(redact("swayfit.db"), "swayfit.db");
+    }
 }
