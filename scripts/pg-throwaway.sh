@@ -2,7 +2,7 @@
 # A throwaway PostgreSQL cluster for the tests: Debian's postgresql package
 # (installed if missing), initdb into a temporary folder, started on a free
 # loopback port with trust authentication. Prints the superuser URL on stdout.
-#   url=$(scripts/pg-throwaway.sh start [DIR])   # DIR: a new folder (default: one in /tmp)
+#   url=$(scripts/pg-throwaway.sh start [DIR])   # DIR: a new folder the postgres user can reach (default: one in /tmp)
 #   scripts/pg-throwaway.sh stop DIR
 # As root, the server runs as the `postgres` user (initdb refuses root).
 set -euo pipefail
@@ -23,7 +23,11 @@ start)
   dir=${2:-}
   if [ -n "$dir" ]; then mkdir -p "$dir"; else dir=$(mktemp -d /tmp/swayfit-pg.XXXXXX); fi
   chmod 755 "$dir"
-  [ "$(id -u)" = 0 ] && chown postgres "$dir"
+  if [ "$(id -u)" = 0 ]; then
+    chown postgres "$dir"
+    runuser -u postgres -- test -w "$dir" \
+      || { echo "$dir: the postgres user cannot reach it (a parent folder is closed); use one under /tmp" >&2; exit 1; }
+  fi
   port=$(python3 -c 'import socket; s = socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')
   as_pg "$bin/initdb" -D "$dir/data" -U postgres --auth=trust -E UTF8 > "$dir/initdb.log" 2>&1 \
     || { cat "$dir/initdb.log" >&2; exit 1; }
