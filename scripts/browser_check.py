@@ -54,11 +54,26 @@ def check_figures(frame):
         print(f"  {fid}: {len(texts)} labels, longest line {points} points, {circles} marks")
 
 
+def launch(p):
+    """Debian's Chromium and a page the size of a laptop screen."""
+    browser = p.chromium.launch(executable_path="/usr/bin/chromium", args=CHROMIUM_ARGS)
+    return browser, browser.new_page(viewport={"width": 1100, "height": 900})
+
+
+def fit_until_report(page, label):
+    """Submits the upload form with `label` and waits for that fit's report in the page."""
+    page.fill("#label", label)
+    page.click("#submit")
+    page.wait_for_selector("#report:not([hidden])", timeout=120_000)
+    frame = page.frame_locator("#report")
+    frame.locator("figure#figure-spectrum svg").wait_for(timeout=60_000)
+    assert label in frame.locator("h1").inner_text()
+
+
 def keyed(base, recording, token):
     """The upload page on a service with API keys."""
     with sync_playwright() as p:
-        browser = p.chromium.launch(executable_path="/usr/bin/chromium", args=CHROMIUM_ARGS)
-        page = browser.new_page(viewport={"width": 1100, "height": 900})
+        browser, page = launch(p)
         print("upload page without a key: refused, and told what to do")
         page.goto(base + "/")
         page.set_input_files("#file-input", recording)
@@ -70,12 +85,7 @@ def keyed(base, recording, token):
         print("upload page with the lab's key: the report appears")
         page.fill("#api-key", token)
         page.dispatch_event("#api-key", "change")
-        page.fill("#label", "keyed check")
-        page.click("#submit")
-        page.wait_for_selector("#report:not([hidden])", timeout=120_000)
-        frame = page.frame_locator("#report")
-        frame.locator("figure#figure-spectrum svg").wait_for(timeout=60_000)
-        assert "keyed check" in frame.locator("h1").inner_text()
+        fit_until_report(page, "keyed check")
         # The frame shows the report from memory (a blob: URL), not the route.
         shown = next(f for f in page.frames if f.url.startswith("blob:"))
         check_figures(shown)
@@ -90,20 +100,14 @@ def main():
         keyed(base, recording, sys.argv[sys.argv.index("--api-key") + 1])
         return
     with sync_playwright() as p:
-        browser = p.chromium.launch(executable_path="/usr/bin/chromium", args=CHROMIUM_ARGS)
-        page = browser.new_page(viewport={"width": 1100, "height": 900})
+        browser, page = launch(p)
 
         print("upload page: fit a real recording")
         page.goto(base + "/")
         page.set_input_files("#file-input", recording)
-        page.fill("#label", "browser check")
         page.fill("#height", "1.75")
         page.fill("#mass", "72")
-        page.click("#submit")
-        page.wait_for_selector("#report:not([hidden])", timeout=120_000)
-        frame = page.frame_locator("#report")
-        frame.locator("figure#figure-spectrum svg").wait_for(timeout=60_000)
-        assert "browser check" in frame.locator("h1").inner_text()
+        fit_until_report(page, "browser check")
         status = page.inner_text("#status")
         assert "succeeded" in status, status
         print("  " + status)

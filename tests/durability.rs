@@ -1,37 +1,23 @@
 //! An accepted fit survives a crash: SIGKILL the server while a fit runs,
 //! restart it on the same database, and every fit still succeeds.
 
+mod common;
+
 use std::process::Stdio;
 use std::time::{Duration, Instant};
-use tokio::io::{AsyncBufReadExt, BufReader};
-use tokio::process::{Child, Command};
+use tokio::process::Child;
 
 async fn start_server(db: &str) -> (Child, String) {
-    let mut child = Command::new(env!("CARGO_BIN_EXE_swayfit"))
-        .args([
-            "serve",
-            "--addr",
-            "127.0.0.1:0",
-            "--workers",
-            "1",
-            "--database-url",
-            db,
-        ])
-        .env("RUST_LOG", "warn")
-        .stdout(Stdio::piped())
-        .stderr(Stdio::inherit())
-        .kill_on_drop(true)
-        .spawn()
-        .expect("server starts");
-    let stdout = child.stdout.take().expect("stdout");
-    let mut lines = BufReader::new(stdout).lines();
-    let line = tokio::time::timeout(Duration::from_secs(30), lines.next_line())
-        .await
-        .expect("server prints its address")
-        .expect("readable")
-        .expect("a line");
-    let base = line.trim_start_matches("listening on ").trim().to_string();
-    (child, base)
+    let args = [
+        "serve",
+        "--addr",
+        "127.0.0.1:0",
+        "--workers",
+        "1",
+        "--database-url",
+        db,
+    ];
+    common::spawn_binary(&args, "warn", Stdio::inherit()).await
 }
 
 async fn get(client: &reqwest::Client, url: String) -> serde_json::Value {

@@ -10,8 +10,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::Stdio;
 use std::time::{Duration, Instant};
-use tokio::io::{AsyncBufReadExt, BufReader};
-use tokio::process::{Child, Command};
+use tokio::process::Child;
 
 /// Lease of the test instances, s: a dead instance's fits move after this.
 const LEASE_S: &str = "3";
@@ -28,31 +27,18 @@ async fn start_instance(db: &str, log: &Path) -> Instance {
         .append(true)
         .open(log)
         .expect("log file");
-    let mut child = Command::new(env!("CARGO_BIN_EXE_swayfit"))
-        .args([
-            "serve",
-            "--addr",
-            "127.0.0.1:0",
-            "--workers",
-            "1",
-            "--lease-seconds",
-            LEASE_S,
-        ])
-        .args(["--database-url", db])
-        .env("RUST_LOG", "info")
-        .stdout(Stdio::piped())
-        .stderr(Stdio::from(err))
-        .kill_on_drop(true)
-        .spawn()
-        .expect("server starts");
-    let stdout = child.stdout.take().expect("stdout");
-    let mut lines = BufReader::new(stdout).lines();
-    let line = tokio::time::timeout(Duration::from_secs(30), lines.next_line())
-        .await
-        .expect("server prints its address")
-        .expect("readable")
-        .expect("a line");
-    let base = line.trim_start_matches("listening on ").trim().to_string();
+    let args = [
+        "serve",
+        "--addr",
+        "127.0.0.1:0",
+        "--workers",
+        "1",
+        "--lease-seconds",
+        LEASE_S,
+        "--database-url",
+        db,
+    ];
+    let (child, base) = common::spawn_binary(&args, "info", Stdio::from(err)).await;
     Instance {
         child,
         base,

@@ -4,7 +4,7 @@
 use super::record::{FitFailure, FitProgress};
 use super::store::{
     DeleteOutcome, FitRecord, FitStatus, FitStore, InsertOutcome, NewFit, StoreError, StoreResult,
-    rfc3339,
+    rfc3339, status_counts,
 };
 use futures_util::FutureExt;
 use futures_util::future::BoxFuture;
@@ -112,12 +112,7 @@ impl SqliteStore {
             .await?;
             if let Some(row) = existing {
                 let hash: String = row.try_get("request_hash")?;
-                let rec = record(&row)?;
-                return Ok(if hash == new.request_hash {
-                    InsertOutcome::Replayed(rec)
-                } else {
-                    InsertOutcome::KeyConflict(rec)
-                });
+                return Ok(InsertOutcome::for_used_key(record(&row)?, &hash, &new));
             }
         }
         let queued: i64 = sqlx::query("SELECT COUNT(*) FROM fits WHERE status = 'queued'")
@@ -328,10 +323,7 @@ impl FitStore for SqliteStore {
             if res.rows_affected() > 0 {
                 return Ok(DeleteOutcome::Deleted);
             }
-            Ok(match self.get_inner(id, lab).await? {
-                None => DeleteOutcome::NotFound,
-                Some(r) => DeleteOutcome::NotFinished(r.status),
-            })
+            Ok(DeleteOutcome::not_deleted(self.get_inner(id, lab).await?))
         }
         .boxed()
     }
@@ -377,15 +369,11 @@ impl FitStore for SqliteStore {
             let rows = sqlx::query("SELECT status, COUNT(*) AS n FROM fits GROUP BY status")
                 .fetch_all(&self.pool)
                 .await?;
-            let mut out: BTreeMap<FitStatus, i64> =
-                FitStatus::ALL.iter().map(|s| (*s, 0)).collect();
-            for r in rows {
-                let s: String = r.try_get("status")?;
-                if let Some(st) = FitStatus::parse(&s) {
-                    out.insert(st, r.try_get("n")?);
-                }
-            }
-            Ok(out)
+            let rows = rows
+                .iter()
+                .map(|r| Ok((r.try_get("status")?, r.try_get("n")?)))
+                .collect::<StoreResult<Vec<(String, i64)>>>()?;
+            Ok(status_counts(rows))
         }
         .boxed()
     }

@@ -115,6 +115,42 @@ pub enum DeleteOutcome {
     NotFinished(FitStatus),
 }
 
+impl InsertOutcome {
+    /// The answer when the lab used the key before: the same request
+    /// replays the fit it made, another request is a conflict.
+    pub(crate) fn for_used_key(existing: FitRecord, stored_hash: &str, new: &NewFit) -> Self {
+        if stored_hash == new.request_hash {
+            InsertOutcome::Replayed(existing)
+        } else {
+            InsertOutcome::KeyConflict(existing)
+        }
+    }
+}
+
+impl DeleteOutcome {
+    /// Why a delete removed nothing, from what is left under the id: no such
+    /// fit (for this lab), or one still queued or running.
+    pub(crate) fn not_deleted(remaining: Option<FitRecord>) -> Self {
+        match remaining {
+            None => DeleteOutcome::NotFound,
+            Some(r) => DeleteOutcome::NotFinished(r.status),
+        }
+    }
+}
+
+/// Fits per status from `(status, count)` rows, every status present (0 if none).
+pub(crate) fn status_counts(
+    rows: impl IntoIterator<Item = (String, i64)>,
+) -> BTreeMap<FitStatus, i64> {
+    let mut out: BTreeMap<FitStatus, i64> = FitStatus::ALL.iter().map(|s| (*s, 0)).collect();
+    for (status, n) in rows {
+        if let Some(st) = FitStatus::parse(&status) {
+            out.insert(st, n);
+        }
+    }
+    out
+}
+
 /// A storage failure (not the client's fault).
 #[derive(Debug, thiserror::Error)]
 #[error("storage: {0}")]

@@ -256,3 +256,32 @@ pub async fn postgres_database() -> Option<String> {
     let base = base.to_string();
     Some(format!("{base}/{name}"))
 }
+
+/// Starts the `swayfit` binary with `args` (logging at `log_level` to
+/// `stderr`) and waits for the address it prints: (the process, its base URL).
+/// The process is killed when the handle is dropped.
+#[cfg(feature = "openapi")]
+pub async fn spawn_binary(
+    args: &[&str],
+    log_level: &str,
+    stderr: std::process::Stdio,
+) -> (tokio::process::Child, String) {
+    use tokio::io::AsyncBufReadExt;
+    let mut child = tokio::process::Command::new(env!("CARGO_BIN_EXE_swayfit"))
+        .args(args)
+        .env("RUST_LOG", log_level)
+        .stdout(std::process::Stdio::piped())
+        .stderr(stderr)
+        .kill_on_drop(true)
+        .spawn()
+        .expect("server starts");
+    let stdout = child.stdout.take().expect("stdout");
+    let mut lines = tokio::io::BufReader::new(stdout).lines();
+    let line = tokio::time::timeout(Duration::from_secs(30), lines.next_line())
+        .await
+        .expect("server prints its address")
+        .expect("readable")
+        .expect("a line");
+    let base = line.trim_start_matches("listening on ").trim().to_string();
+    (child, base)
+}
