@@ -1,5 +1,6 @@
 # Two swayfit instances on one PostgreSQL database (README, "Deploying"):
 #   cp docker/api-keys.example.txt docker/api-keys.txt   # then put real tokens in it
+#   chmod 600 docker/api-keys.txt                        # swayfit refuses a key file others can read
 #   SWAYFIT_DB_PASSWORD=$(openssl rand -hex 16) docker compose -f docker/compose.yaml up --build
 # Put a load balancer (or the lab's reverse proxy with TLS) in front of
 # ports 8081 and 8082; either instance may die: the other takes its fits
@@ -14,10 +15,17 @@ x-swayfit: &swayfit
     SWAYFIT_RETENTION_DAYS: "365"
     RUST_LOG: info
   secrets:
-    - swayfit_api_keys
+    # Readable by the service user only (swayfit refuses a key file that
+    # others can read); where compose ignores uid/mode for file secrets,
+    # `chown 10001 docker/api-keys.txt` on the host does the same.
+    - source: swayfit_api_keys
+      uid: "10001"
+      mode: 0400
   depends_on:
     postgres:
       condition: service_healthy
+  # SIGTERM hands running fits back and exits within --shutdown-grace (5 s);
+  # SIGHUP (`docker compose kill -s HUP`) reloads the key file.
   stop_signal: SIGTERM
   stop_grace_period: 30s
   restart: unless-stopped

@@ -298,3 +298,56 @@ async fn keys_replay_and_cancels_cross_instances() {
         .unwrap();
     assert_eq!(r.status(), 404);
 }
+
+/// Control characters that PostgreSQL cannot keep (a NUL once answered
+/// "503, retry" here and was accepted by SQLite): a label is refused with
+/// 422 as on SQLite, a file name is kept with the character replaced.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_nul_is_an_answer_not_a_storage_failure() {
+    let Some(db) = common::postgres_database().await else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let client = reqwest::Client::new();
+    let a = start_instance(&db, &dir.path().join("a.log")).await;
+    let body = serde_json::json!({
+        "target": {"measures": {"RMS": 2.9, "MV": 6.0}},
+        "options": {"free": ["kn"], "label": "S01\u{0}EO"}
+    });
+    let r = client
+        .post(format!("{}/v1/fits", a.base))
+        .json(&body)
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 422);
+    let v: serde_json::Value = r.json().await.unwrap();
+    assert_eq!(v["field"], "options.label", "{v}");
+    let csv = common::simulated_csv(30.0, 5);
+    let r = client
+        .post(format!("{}/v1/fits?free=kn&label=S01%00", a.base))
+        .header("content-type", "text/csv")
+        .body(csv.clone())
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 422, "a label in the query");
+    let form = reqwest::multipart::Form::new()
+        .part(
+            "recording",
+            reqwest::multipart::Part::text(csv).file_name("S01\t.csv"),
+        )
+        .part(
+            "options",
+            reqwest::multipart::Part::text(r#"{"free": ["kn"]}"#),
+        );
+    let r = client
+        .post(format!("{}/v1/fits", a.base))
+        .multipart(form)
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 202);
+    let v: serde_json::Value = r.json().await.unwrap();
+    assert_eq!(v["request"]["trials"][0], "S01\u{FFFD}.csv", "{v}");
+}

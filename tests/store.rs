@@ -10,14 +10,20 @@ use std::collections::BTreeSet;
 use std::sync::Arc;
 use std::time::Duration;
 use swayfit::jobs::{
-    DeleteOutcome, FitStatus, FitStore, InsertOutcome, NewFit, PostgresStore, SqliteStore,
+    DeleteOutcome, FitStatus, FitStore, InsertOutcome, NewFit, PostgresStore, QueueBounds,
+    QueueScope, SqliteStore,
+};
+
+const ROOMY: QueueBounds = QueueBounds {
+    total: 1000,
+    per_lab: 1000,
 };
 
 fn new_fit(lab: &str, key: Option<&str>, hash: &str) -> NewFit {
     NewFit {
         id: uuid::Uuid::new_v4().to_string(),
         lab: lab.to_string(),
-        spec: "{}".into(),
+        spec: format!("{{\"hash\": \"{hash}\"}}"),
         summary: serde_json::json!({"source": "measures"}),
         idempotency_key: key.map(str::to_string),
         request_hash: hash.to_string(),
@@ -25,7 +31,7 @@ fn new_fit(lab: &str, key: Option<&str>, hash: &str) -> NewFit {
 }
 
 async fn created(store: &dyn FitStore, new: NewFit) -> String {
-    match store.insert(new, 1000).await.unwrap() {
+    match store.insert(new, ROOMY).await.unwrap() {
         InsertOutcome::Created(r) => r.id,
         other => panic!("not created: {other:?}"),
     }
@@ -74,7 +80,7 @@ async fn labs_see_only_their_fits(store: Arc<dyn FitStore>) {
 async fn idempotency_keys_are_unique_within_a_lab(store: Arc<dyn FitStore>) {
     let first = created(&*store, new_fit("lab-a", Some("k1"), "h1")).await;
     match store
-        .insert(new_fit("lab-a", Some("k1"), "h1"), 1000)
+        .insert(new_fit("lab-a", Some("k1"), "h1"), ROOMY)
         .await
         .unwrap()
     {
@@ -82,7 +88,7 @@ async fn idempotency_keys_are_unique_within_a_lab(store: Arc<dyn FitStore>) {
         other => panic!("{other:?}"),
     }
     match store
-        .insert(new_fit("lab-a", Some("k1"), "h2"), 1000)
+        .insert(new_fit("lab-a", Some("k1"), "h2"), ROOMY)
         .await
         .unwrap()
     {
@@ -98,7 +104,7 @@ async fn idempotency_keys_are_unique_within_a_lab(store: Arc<dyn FitStore>) {
         let s = Arc::clone(&store);
         tasks.push(tokio::spawn(async move {
             match s
-                .insert(new_fit("lab-a", Some("race"), "h"), 1000)
+                .insert(new_fit("lab-a", Some("race"), "h"), ROOMY)
                 .await
                 .unwrap()
             {
@@ -263,24 +269,112 @@ async fn retention_deletes_only_finished_fits(store: Arc<dyn FitStore>) {
         1
     );
     assert!(store.get(&finished, None).await.unwrap().is_none());
+    assert!(store.request(&finished, None).await.unwrap().is_none());
+    assert!(store.request(&running, None).await.unwrap().is_some());
     assert!(store.get(&running, None).await.unwrap().is_some());
     assert!(store.get(&queued, None).await.unwrap().is_some());
 }
 
 async fn the_queue_bound_holds(store: Arc<dyn FitStore>) {
-    for i in 0..3 {
-        store
-            .insert(new_fit("", None, &format!("{i}")), 3)
-            .await
-            .unwrap();
+    let bounds = QueueBounds {
+        total: 5,
+        per_lab: 2,
+    };
+    let insert = |lab: &'static str, hash: String| {
+        let store = Arc::clone(&store);
+        async move {
+            store
+                .insert(new_fit(lab, None, &hash), bounds)
+                .await
+                .unwrap()
+        }
+    };
+    for i in 0..2 {
+        assert!(matches!(
+            insert("lab-a", format!("a{i}")).await,
+            InsertOutcome::Created(_)
+        ));
     }
-    match store.insert(new_fit("", None, "x"), 3).await.unwrap() {
-        InsertOutcome::QueueFull { queued } => assert_eq!(queued, 3),
+    // Lab A's share is full; lab B still gets in.
+    match insert("lab-a", "a2".into()).await {
+        InsertOutcome::QueueFull { scope } => assert_eq!(scope, QueueScope::Lab),
+        other => panic!("{other:?}"),
+    }
+    for i in 0..2 {
+        assert!(matches!(
+            insert("lab-b", format!("b{i}")).await,
+            InsertOutcome::Created(_)
+        ));
+    }
+    // The open service's unnamed lab has only the overall bound.
+    assert!(matches!(
+        insert("", "o0".into()).await,
+        InsertOutcome::Created(_)
+    ));
+    match insert("", "o1".into()).await {
+        InsertOutcome::QueueFull { scope } => assert_eq!(scope, QueueScope::Service),
         other => panic!("{other:?}"),
     }
     let counts = store.counts().await.unwrap();
-    assert_eq!(counts[&FitStatus::Queued], 3);
+    assert_eq!(counts[&FitStatus::Queued], 5);
     store.ping().await.unwrap();
+}
+
+/// The request is kept apart from the fit: read only by its lab, gone with
+/// the fit; pages continue after a fit the caller names.
+async fn the_request_is_kept_apart_and_pages_follow_a_cursor(store: Arc<dyn FitStore>) {
+    let ids: Vec<String> = {
+        let mut v = Vec::new();
+        for i in 0..5 {
+            v.push(created(&*store, new_fit("lab-a", None, &format!("r{i}"))).await);
+        }
+        v
+    };
+    assert_eq!(
+        store
+            .request(&ids[0], Some("lab-a"))
+            .await
+            .unwrap()
+            .as_deref(),
+        Some("{\"hash\": \"r0\"}")
+    );
+    assert!(
+        store
+            .request(&ids[0], Some("lab-b"))
+            .await
+            .unwrap()
+            .is_none()
+    );
+    let page = |after: Option<String>| {
+        let store = Arc::clone(&store);
+        async move {
+            store
+                .list(Some("lab-a"), None, after.as_deref(), 2)
+                .await
+                .unwrap()
+                .into_iter()
+                .map(|r| r.id)
+                .collect::<Vec<_>>()
+        }
+    };
+    let first = page(None).await;
+    assert_eq!(first, [ids[4].clone(), ids[3].clone()]);
+    let second = page(first.last().cloned()).await;
+    assert_eq!(second, [ids[2].clone(), ids[1].clone()]);
+    assert_eq!(page(second.last().cloned()).await, [ids[0].clone()]);
+    // A finished fit's delete takes its request with it.
+    let rec = store.claim("w", 60).await.unwrap().unwrap();
+    assert!(
+        store
+            .finish(&rec.id, "w", FitStatus::Succeeded, None, None)
+            .await
+            .unwrap()
+    );
+    assert_eq!(
+        store.delete(&rec.id, None).await.unwrap(),
+        DeleteOutcome::Deleted
+    );
+    assert!(store.request(&rec.id, None).await.unwrap().is_none());
 }
 
 async fn sqlite() -> Arc<dyn FitStore> {
@@ -326,6 +420,7 @@ on_both_backends!(
     cancel_reaches_the_owner_and_delete_waits_for_the_end,
     retention_deletes_only_finished_fits,
     the_queue_bound_holds,
+    the_request_is_kept_apart_and_pages_follow_a_cursor,
 );
 
 /// A shared store re-queues only expired leases at start (other instances

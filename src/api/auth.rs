@@ -32,6 +32,10 @@ pub enum KeyFileError {
     Line { line: usize, detail: String },
     #[error("the API key file has no keys: write one `LABEL TOKEN` per line")]
     Empty,
+    #[error(
+        "the API key file {path} can be read or written by others (mode {mode:o}); its tokens are secrets: `chmod 600 {path}`"
+    )]
+    Permissions { path: String, mode: u32 },
 }
 
 #[derive(Debug, Clone)]
@@ -57,14 +61,57 @@ fn valid_label(l: &str) -> bool {
             .all(|c| c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.'))
 }
 
+/// Fewest different characters a token may have: `0000…` or `abab…` is a
+/// placeholder, not a secret.
+pub const MIN_TOKEN_DISTINCT_CHARS: usize = 8;
+
+/// A line without its comment: `#` starts one at the line's start or after
+/// white space; inside a token it is an error, not a cut.
+fn without_comment(raw: &str) -> &str {
+    let mut prev_space = true;
+    for (i, c) in raw.char_indices() {
+        if c == '#' && prev_space {
+            return &raw[..i];
+        }
+        prev_space = c.is_whitespace();
+    }
+    raw
+}
+
+/// Why a token cannot be a key, in words that never repeat it.
+fn weak_token(token: &str) -> Option<String> {
+    let n = token.chars().count();
+    if n < MIN_TOKEN_CHARS {
+        return Some(format!(
+            "the token has {n} characters; use at least {MIN_TOKEN_CHARS} random ones (e.g. `openssl rand -hex 32`)"
+        ));
+    }
+    if token.contains('#') {
+        return Some(
+            "the token contains '#', which the file reads as a comment elsewhere; use letters and digits (e.g. `openssl rand -hex 32`)".into(),
+        );
+    }
+    let mut distinct: Vec<char> = token.chars().collect();
+    distinct.sort_unstable();
+    distinct.dedup();
+    if distinct.len() < MIN_TOKEN_DISTINCT_CHARS {
+        return Some(format!(
+            "the token uses only {} different characters, a placeholder rather than a secret (the example file's tokens are refused); generate one with `openssl rand -hex 32`",
+            distinct.len()
+        ));
+    }
+    None
+}
+
 impl ApiKeys {
     /// Reads `LABEL TOKEN` lines; a label may have several tokens (rotation),
-    /// a token belongs to one label.
+    /// a token belongs to one label. No error repeats a token (a swapped
+    /// `TOKEN LABEL` line is named by its line only).
     pub fn parse(text: &str) -> Result<Self, KeyFileError> {
         let mut keys: Vec<ApiKey> = Vec::new();
         for (i, raw) in text.lines().enumerate() {
             let line = i + 1;
-            let content = raw.split('#').next().unwrap_or("").trim();
+            let content = without_comment(raw).trim();
             if content.is_empty() {
                 continue;
             }
@@ -77,15 +124,19 @@ impl ApiKeys {
                 )));
             };
             if !valid_label(lab) {
-                return Err(bad(format!(
-                    "label '{lab}': use 1–64 letters, digits, '-', '_' or '.'"
-                )));
+                return Err(bad(
+                    "the first field is not a label (1–64 letters, digits, '-', '_' or '.'); each line is `LABEL TOKEN`, label first".into(),
+                ));
             }
-            if token.chars().count() < MIN_TOKEN_CHARS {
-                return Err(bad(format!(
-                    "the token of '{lab}' has {} characters; use at least {MIN_TOKEN_CHARS} random ones (e.g. `openssl rand -hex 32`)",
-                    token.chars().count()
-                )));
+            if let Some(why) = weak_token(token) {
+                // A first field that would make a good token is one: say
+                // so without repeating it.
+                if weak_token(lab).is_none() {
+                    return Err(bad(
+                        "the second field is not a usable token but the first looks like one: is the line `TOKEN LABEL`? Each line is `LABEL TOKEN`, label first".into(),
+                    ));
+                }
+                return Err(bad(format!("key of '{lab}': {why}")));
             }
             let d = digest(token);
             if let Some(other) = keys.iter().find(|k| k.digest == d) {
@@ -105,11 +156,27 @@ impl ApiKeys {
         Ok(ApiKeys { keys })
     }
 
+    /// Reads a key file that only its owner may read (mode 600 or stricter).
     pub fn load(path: &Path) -> Result<Self, KeyFileError> {
-        let text = std::fs::read_to_string(path).map_err(|source| KeyFileError::Read {
+        let read_err = |source| KeyFileError::Read {
             path: path.display().to_string(),
             source,
-        })?;
+        };
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::PermissionsExt;
+            let mode = std::fs::metadata(path)
+                .map_err(read_err)?
+                .permissions()
+                .mode();
+            if mode & 0o077 != 0 {
+                return Err(KeyFileError::Permissions {
+                    path: path.display().to_string(),
+                    mode: mode & 0o777,
+                });
+            }
+        }
+        let text = std::fs::read_to_string(path).map_err(read_err)?;
         Self::parse(&text)
     }
 
@@ -147,6 +214,99 @@ pub struct AccessControl {
     /// `/metrics` without a key (`--public-metrics`, for a scraper on a
     /// private network); it holds counts only, no lab's data.
     pub public_metrics: bool,
+    /// Labels whose keys may read `/metrics` (`--metrics-lab`): its counts
+    /// cover every lab, so other labs' keys get 403.
+    pub metrics_labs: Vec<String>,
+}
+
+/// The access rules in force, whose keys a reload (SIGHUP) replaces while
+/// requests are served.
+#[derive(Debug, Default)]
+pub struct LiveAccess {
+    rules: std::sync::RwLock<AccessControl>,
+}
+
+/// What a reload did.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Reload {
+    /// The keys in force now, by label.
+    Replaced { labs: Vec<String> },
+    /// The service started without keys: a reload cannot close it (restart it with a key file).
+    Open,
+}
+
+impl LiveAccess {
+    pub fn new(rules: AccessControl) -> Self {
+        LiveAccess {
+            rules: std::sync::RwLock::new(rules),
+        }
+    }
+
+    /// Puts `keys` in force for every request from now on (tokens added
+    /// work, tokens removed are refused).
+    pub fn replace_keys(&self, keys: ApiKeys) -> Reload {
+        let mut rules = match self.rules.write() {
+            Ok(g) => g,
+            Err(poisoned) => poisoned.into_inner(),
+        };
+        if rules.keys.is_none() {
+            return Reload::Open;
+        }
+        let labs = keys.labs().into_iter().map(String::from).collect();
+        rules.keys = Some(keys);
+        Reload::Replaced { labs }
+    }
+
+    fn decide(&self, path: &str, authorization: Option<&str>) -> Decision {
+        let rules = match self.rules.read() {
+            Ok(g) => g,
+            Err(poisoned) => poisoned.into_inner(),
+        };
+        decide(&rules, path, authorization)
+    }
+}
+
+/// What the access check makes of a request.
+enum Decision {
+    Pass(Option<Caller>),
+    Refuse(Response),
+}
+
+fn decide(access: &AccessControl, path: &str, authorization: Option<&str>) -> Decision {
+    let Some(keys) = &access.keys else {
+        return Decision::Pass(Some(Caller { lab: None }));
+    };
+    if is_open(path, access) {
+        return Decision::Pass(None);
+    }
+    let token = authorization.and_then(|v| {
+        let (scheme, token) = v.trim().split_once(' ')?;
+        scheme.eq_ignore_ascii_case("bearer").then(|| token.trim())
+    });
+    let Some(token) = token else {
+        return Decision::Refuse(unauthorized(
+            "this service needs an API key: send `Authorization: Bearer TOKEN` with the token your administrator gave your lab",
+        ));
+    };
+    let Some(lab) = keys.lab_of(token) else {
+        return Decision::Refuse(unauthorized(
+            "the API key is not one this service knows (it may have been withdrawn); check the token, or ask your administrator for a new one",
+        ));
+    };
+    if path == "/metrics" && !access.metrics_labs.iter().any(|l| l == lab) {
+        return Decision::Refuse(
+            Problem::new(
+                StatusCode::FORBIDDEN,
+                "forbidden",
+                "Operators only",
+                "/metrics counts every lab's fits, so only the operator's labels (--metrics-lab) may read it",
+            )
+            .into_response(),
+        );
+    }
+    Decision::Pass(Some(Caller {
+        lab: Some(lab.to_string()),
+    }))
 }
 
 /// Paths anyone may call: liveness and readiness for load balancers, and
@@ -211,39 +371,22 @@ fn unauthorized(detail: &str) -> Response {
 
 /// Checks the request's key and records its [`Caller`].
 pub async fn authenticate(
-    State(access): State<Arc<AccessControl>>,
+    State(access): State<Arc<LiveAccess>>,
     mut req: Request,
     next: Next,
 ) -> Response {
-    let Some(keys) = &access.keys else {
-        req.extensions_mut().insert(Caller { lab: None });
-        return next.run(req).await;
-    };
-    if is_open(req.uri().path(), &access) {
-        return next.run(req).await;
-    }
-    let token = req
+    let authorization = req
         .headers()
         .get(header::AUTHORIZATION)
-        .and_then(|v| v.to_str().ok())
-        .and_then(|v| {
-            let (scheme, token) = v.trim().split_once(' ')?;
-            scheme.eq_ignore_ascii_case("bearer").then(|| token.trim())
-        });
-    let Some(token) = token else {
-        return unauthorized(
-            "this service needs an API key: send `Authorization: Bearer TOKEN` with the token your administrator gave your lab",
-        );
-    };
-    match keys.lab_of(token) {
-        Some(lab) => {
-            let lab = lab.to_string();
-            req.extensions_mut().insert(Caller { lab: Some(lab) });
+        .and_then(|v| v.to_str().ok());
+    match access.decide(req.uri().path(), authorization) {
+        Decision::Pass(caller) => {
+            if let Some(c) = caller {
+                req.extensions_mut().insert(c);
+            }
             next.run(req).await
         }
-        None => unauthorized(
-            "the API key is not one this service knows (it may have been withdrawn); check the token, or ask your administrator for a new one",
-        ),
+        Decision::Refuse(res) => res,
     }
 }
 
@@ -251,37 +394,58 @@ pub async fn authenticate(
 mod tests {
     use super::*;
 
-    const FILE: &str = "# labs\nlab-a aaaaaaaaaaaaaaaaaaaa\n\nlab-b  bbbbbbbbbbbbbbbbbbbb # rotated 2026-12\nlab-a cccccccccccccccccccc\n";
+    const A: &str = "a1b2c3d4e5f6a7b8c9d0";
+    const B: &str = "b1c2d3e4f5a6b7c8d9e0";
+    const C: &str = "c1d2e3f4a5b6c7d8e9f0";
+
+    fn file() -> String {
+        format!("# labs\nlab-a {A}\n\nlab-b  {B} # rotated 2026-12\nlab-a {C}\n")
+    }
 
     #[test]
     fn keys_map_tokens_to_their_labs() {
-        let k = ApiKeys::parse(FILE).unwrap();
-        assert_eq!(k.lab_of("aaaaaaaaaaaaaaaaaaaa"), Some("lab-a"));
-        assert_eq!(k.lab_of("cccccccccccccccccccc"), Some("lab-a"));
-        assert_eq!(k.lab_of("bbbbbbbbbbbbbbbbbbbb"), Some("lab-b"));
-        assert_eq!(k.lab_of("aaaaaaaaaaaaaaaaaaab"), None);
+        let k = ApiKeys::parse(&file()).unwrap();
+        assert_eq!(k.lab_of(A), Some("lab-a"));
+        assert_eq!(k.lab_of(C), Some("lab-a"));
+        assert_eq!(k.lab_of(B), Some("lab-b"));
+        assert_eq!(k.lab_of("a1b2c3d4e5f6a7b8c9d1"), None);
         assert_eq!(k.lab_of(""), None);
         assert_eq!(k.labs(), vec!["lab-a", "lab-b"]);
     }
 
     #[test]
     fn bad_lines_are_named() {
+        let example = include_str!("../../docker/api-keys.example.txt");
         let cases = [
-            ("lab-a\n", 1, "two fields"),
-            ("# c\nlab a b c\n", 2, "two fields"),
-            ("lab/a aaaaaaaaaaaaaaaaaaaa\n", 1, "label 'lab/a'"),
-            ("lab-a short\n", 1, "at least 16"),
+            ("lab-a\n".to_string(), 1, "two fields"),
+            ("# c\nlab a b c\n".into(), 2, "two fields"),
+            (format!("lab/a {A}\n"), 1, "not a label"),
+            // A swapped line: named by its line, the token never repeated.
+            (format!("{A} lab-a\n"), 1, "label first"),
+            ("lab-a short\n".into(), 1, "at least 16"),
             (
-                "lab-a aaaaaaaaaaaaaaaaaaaa\nlab-b aaaaaaaaaaaaaaaaaaaa\n",
+                "lab-a 0000000000000000000000000000\n".into(),
+                1,
+                "placeholder",
+            ),
+            (example.to_string(), 6, "placeholder"),
+            // '#' inside a token is refused, not a silent cut.
+            (format!("lab-a {A}#x\n"), 1, "contains '#'"),
+            (
+                format!("lab-a {A}\nlab-b {A}\n"),
                 2,
                 "already the key of 'lab-a'",
             ),
         ];
         for (text, line, needle) in cases {
-            match ApiKeys::parse(text) {
-                Err(KeyFileError::Line { line: l, detail }) => {
-                    assert_eq!(l, line, "{text}");
+            match ApiKeys::parse(&text) {
+                Err(e @ KeyFileError::Line { .. }) => {
+                    let KeyFileError::Line { line: l, detail } = &e else {
+                        unreachable!()
+                    };
+                    assert_eq!(*l, line, "{text}");
                     assert!(detail.contains(needle), "{detail}");
+                    assert!(!e.to_string().contains(A), "{e}");
                 }
                 other => panic!("{text:?}: {other:?}"),
             }
@@ -290,6 +454,20 @@ mod tests {
             ApiKeys::parse("# none\n\n"),
             Err(KeyFileError::Empty)
         ));
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn a_key_file_others_can_read_is_refused() {
+        use std::os::unix::fs::PermissionsExt;
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("keys.txt");
+        std::fs::write(&path, file()).unwrap();
+        std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o644)).unwrap();
+        let e = ApiKeys::load(&path).unwrap_err();
+        assert!(e.to_string().contains("chmod 600"), "{e}");
+        std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o600)).unwrap();
+        assert_eq!(ApiKeys::load(&path).unwrap().labs(), vec!["lab-a", "lab-b"]);
     }
 
     #[test]

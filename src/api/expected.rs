@@ -138,6 +138,7 @@ fn json_only(headers: &HeaderMap, what: &str) -> Result<(), Problem> {
     responses(
         (status = 200, description = "The 15 expected measures for this record length and protocol", body = ExpectedResponse),
         (status = 400, description = "Malformed JSON", body = Problem, content_type = "application/problem+json"),
+        (status = 413, description = "JSON body over 1 MB (max_json_body_bytes)", body = Problem, content_type = "application/problem+json"),
         (status = 415, description = "Not JSON", body = Problem, content_type = "application/problem+json"),
         (status = 422, description = "Invalid or unstable parameters, record too short for the protocol", body = Problem, content_type = "application/problem+json"),
     )
@@ -173,6 +174,7 @@ pub async fn post_expected(
     responses(
         (status = 200, description = "d ln(measure)/d ln(parameter) for every measure and parameter", body = Sensitivity),
         (status = 400, description = "Malformed JSON", body = Problem, content_type = "application/problem+json"),
+        (status = 413, description = "JSON body over 1 MB (max_json_body_bytes)", body = Problem, content_type = "application/problem+json"),
         (status = 415, description = "Not JSON", body = Problem, content_type = "application/problem+json"),
         (status = 422, description = "Invalid or unstable parameters, record too short for the protocol", body = Problem, content_type = "application/problem+json"),
     )

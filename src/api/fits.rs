@@ -6,7 +6,9 @@ use super::input::ProblemQuery;
 use super::problem::Problem;
 use super::submission::{FitSubmission, IdempotencyKey};
 use super::{AppState, blocking};
-use crate::jobs::{DeleteOutcome, FitRecord, FitStatus, InsertOutcome, NewFit};
+use crate::jobs::{
+    DeleteOutcome, FitRecord, FitStatus, InsertOutcome, NewFit, QueueBounds, QueueScope,
+};
 use axum::Json;
 use axum::extract::{Path, State};
 use axum::http::{HeaderValue, StatusCode, header};
@@ -70,10 +72,11 @@ fn location(id: &str) -> HeaderValue {
             headers(("Location" = String, description = "The fit's URL"), ("Retry-After" = u64, description = "Seconds until a first poll is useful"))),
         (status = 200, description = "Idempotent replay: the fit this key created", body = FitResource),
         (status = 400, description = "Malformed body or query", body = Problem, content_type = "application/problem+json"),
-        (status = 413, description = "Body over 50 MB", body = Problem, content_type = "application/problem+json"),
+        (status = 413, description = "Over a limit: body (50 MB upload, 1 MB JSON), lines of a recording, trials, options part", body = Problem, content_type = "application/problem+json"),
         (status = 415, description = "Unsupported or missing Content-Type", body = Problem, content_type = "application/problem+json"),
         (status = 422, description = "Well-formed but unusable: unknown measure, too short, wrong units, unstable start, key reused…", body = Problem, content_type = "application/problem+json"),
-        (status = 503, description = "Queue full; retry after the Retry-After seconds", body = Problem, content_type = "application/problem+json"),
+        (status = 503, description = "Queue full (the service's, or the lab's share); retry after the Retry-After seconds", body = Problem, content_type = "application/problem+json"),
+        (status = 507, description = "The store is out of space; the operator must free some", body = Problem, content_type = "application/problem+json"),
     )
 )]
 pub async fn create_fit(
@@ -93,9 +96,15 @@ pub async fn create_fit(
     };
     let outcome = state
         .store
-        .insert(new, state.limits.max_queue)
+        .insert(
+            new,
+            QueueBounds {
+                total: state.limits.max_queue,
+                per_lab: state.limits.max_queue_per_lab,
+            },
+        )
         .await
-        .map_err(Problem::storage)?;
+        .map_err(|e| state.storage_failed(e))?;
     let (status, rec) = match outcome {
         InsertOutcome::Created(r) => {
             state.pool.wake();
@@ -112,13 +121,32 @@ pub async fn create_fit(
                 ),
             ));
         }
-        InsertOutcome::QueueFull { queued } => {
+        // Neither answer counts anything but the caller's own fits.
+        InsertOutcome::QueueFull {
+            scope: QueueScope::Lab,
+        } => {
             return Err(Problem::new(
                 StatusCode::SERVICE_UNAVAILABLE,
                 "queue-full",
                 "Queue full",
-                format!("{queued} fits are waiting, the most this service queues; retry later"),
+                format!(
+                    "your lab has {} fits waiting, the most one lab may queue; retry when some have run",
+                    state.limits.max_queue_per_lab
+                ),
             )
+            .with_limit("max_queue_per_lab")
+            .retry(30));
+        }
+        InsertOutcome::QueueFull {
+            scope: QueueScope::Service,
+        } => {
+            return Err(Problem::new(
+                StatusCode::SERVICE_UNAVAILABLE,
+                "queue-full",
+                "Queue full",
+                "the service's queue is full; retry later",
+            )
+            .with_limit("max_queue")
             .retry(30));
         }
     };
@@ -148,21 +176,22 @@ pub async fn get_fit(
         .store
         .get(&id, caller.scope())
         .await
-        .map_err(Problem::storage)?
+        .map_err(|e| state.storage_failed(e))?
     {
         Some(r) => Ok(Json(resource(&r, true))),
         None => Err(Problem::not_found("fit", &id)),
     }
 }
 
-fn encode_token(seq: i64) -> String {
-    format!("s{seq:x}")
+/// A page token names the last fit of the page, one of the caller's own:
+/// it says nothing of how many fits other labs have.
+fn encode_token(id: &str) -> String {
+    format!("f{id}")
 }
 
-fn decode_token(t: &str) -> Option<i64> {
-    i64::from_str_radix(t.strip_prefix('s')?, 16)
-        .ok()
-        .filter(|v| *v > 0)
+fn decode_token(t: &str) -> Option<&str> {
+    let id = t.strip_prefix('f')?;
+    uuid::Uuid::parse_str(id).ok().map(|_| id)
 }
 
 /// List fits, newest first.
@@ -217,25 +246,38 @@ pub async fn list_fits(
         )
         .with_field("page_size"));
     }
-    let before = match q.page_token.as_deref() {
+    let invalid_token = |detail: &str| {
+        Problem::bad_request("invalid-page-token", "Invalid page token", detail)
+            .with_field("page_token")
+    };
+    let after = match q.page_token.as_deref() {
         None => None,
         Some(t) => Some(decode_token(t).ok_or_else(|| {
-            Problem::bad_request(
-                "invalid-page-token",
-                "Invalid page token",
+            invalid_token(
                 "page_token is not one this service gave out; pass next_page_token unchanged",
             )
-            .with_field("page_token")
         })?),
     };
+    if let Some(id) = after
+        && state
+            .store
+            .get(id, caller.scope())
+            .await
+            .map_err(|e| state.storage_failed(e))?
+            .is_none()
+    {
+        return Err(invalid_token(
+            "the fit this page_token continues after was deleted; list again from the first page",
+        ));
+    }
     let mut rows = state
         .store
-        .list(caller.scope(), status, before, size + 1)
+        .list(caller.scope(), status, after, size + 1)
         .await
-        .map_err(Problem::storage)?;
+        .map_err(|e| state.storage_failed(e))?;
     let next = if rows.len() as i64 > size {
         rows.truncate(size as usize);
-        rows.last().map(|r| encode_token(r.seq))
+        rows.last().map(|r| encode_token(&r.id))
     } else {
         None
     };
@@ -263,14 +305,19 @@ fn results_table(rows: &[FitRecord]) -> Result<String, Problem> {
         report: Option<crate::fit::FitReport>,
         error: Option<String>,
     }
+    // From the summary only: a list never reads the stored recordings.
     let parsed: Vec<Parsed> = rows
         .iter()
         .map(|r| {
-            let spec = serde_json::from_str::<crate::jobs::JobSpec>(&r.spec).ok();
-            let trials = spec.as_ref().map(|s| &s.trials);
-            let names: Vec<&str> = trials
-                .map(|t| t.iter().map(|t| t.name.as_str()).collect())
+            let names: Vec<&str> = r
+                .summary
+                .get("trials")
+                .and_then(|t| t.as_array())
+                .map(|t| t.iter().filter_map(|n| n.as_str()).collect())
                 .unwrap_or_default();
+            let recording = r.summary.get("recording");
+            let per_trial = |key: &str| recording.and_then(|rec| rec.get(key)?.as_f64());
+            let trials = per_trial("trials").filter(|n| *n >= 1.0);
             Parsed {
                 file: if names.is_empty() {
                     r.id.clone()
@@ -283,8 +330,7 @@ fn results_table(rows: &[FitRecord]) -> Result<String, Problem> {
                     .and_then(|l| l.as_str())
                     .map(String::from),
                 trial: trials
-                    .and_then(|t| t.first())
-                    .map(|t| (t.cop_ap_mm.len() as f64 / t.rate_hz, t.rate_hz)),
+                    .and_then(|n| Some((per_trial("duration_s")? / n, per_trial("rate_hz")?))),
                 report: r
                     .result
                     .clone()
@@ -327,7 +373,7 @@ pub async fn cancel_fit(
         .store
         .request_cancel(&id, caller.scope())
         .await
-        .map_err(Problem::storage)?;
+        .map_err(|e| state.storage_failed(e))?;
     match rec {
         Some(r) => {
             state.pool.cancel_local(&id);
@@ -356,7 +402,7 @@ pub async fn delete_fit(
         .store
         .delete(&id, caller.scope())
         .await
-        .map_err(Problem::storage)?
+        .map_err(|e| state.storage_failed(e))?
     {
         DeleteOutcome::Deleted => Ok(StatusCode::NO_CONTENT),
         DeleteOutcome::NotFound => Err(Problem::not_found("fit", &id)),
@@ -377,7 +423,7 @@ pub async fn delete_fit(
     get, path = "/v1/fits/{id}/events", tag = "fits",
     params(("id" = String, Path, description = "Fit id")),
     responses(
-        (status = 200, description = "`progress` events (FitProgress JSON) while it runs, then one `status` event (FitResource JSON) when it has finished; polling GET /v1/fits/{id} is the primary path", content_type = "text/event-stream", body = String),
+        (status = 200, description = "`progress` events (FitProgress JSON) while it runs, then one `status` event (FitResource JSON) when it has finished, or one `shutdown` event when the instance stops (reconnect); polling GET /v1/fits/{id} is the primary path", content_type = "text/event-stream", body = String),
         (status = 404, description = "No such fit", body = Problem, content_type = "application/problem+json"),
     )
 )]
@@ -390,19 +436,21 @@ pub async fn fit_events(
         .store
         .get(&id, caller.scope())
         .await
-        .map_err(Problem::storage)?
+        .map_err(|e| state.storage_failed(e))?
         .is_none()
     {
         return Err(Problem::not_found("fit", &id));
     }
     struct S {
         state: AppState,
+        stopping: tokio::sync::watch::Receiver<bool>,
         id: String,
         last: Option<String>,
         done: bool,
         first: bool,
     }
     let init = S {
+        stopping: state.stopping.subscribe(),
         state,
         id,
         last: None,
@@ -415,9 +463,28 @@ pub async fn fit_events(
                 return None;
             }
             if !s.first {
-                tokio::time::sleep(Duration::from_millis(500)).await;
+                tokio::select! {
+                    _ = tokio::time::sleep(Duration::from_millis(500)) => {}
+                    _ = s.stopping.wait_for(|stop| *stop) => {}
+                }
             }
             s.first = false;
+            if *s.stopping.borrow() {
+                // The instance is stopping: the fit goes on elsewhere or
+                // after a restart; say so, so the client reconnects.
+                s.done = true;
+                let data = serde_json::json!({
+                    "id": s.id,
+                    "detail": "the service is restarting; the fit is kept — follow it again (or poll GET /v1/fits/{id}) in a few seconds",
+                });
+                return Some((
+                    Ok(Event::default()
+                        .event("shutdown")
+                        .retry(Duration::from_secs(3))
+                        .data(data.to_string())),
+                    s,
+                ));
+            }
             // The fit was checked to be the caller's; ids are never reused.
             let rec = match s.state.store.get(&s.id, None).await {
                 Ok(Some(r)) => r,
@@ -465,7 +532,7 @@ pub async fn fit_report(
         .store
         .get(&id, caller.scope())
         .await
-        .map_err(Problem::storage)?
+        .map_err(|e| state.storage_failed(e))?
         .ok_or_else(|| Problem::not_found("fit", &id))?;
     let Some(result) = rec.result.clone() else {
         return Err(Problem::new(
@@ -478,10 +545,16 @@ pub async fn fit_report(
             ),
         ));
     };
+    let request = state
+        .store
+        .request(&id, caller.scope())
+        .await
+        .map_err(|e| state.storage_failed(e))?
+        .ok_or_else(|| Problem::not_found("fit", &id))?;
     let html = blocking(move || {
         let report: crate::fit::FitReport = serde_json::from_value(result)
             .map_err(|e| Problem::internal(format!("stored result unreadable: {e}")))?;
-        let spec: crate::jobs::JobSpec = serde_json::from_str(&rec.spec)
+        let spec: crate::jobs::JobSpec = serde_json::from_str(&request)
             .map_err(|e| Problem::internal(format!("stored request unreadable: {e}")))?;
         crate::report::render(crate::report::ReportInput {
             report: &report,

@@ -62,8 +62,9 @@ pub fn body_error(status: StatusCode, text: String, limits: &Limits) -> Problem 
             "payload-too-large",
             "Payload too large",
             format!(
-                "the body exceeds the {} MB limit: {text}",
-                limits.max_body_bytes / 1_000_000
+                "the body exceeds the limit of its content type ({} for JSON, {} for uploads): {text}",
+                super::budget::human_bytes(limits.max_json_body_bytes),
+                super::budget::human_bytes(limits.max_body_bytes)
             ),
         )
     } else {
@@ -99,6 +100,28 @@ impl<S: Send + Sync, T: serde::de::DeserializeOwned + Default> axum::extract::Fr
     ) -> Result<Self, Problem> {
         query(parts.uri.query()).map(ProblemQuery)
     }
+}
+
+/// Refuses query parameters beside a body that carries its own options:
+/// ignoring them would run with other options than the caller asked for.
+pub fn no_query_with(raw_query: &str, body: &str, home: &str) -> Result<(), Problem> {
+    if raw_query.is_empty() {
+        return Ok(());
+    }
+    let names: Vec<&str> = raw_query
+        .split('&')
+        .filter_map(|p| p.split('=').next())
+        .filter(|n| !n.is_empty())
+        .collect();
+    Err(Problem::bad_request(
+        "query-with-body-options",
+        "Query parameters with a body that has options",
+        format!(
+            "query parameters ({}) are read only with a text/csv upload; with {body} put the options in {home}",
+            names.join(", ")
+        ),
+    )
+    .with_field("query"))
 }
 
 /// Parses a JSON document into `T`.
@@ -151,17 +174,45 @@ pub async fn multipart(req: Request, state: &AppState) -> Result<Upload, Problem
         };
         let name = field.name().unwrap_or("").to_string();
         let file = field.file_name().map(str::to_string);
-        let data = field
-            .bytes()
-            .await
-            .map_err(|e| body_error(e.status(), e.body_text(), &state.limits))?;
+        let limits = &state.limits;
         match name.as_str() {
             "recording" => {
-                let label =
-                    file.unwrap_or_else(|| format!("recording {}", up.recordings.len() + 1));
-                up.recordings.push((label, data.to_vec()));
+                if up.recordings.len() >= limits.max_trials {
+                    return Err(too_large(
+                        "too-many-trials",
+                        format!(
+                            "more than {} parts 'recording': one request fits at most that many trials; send the others in another request",
+                            limits.max_trials
+                        ),
+                        "max_trials",
+                    ));
+                }
+                let data = part_bytes(field, limits.max_body_bytes, limits).await?;
+                // A file name is shown and stored: control characters
+                // (a NUL PostgreSQL refuses) become U+FFFD.
+                let label = file
+                    .map(|f| {
+                        f.chars()
+                            .map(|c| if c.is_control() { '\u{FFFD}' } else { c })
+                            .collect()
+                    })
+                    .unwrap_or_else(|| format!("recording {}", up.recordings.len() + 1));
+                up.recordings.push((label, data));
             }
-            "options" => up.options = Some(data),
+            "options" => {
+                let data = part_bytes(field, limits.max_options_part_bytes, limits).await?;
+                if data.len() > limits.max_options_part_bytes {
+                    return Err(too_large(
+                        "options-too-large",
+                        format!(
+                            "part 'options' is over {} bytes; it holds a small JSON object of options",
+                            limits.max_options_part_bytes
+                        ),
+                        "max_options_part_bytes",
+                    ));
+                }
+                up.options = Some(Bytes::from(data));
+            }
             other => {
                 return Err(Problem::bad_request(
                     "unknown-part",
@@ -183,10 +234,38 @@ pub async fn multipart(req: Request, state: &AppState) -> Result<Upload, Problem
     Ok(up)
 }
 
+/// A 413 that names the limit.
+pub fn too_large(code: &str, detail: String, limit: &str) -> Problem {
+    Problem::new(StatusCode::PAYLOAD_TOO_LARGE, code, "Too large", detail).with_limit(limit)
+}
+
+/// A multipart part's bytes, read chunk by chunk and stopped one byte past
+/// `max` (the caller refuses it then) instead of buffering the whole part.
+async fn part_bytes(
+    mut field: axum::extract::multipart::Field<'_>,
+    max: usize,
+    limits: &Limits,
+) -> Result<Vec<u8>, Problem> {
+    let mut data = Vec::new();
+    while let Some(chunk) = field
+        .chunk()
+        .await
+        .map_err(|e| body_error(e.status(), e.body_text(), limits))?
+    {
+        let room = (max + 1).saturating_sub(data.len());
+        data.extend_from_slice(&chunk[..chunk.len().min(room)]);
+        if data.len() > max {
+            break;
+        }
+    }
+    Ok(data)
+}
+
 /// Reads every trial; errors name the trial when there are several.
 pub fn read_trials(
     trials: &[(String, Vec<u8>)],
     opts: &RecordingOptions,
+    limits: &Limits,
 ) -> Result<(Vec<Recording>, RecordingSummary), Problem> {
     let ro = ReadOptions {
         column: opts.column.clone(),
@@ -194,8 +273,10 @@ pub fn read_trials(
         rate_hz: opts.rate,
         min_duration_s: None,
         time_units: opts.time_units,
+        limits: limits.recording,
     };
     let mut recs = Vec::with_capacity(trials.len());
+    let mut total_s = 0.0;
     for (label, text) in trials {
         let rec = read_recording_bytes(text, &ro).map_err(|e| {
             let mut p = Problem::from(e);
@@ -204,6 +285,18 @@ pub fn read_trials(
             }
             p
         })?;
+        total_s += rec.duration_s;
+        if total_s > limits.max_total_duration_s {
+            return Err(Problem::unprocessable(
+                "recordings-too-long",
+                "Recordings too long",
+                format!(
+                    "the trials last more than {} s together (reached at {label}); fit fewer or shorter trials per request",
+                    limits.max_total_duration_s
+                ),
+            )
+            .with_limit("max_total_duration_s"));
+        }
         recs.push(rec);
     }
     let first = &recs[0];
@@ -348,13 +441,24 @@ pub fn job_spec(
             .map_err(|e| invalid_option("subject", format!("options.{e}")))?,
         (None, None) => defaults.body,
     };
-    if let Some(l) = &o.label
-        && l.chars().count() > 200
-    {
-        return Err(invalid_option(
-            "label",
-            "options.label: at most 200 characters".into(),
-        ));
+    if let Some(l) = &o.label {
+        if l.chars().count() > 200 {
+            return Err(invalid_option(
+                "label",
+                "options.label: at most 200 characters".into(),
+            ));
+        }
+        // Both stores must keep what one keeps: PostgreSQL refuses NUL.
+        if let Some((i, c)) = l.chars().enumerate().find(|(_, c)| c.is_control()) {
+            return Err(invalid_option(
+                "label",
+                format!(
+                    "options.label: character {} is a control character (U+{:04X}); use printable text",
+                    i + 1,
+                    c as u32
+                ),
+            ));
+        }
     }
     let options = FitOptions {
         free,

@@ -17,7 +17,7 @@ use axum::extract::{Request, State};
     responses(
         (status = 200, description = "The 15 measures and what was read", body = MeasuresResponse),
         (status = 400, description = "Malformed recording or query: the line and column are given", body = Problem, content_type = "application/problem+json"),
-        (status = 413, description = "Body over 50 MB", body = Problem, content_type = "application/problem+json"),
+        (status = 413, description = "Over a limit: body (50 MB), lines of a recording, trials, options part", body = Problem, content_type = "application/problem+json"),
         (status = 415, description = "Unsupported or missing Content-Type", body = Problem, content_type = "application/problem+json"),
         (status = 422, description = "Well-formed but unusable: too short, implausible units, irregular time…", body = Problem, content_type = "application/problem+json"),
     )
@@ -34,6 +34,11 @@ pub async fn post_measures(
             (vec![("recording".to_string(), body.to_vec())], opts)
         }
         BodyKind::Multipart => {
+            input::no_query_with(
+                req.uri().query().unwrap_or(""),
+                "a multipart body",
+                "its part 'options'",
+            )?;
             let up = input::multipart(req, &state).await?;
             let opts = match &up.options {
                 Some(b) => input::reading_options(b)?,
@@ -50,8 +55,9 @@ pub async fn post_measures(
             ));
         }
     };
+    let limits = state.limits;
     let out = blocking(move || -> Result<MeasuresResponse, Problem> {
-        let (recs, summary) = input::read_trials(&trials, &opts)?;
+        let (recs, summary) = input::read_trials(&trials, &opts, &limits)?;
         let protocol = input::recording_protocol(&opts, ProtocolKind::FullRecord, &recs);
         let slices: Vec<&[f64]> = recs.iter().map(|r| r.cop_ap_mm.as_slice()).collect();
         let m = compute_measures_trials(&slices, recs[0].rate_hz, &protocol)?;

@@ -40,10 +40,22 @@ pub async fn healthz() -> Json<Health> {
 #[utoipa::path(get, path = "/readyz", tag = "operations",
     responses(
         (status = 200, description = "Ready: the store answers", body = Health),
-        (status = 503, description = "The store does not answer", body = Problem, content_type = "application/problem+json"),
+        (status = 503, description = "The store does not answer, or said it is full within the last 30 s", body = Problem, content_type = "application/problem+json"),
     ))]
 pub async fn readyz(State(state): State<AppState>) -> Result<Json<Health>, Problem> {
-    state.store.ping().await.map_err(Problem::storage)?;
+    state
+        .store
+        .ping()
+        .await
+        .map_err(|e| state.storage_failed(e))?;
+    if state.storage.recently_full() {
+        return Err(Problem::new(
+            axum::http::StatusCode::SERVICE_UNAVAILABLE,
+            "storage-full",
+            "Storage full",
+            "the fit store said it is out of space within the last 30 s; free disk space",
+        ));
+    }
     Ok(Json(Health {
         status: "ready".into(),
     }))
@@ -51,7 +63,10 @@ pub async fn readyz(State(state): State<AppState>) -> Result<Json<Health>, Probl
 
 /// Prometheus metrics.
 #[utoipa::path(get, path = "/metrics", tag = "operations",
-    responses((status = 200, description = "Prometheus text: swayfit_queue_depth, swayfit_fits_running, swayfit_fits{status}, swayfit_fitting_threads_busy, swayfit_fits_finished_total{outcome}, swayfit_fit_duration_seconds histogram", content_type = "text/plain", body = String)))]
+    responses(
+        (status = 200, description = "Prometheus text: swayfit_queue_depth, swayfit_fits_running, swayfit_fits{status}, swayfit_fitting_threads_busy, swayfit_fits_finished_total{outcome}, swayfit_fit_duration_seconds histogram", content_type = "text/plain", body = String),
+        (status = 403, description = "With API keys: only the operator's labels (--metrics-lab) read the counts of every lab", body = Problem, content_type = "application/problem+json"),
+    ))]
 pub async fn metrics(State(state): State<AppState>) -> Response {
     if let Ok(counts) = state.store.counts().await {
         for s in FitStatus::ALL {

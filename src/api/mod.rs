@@ -7,6 +7,7 @@
 #![allow(clippy::result_large_err)]
 
 mod auth;
+mod budget;
 mod dto;
 mod expected;
 mod fits;
@@ -15,19 +16,20 @@ mod measures;
 mod meta;
 mod openapi;
 mod problem;
+mod server;
 mod simulations;
 mod submission;
 
-pub use auth::{AccessControl, ApiKeys, Caller, KeyFileError};
+pub use auth::{AccessControl, ApiKeys, Caller, KeyFileError, LiveAccess, Reload};
 pub use dto::*;
 pub use openapi::{ApiDoc, openapi, openapi_json};
 pub use problem::Problem;
+pub use server::serve;
 
 use crate::jobs::{FitStore, RetentionPolicy, WorkerPool, WorkerSettings};
 use axum::Router;
 use axum::extract::DefaultBodyLimit;
 use axum::http::StatusCode;
-use axum::response::IntoResponse;
 use axum::routing::get;
 use metrics_exporter_prometheus::{Matcher, PrometheusBuilder, PrometheusHandle};
 use std::sync::{Arc, OnceLock};
@@ -40,6 +42,23 @@ use utoipa_swagger_ui::SwaggerUi;
 pub struct Limits {
     /// Largest accepted request body (uploads included), bytes.
     pub max_body_bytes: usize,
+    /// Largest JSON body (`application/json`), bytes: a fit request, a
+    /// parameter set or reported measures is a few kB, and JSON costs many
+    /// times its size in memory while it is read.
+    pub max_json_body_bytes: usize,
+    /// Largest `options` part of a multipart upload, bytes.
+    pub max_options_part_bytes: usize,
+    /// Each recording's budget: lines, source rate, duration (checked
+    /// before rows are split or the record is resampled).
+    pub recording: crate::recording::RecordingLimits,
+    /// Most recordings (trials) in one request.
+    pub max_trials: usize,
+    /// Longest sum of the trials' durations in one request, s.
+    pub max_total_duration_s: f64,
+    /// Most uploads (CSV or multipart bodies) read and parsed at once; the
+    /// others wait their turn before a byte of their body is read, so the
+    /// memory uploads take is bounded by this many times one upload's.
+    pub max_concurrent_uploads: usize,
     /// Longest simulated duration a request may ask for, s.
     pub max_duration_s: f64,
     /// Most replicates per fit.
@@ -51,6 +70,19 @@ pub struct Limits {
     pub max_page_size: i64,
     /// Most queued fits before new ones are refused with 503.
     pub max_queue: i64,
+    /// Most queued fits of one lab (with API keys): one lab filling the
+    /// queue does not lock the others out.
+    pub max_queue_per_lab: i64,
+    /// Most open connections; more are closed at once.
+    pub max_connections: usize,
+    /// Time a client has to send a request's headers, s; a keep-alive
+    /// connection idle this long is closed too.
+    pub header_read_timeout_s: f64,
+    /// Longest pause while a request's body arrives, s.
+    pub body_idle_timeout_s: f64,
+    /// Longest wait for open requests at shutdown, s, after running fits
+    /// were handed back (container runtimes kill after 10 s).
+    pub shutdown_grace_s: f64,
     /// Lease on a claimed fit, s (renewed by every heartbeat).
     pub lease_s: i64,
 }
@@ -59,12 +91,23 @@ impl Default for Limits {
     fn default() -> Self {
         Limits {
             max_body_bytes: 50_000_000,
+            max_json_body_bytes: 1_000_000,
+            max_options_part_bytes: 64_000,
+            recording: crate::recording::RecordingLimits::default(),
+            max_trials: 32,
+            max_total_duration_s: 7200.0,
+            max_concurrent_uploads: 4,
             max_duration_s: 3600.0,
             max_replicates: 64,
             max_evaluations: 20_000,
             default_page_size: 20,
             max_page_size: 100,
             max_queue: 1000,
+            max_queue_per_lab: 200,
+            max_connections: 512,
+            header_read_timeout_s: 10.0,
+            body_idle_timeout_s: 30.0,
+            shutdown_grace_s: 5.0,
             lease_s: WorkerSettings::default().lease_s,
         }
     }
@@ -79,8 +122,49 @@ pub struct AppState {
     pub limits: Limits,
     /// Origins allowed cross-origin requests (`--cors-origin`; none by default).
     pub cors_origins: Vec<axum::http::HeaderValue>,
-    /// API keys and the open paths.
-    pub access: Arc<AccessControl>,
+    /// API keys and the open paths (keys replaced on SIGHUP).
+    pub access: Arc<LiveAccess>,
+    /// Set at shutdown: event streams end with a last event.
+    pub stopping: Arc<tokio::sync::watch::Sender<bool>>,
+    /// When the store last said it was full (readiness fails for a while).
+    pub storage: Arc<StorageHealth>,
+}
+
+/// What the service has seen of its store's space.
+#[derive(Debug, Default)]
+pub struct StorageHealth {
+    /// Unix time (s) of the last "full" answer; 0: never.
+    last_full_unix_s: std::sync::atomic::AtomicI64,
+}
+
+impl StorageHealth {
+    /// How long after a "full" answer readiness stays failed, s.
+    pub const FULL_FOR_S: i64 = 30;
+
+    fn mark_full(&self) {
+        self.last_full_unix_s.store(
+            chrono::Utc::now().timestamp(),
+            std::sync::atomic::Ordering::Relaxed,
+        );
+    }
+
+    /// Whether the store said it was full within [`Self::FULL_FOR_S`].
+    pub fn recently_full(&self) -> bool {
+        let last = self
+            .last_full_unix_s
+            .load(std::sync::atomic::Ordering::Relaxed);
+        last > 0 && chrono::Utc::now().timestamp() - last < Self::FULL_FOR_S
+    }
+}
+
+impl AppState {
+    /// The answer to a storage failure, noting a full store for readiness.
+    pub(crate) fn storage_failed(&self, e: crate::jobs::StoreError) -> Problem {
+        if e.kind == crate::jobs::StoreErrorKind::Full {
+            self.storage.mark_full();
+        }
+        Problem::storage(e)
+    }
 }
 
 /// The process-wide Prometheus recorder (installed once).
@@ -152,32 +236,6 @@ async fn method_not_allowed() -> Problem {
     )
 }
 
-/// Refuses a declared Content-Length over the limit before reading a byte
-/// (the body limit alone would wait for the body to arrive).
-async fn refuse_oversized(
-    axum::extract::State(limits): axum::extract::State<Limits>,
-    req: axum::extract::Request,
-    next: axum::middleware::Next,
-) -> axum::response::Response {
-    let declared = req
-        .headers()
-        .get(axum::http::header::CONTENT_LENGTH)
-        .and_then(|v| v.to_str().ok())
-        .and_then(|v| v.parse::<u64>().ok());
-    if let Some(n) = declared
-        && n > limits.max_body_bytes as u64
-    {
-        return Problem::new(
-            StatusCode::PAYLOAD_TOO_LARGE,
-            "payload-too-large",
-            "Payload too large",
-            format!("Content-Length {n} exceeds the {} MB limit; split the upload or send a shorter recording", limits.max_body_bytes / 1_000_000),
-        )
-        .into_response();
-    }
-    next.run(req).await
-}
-
 /// Runs a computation off the async threads (simulations, measures, parsing).
 pub(crate) async fn blocking<T: Send + 'static>(
     f: impl FnOnce() -> Result<T, Problem> + Send + 'static,
@@ -229,8 +287,8 @@ pub fn router(state: AppState) -> Router {
         .merge(api)
         .fallback(not_found)
         .layer(axum::middleware::from_fn_with_state(
-            limits,
-            refuse_oversized,
+            budget::Budget::new(limits),
+            budget::enforce,
         ))
         // Outside the size check: a caller without a key learns nothing else.
         .layer(axum::middleware::from_fn_with_state(
@@ -241,13 +299,68 @@ pub fn router(state: AppState) -> Router {
         Some(layer) => app.layer(layer),
         None => app,
     };
-    app.layer(tower_http::trace::TraceLayer::new_for_http())
+    app.layer(tower_http::timeout::RequestBodyTimeoutLayer::new(
+        std::time::Duration::from_secs_f64(limits.body_idle_timeout_s),
+    ))
+    .layer(tower_http::trace::TraceLayer::new_for_http())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::parse_cors_origin;
+
+    #[test]
+    fn origins_are_checked_at_start() {
+        for ok in [
+            "https://lab.example",
+            "http://127.0.0.1:5173",
+            "https://a.b.example:8443",
+        ] {
+            assert_eq!(parse_cors_origin(ok).unwrap().to_str().unwrap(), ok);
+        }
+        for bad in [
+            "*",
+            "null",
+            "lab.example",
+            "https://lab.example/",
+            "https://lab.example/app",
+            "ftp://x.example",
+            "https://",
+            "https://u@x.example",
+        ] {
+            assert!(parse_cors_origin(bad).is_err(), "{bad}");
+        }
+    }
 }
 
 /// The upload page: choose recordings, fit them, read the report (embedded
 /// in the binary; plain HTML and a little script, no external assets).
 async fn upload_page() -> axum::response::Html<&'static str> {
     axum::response::Html(include_str!("static/upload.html"))
+}
+
+/// An allowed origin as a browser sends it: `http` or `https`, a host and
+/// an optional port, nothing else. `*` and `null` are refused (every site,
+/// and sandboxed pages, could then read patient data), as is a path.
+pub fn parse_cors_origin(s: &str) -> Result<axum::http::HeaderValue, String> {
+    let s = s.trim();
+    if s == "*" || s.eq_ignore_ascii_case("null") {
+        return Err(format!(
+            "'{s}' would let any page read the service; name each origin, e.g. https://lab.example"
+        ));
+    }
+    let uri: axum::http::Uri = s
+        .parse()
+        .map_err(|e| format!("'{s}' is not an origin ({e}); write scheme://host[:port]"))?;
+    let scheme_ok = matches!(uri.scheme_str(), Some("http") | Some("https"));
+    let after_scheme = s.split_once("://").map_or("", |(_, rest)| rest);
+    let bare = !after_scheme.is_empty() && !after_scheme.contains(['/', '?', '#', '@']);
+    if !scheme_ok || uri.authority().is_none() || !bare {
+        return Err(format!(
+            "'{s}' is not an origin: write scheme://host[:port] with http or https and no path or trailing '/', e.g. https://lab.example"
+        ));
+    }
+    axum::http::HeaderValue::from_str(s).map_err(|e| format!("'{s}': {e}"))
 }
 
 /// Cross-origin access for the listed origins only (none by default: a
@@ -302,6 +415,15 @@ pub async fn start(
     cfg: &ServeConfig,
 ) -> Result<(AppState, tokio::task::JoinHandle<()>), crate::jobs::StoreError> {
     let store = crate::jobs::open(&cfg.database_url).await?;
+    start_with_store(cfg, store).await
+}
+
+/// As [`start`], on a store the caller opened (another backend, or one
+/// wrapped to observe or inject failures); `cfg.database_url` is not read.
+pub async fn start_with_store(
+    cfg: &ServeConfig,
+    store: Arc<dyn FitStore>,
+) -> Result<(AppState, tokio::task::JoinHandle<()>), crate::jobs::StoreError> {
     let requeued = store.recover_at_start().await?;
     if requeued > 0 {
         tracing::warn!(
@@ -330,22 +452,9 @@ pub async fn start(
         metrics: prometheus(),
         limits: cfg.limits,
         cors_origins: cfg.cors_origins.clone(),
-        access: Arc::new(cfg.access.clone()),
+        access: Arc::new(LiveAccess::new(cfg.access.clone())),
+        stopping: Arc::new(tokio::sync::watch::Sender::new(false)),
+        storage: Arc::new(StorageHealth::default()),
     };
     Ok((state, dispatcher))
-}
-
-/// Serves until `shutdown` resolves, then hands running fits back to the queue.
-pub async fn serve(
-    listener: tokio::net::TcpListener,
-    state: AppState,
-    shutdown: impl std::future::Future<Output = ()> + Send + 'static,
-) -> std::io::Result<()> {
-    let pool = state.pool.clone();
-    let app = router(state);
-    axum::serve(listener, app)
-        .with_graceful_shutdown(shutdown)
-        .await?;
-    pool.shutdown().await;
-    Ok(())
 }

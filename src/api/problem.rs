@@ -37,6 +37,9 @@ pub struct Problem {
     /// Seconds to wait before retrying (503).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub retry_after_s: Option<u64>,
+    /// The service limit the request broke (a field of the README's limits table).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub limit: Option<String>,
 }
 
 impl Problem {
@@ -50,6 +53,7 @@ impl Problem {
             column: None,
             field: None,
             retry_after_s: None,
+            limit: None,
         }
     }
 
@@ -89,6 +93,12 @@ impl Problem {
         )
     }
 
+    /// Names the limit the request broke.
+    pub fn with_limit(mut self, limit: &str) -> Self {
+        self.limit = Some(limit.to_string());
+        self
+    }
+
     pub fn with_field(mut self, field: impl Into<String>) -> Self {
         self.field = Some(field.into());
         self
@@ -117,16 +127,26 @@ impl Problem {
         p
     }
 
-    /// Answer for an error the server cannot trace to the request.
-    pub fn storage(e: impl std::fmt::Display) -> Self {
+    /// Answer for an error the server cannot trace to the request: a full
+    /// store is 507 (retrying soon will not help; readiness fails too), any
+    /// other failure 503 with a retry.
+    pub fn storage(e: crate::jobs::StoreError) -> Self {
         tracing::error!(error = %e, "storage failure");
-        Problem::new(
-            StatusCode::SERVICE_UNAVAILABLE,
-            "storage-unavailable",
-            "Storage unavailable",
-            "the fit store did not answer; retry in a few seconds",
-        )
-        .retry(5)
+        match e.kind {
+            crate::jobs::StoreErrorKind::Full => Problem::new(
+                StatusCode::INSUFFICIENT_STORAGE,
+                "storage-full",
+                "Storage full",
+                "the fit store is out of space, so nothing new can be kept; the operator must free disk space (or delete finished fits) before fits are accepted again",
+            ),
+            crate::jobs::StoreErrorKind::Unavailable => Problem::new(
+                StatusCode::SERVICE_UNAVAILABLE,
+                "storage-unavailable",
+                "Storage unavailable",
+                "the fit store did not answer; retry in a few seconds",
+            )
+            .retry(5),
+        }
     }
 
     pub fn retry(mut self, secs: u64) -> Self {
@@ -161,13 +181,21 @@ impl From<RecordingError> for Problem {
         } else {
             "Unusable recording"
         };
-        let mut p = if e.is_malformed() {
+        let mut p = if e.is_too_large() {
+            Problem::new(
+                StatusCode::PAYLOAD_TOO_LARGE,
+                e.code(),
+                "Recording too large",
+                e.to_string(),
+            )
+        } else if e.is_malformed() {
             Problem::bad_request(e.code(), title, e.to_string())
         } else {
             Problem::unprocessable(e.code(), title, e.to_string())
         };
         p.line = line;
         p.column = column;
+        p.limit = e.limit().map(str::to_string);
         p
     }
 }

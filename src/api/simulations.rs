@@ -21,6 +21,7 @@ use axum::response::{IntoResponse, Response};
         (status = 200, description = "The trace: `Accept: text/csv` gives `time_s,cop_ap_mm,com_ap_mm`; otherwise JSON with the trace and its full-record measures",
             content((SimulationResponse = "application/json"), (String = "text/csv"))),
         (status = 400, description = "Malformed JSON", body = Problem, content_type = "application/problem+json"),
+        (status = 413, description = "JSON body over 1 MB (max_json_body_bytes)", body = Problem, content_type = "application/problem+json"),
         (status = 415, description = "Not JSON", body = Problem, content_type = "application/problem+json"),
         (status = 422, description = "Invalid parameters or duration", body = Problem, content_type = "application/problem+json"),
     )

@@ -67,6 +67,7 @@ async fn measures_submission(
     state: &AppState,
     raw_query: &str,
 ) -> Result<FitSubmission, Problem> {
+    input::no_query_with(raw_query, "a JSON body", "its \"options\" object")?;
     let body = input::bytes(req, state).await?;
     let fingerprint = input::fingerprint("json", raw_query, &body);
     let r: FitRequest = input::json(&body, "the request body")?;
@@ -222,6 +223,7 @@ async fn multipart_submission(
     state: &AppState,
     raw_query: &str,
 ) -> Result<FitSubmission, Problem> {
+    input::no_query_with(raw_query, "a multipart body", "its part 'options'")?;
     let up = input::multipart(req, state).await?;
     let mut canonical: Vec<u8> = Vec::new();
     for (_, t) in &up.recordings {
@@ -254,7 +256,7 @@ fn recording_job(
     opts: FitOptionsInput,
     limits: Limits,
 ) -> Result<(JobSpec, serde_json::Value), Problem> {
-    let (recs, rsum) = input::read_trials(&uploads, &ro)?;
+    let (recs, rsum) = input::read_trials(&uploads, &ro, &limits)?;
     let protocol = input::recording_protocol(&ro, ProtocolKind::Matched, &recs);
     let slices: Vec<&[f64]> = recs.iter().map(|r| r.cop_ap_mm.as_slice()).collect();
     let m = compute_measures_trials(&slices, recs[0].rate_hz, &protocol)?;

@@ -7,6 +7,7 @@ use anyhow::{Context, Result, bail};
 use clap::{Args, Parser, Subcommand};
 use std::io::{BufWriter, Write};
 use std::path::PathBuf;
+use std::sync::Arc;
 use swayfit::fit::{
     CancelToken, Engine, FitInput, FitOptions, Method, Objective, Progress, Target, Trial,
     parse_band_hz, run_fit,
@@ -87,6 +88,27 @@ pub struct ServeArgs {
     /// days after they finished; fractions allowed. Default: keep them.
     #[arg(long, env = "SWAYFIT_RETENTION_DAYS")]
     pub retention_days: Option<f64>,
+    /// Most queued fits of one lab (with API keys), so that one lab cannot
+    /// fill the queue for the others.
+    #[arg(long, env = "SWAYFIT_MAX_QUEUE_PER_LAB", default_value_t = swayfit::api::Limits::default().max_queue_per_lab)]
+    pub max_queue_per_lab: i64,
+    /// A label whose keys may read `/metrics` (which counts every lab's
+    /// fits); repeatable. Other labs' keys get 403.
+    #[arg(long, env = "SWAYFIT_METRICS_LAB", value_delimiter = ',')]
+    pub metrics_lab: Vec<String>,
+    /// Most open connections; more are closed at once (keep it under the
+    /// process's descriptor limit, `ulimit -n`).
+    #[arg(long, default_value_t = swayfit::api::Limits::default().max_connections as u32,
+          value_parser = clap::value_parser!(u32).range(1..=1_000_000))]
+    pub max_connections: u32,
+    /// Seconds a client has to send a request's headers; a keep-alive
+    /// connection idle this long is closed.
+    #[arg(long, default_value_t = swayfit::api::Limits::default().header_read_timeout_s)]
+    pub header_read_timeout: f64,
+    /// Seconds to wait for open requests at shutdown, after running fits
+    /// went back to the queue.
+    #[arg(long, default_value_t = swayfit::api::Limits::default().shutdown_grace_s)]
+    pub shutdown_grace: f64,
     /// Lease on a running fit, s: an instance that dies loses its fits to
     /// the others this long after its last heartbeat (one a second).
     #[arg(long, env = "SWAYFIT_LEASE_SECONDS", default_value_t = swayfit::api::Limits::default().lease_s,
@@ -268,8 +290,8 @@ impl RecordingArgs {
                 column: self.column.clone(),
                 units: self.units,
                 rate_hz: self.rate,
-                min_duration_s: None,
                 time_units: self.time_units,
+                ..ReadOptions::default()
             },
         )
         .with_context(|| format!("{}", path.display()))?;
@@ -537,6 +559,22 @@ fn run_serve(a: ServeArgs) -> Result<()> {
         .transpose()
         .context("--retention-days")?;
     let database = swayfit::jobs::redact_database_url(&a.database_url);
+    // Checked before anything starts: a bad origin is a start-up error, not a panic later.
+    let cors_origins = a
+        .cors_origin
+        .iter()
+        .map(|o| {
+            swayfit::api::parse_cors_origin(o).map_err(|e| anyhow::anyhow!("--cors-origin: {e}"))
+        })
+        .collect::<Result<Vec<_>>>()?;
+    for (flag, v) in [
+        ("--header-read-timeout", a.header_read_timeout),
+        ("--shutdown-grace", a.shutdown_grace),
+    ] {
+        if !(v.is_finite() && v > 0.0 && v <= 3600.0) {
+            bail!("{flag} {v}: give seconds in (0, 3600]");
+        }
+    }
     rt.block_on(async move {
         match &keys {
             Some(k) => tracing::info!(labs = ?k.labs(), "API keys required"),
@@ -552,26 +590,25 @@ fn run_serve(a: ServeArgs) -> Result<()> {
             workers,
             limits: swayfit::api::Limits {
                 max_queue: a.max_queue,
+                max_queue_per_lab: a.max_queue_per_lab,
+                max_connections: a.max_connections as usize,
+                header_read_timeout_s: a.header_read_timeout,
+                shutdown_grace_s: a.shutdown_grace,
                 lease_s: a.lease_seconds,
                 ..swayfit::api::Limits::default()
             },
             access: swayfit::api::AccessControl {
                 keys,
                 public_metrics: a.public_metrics,
+                metrics_labs: a.metrics_lab.clone(),
             },
             retention,
-            cors_origins: a
-                .cors_origin
-                .iter()
-                .map(|o| {
-                    axum::http::HeaderValue::from_str(o)
-                        .with_context(|| format!("--cors-origin '{o}' is not a valid origin"))
-                })
-                .collect::<Result<_>>()?,
+            cors_origins,
         };
         let (state, _dispatcher) = swayfit::api::start(&cfg)
             .await
             .with_context(|| format!("cannot open the database {database}"))?;
+        reload_keys_on_hangup(Arc::clone(&state.access), a.api_key_file.clone())?;
         let listener = tokio::net::TcpListener::bind(&a.addr)
             .await
             .with_context(|| format!("cannot listen on {}", a.addr))?;
@@ -583,6 +620,47 @@ fn run_serve(a: ServeArgs) -> Result<()> {
         tracing::info!("stopped");
         Ok(())
     })
+}
+
+/// Re-reads the key file on SIGHUP (tokens added work at once, tokens
+/// removed are refused); a file that does not read keeps the keys in force.
+/// The handler is in place before the service listens, so a SIGHUP never
+/// ends the process.
+fn reload_keys_on_hangup(
+    access: Arc<swayfit::api::LiveAccess>,
+    key_file: Option<std::path::PathBuf>,
+) -> Result<()> {
+    #[cfg(unix)]
+    {
+        use tokio::signal::unix::{SignalKind, signal};
+        let mut hangups = signal(SignalKind::hangup()).context("cannot handle SIGHUP")?;
+        tokio::spawn(async move {
+            while hangups.recv().await.is_some() {
+                let Some(path) = &key_file else {
+                    tracing::info!(
+                        "SIGHUP: the service runs without --api-key-file; nothing to reload"
+                    );
+                    continue;
+                };
+                match swayfit::api::ApiKeys::load(path).map(|k| access.replace_keys(k)) {
+                    Ok(swayfit::api::Reload::Replaced { labs }) => {
+                        tracing::info!(?labs, "SIGHUP: API keys reloaded")
+                    }
+                    Ok(swayfit::api::Reload::Open) => {
+                        tracing::warn!(
+                            "SIGHUP: the service started open; restart it to require keys"
+                        )
+                    }
+                    Err(e) => {
+                        tracing::error!(error = %e, "SIGHUP: API keys not reloaded; the previous keys stay in force")
+                    }
+                }
+            }
+        });
+    }
+    #[cfg(not(unix))]
+    let _ = (access, key_file);
+    Ok(())
 }
 
 async fn shutdown_signal() {
@@ -604,5 +682,4 @@ async fn shutdown_signal() {
         _ = ctrl_c => {}
         _ = term => {}
     }
-    tracing::info!("shutting down: running fits go back to the queue");
 }

@@ -133,31 +133,84 @@ impl Target {
     }
 }
 
-#[derive(Deserialize)]
-#[serde(untagged)]
+/// A protocol by name or with its settings, read in one pass (an untagged
+/// enum would buffer the value first, whatever its size).
 enum ProtocolIn {
     Name(ProtocolKind),
     Full(Protocol),
 }
 
-#[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
-struct MeasureObj {
-    value: f64,
-    #[serde(default)]
-    sd: Option<f64>,
-    #[serde(default = "one")]
-    weight: f64,
-}
-fn one() -> f64 {
-    1.0
+impl<'de> Deserialize<'de> for ProtocolIn {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl<'de> Visitor<'de> for V {
+            type Value = ProtocolIn;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                f.write_str("a protocol name or an object of protocol settings")
+            }
+            fn visit_str<E: de::Error>(self, s: &str) -> Result<ProtocolIn, E> {
+                ProtocolKind::deserialize(de::value::StrDeserializer::<E>::new(s))
+                    .map(ProtocolIn::Name)
+            }
+            fn visit_map<A: MapAccess<'de>>(self, map: A) -> Result<ProtocolIn, A::Error> {
+                Protocol::deserialize(de::value::MapAccessDeserializer::new(map))
+                    .map(ProtocolIn::Full)
+            }
+        }
+        d.deserialize_any(V)
+    }
 }
 
-#[derive(Deserialize)]
-#[serde(untagged)]
-enum MeasureIn {
-    Value(f64),
-    Obj(MeasureObj),
+/// One measure: a number, or `{value, sd, weight}`; anything else is
+/// refused where it starts, before it is read (an array of millions of
+/// numbers costs nothing).
+struct MeasureIn(TargetMeasure);
+
+impl<'de> Deserialize<'de> for MeasureIn {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl<'de> Visitor<'de> for V {
+            type Value = MeasureIn;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                f.write_str(r#"a number or {"value": …, "sd": …, "weight": …}"#)
+            }
+            fn visit_f64<E: de::Error>(self, value: f64) -> Result<MeasureIn, E> {
+                Ok(MeasureIn(TargetMeasure {
+                    value,
+                    sd: None,
+                    weight: 1.0,
+                }))
+            }
+            fn visit_i64<E: de::Error>(self, v: i64) -> Result<MeasureIn, E> {
+                self.visit_f64(v as f64)
+            }
+            fn visit_u64<E: de::Error>(self, v: u64) -> Result<MeasureIn, E> {
+                self.visit_f64(v as f64)
+            }
+            fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<MeasureIn, A::Error> {
+                let (mut value, mut sd, mut weight) = (None, None, None);
+                while let Some(key) = map.next_key::<String>()? {
+                    match key.as_str() {
+                        "value" => value = Some(map.next_value::<f64>()?),
+                        "sd" => sd = map.next_value::<Option<f64>>()?,
+                        "weight" => weight = Some(map.next_value::<f64>()?),
+                        other => {
+                            return Err(de::Error::unknown_field(
+                                other,
+                                &["value", "sd", "weight"],
+                            ));
+                        }
+                    }
+                }
+                Ok(MeasureIn(TargetMeasure {
+                    value: value.ok_or_else(|| de::Error::missing_field("value"))?,
+                    sd,
+                    weight: weight.unwrap_or(1.0),
+                }))
+            }
+        }
+        d.deserialize_any(V)
+    }
 }
 
 struct MeasuresVisitor;
@@ -171,24 +224,9 @@ impl<'de> Visitor<'de> for MeasuresVisitor {
         let mut out = BTreeMap::new();
         while let Some(key) = map.next_key::<String>()? {
             let name: MeasureName = key.parse().map_err(de::Error::custom)?;
-            let v: serde_json::Value = map.next_value()?;
-            let m: MeasureIn = serde_json::from_value(v).map_err(|_| {
-                de::Error::custom(format!(
-                    "measure '{key}' must be a number or {{\"value\": …, \"sd\": …, \"weight\": …}}"
-                ))
-            })?;
-            let tm = match m {
-                MeasureIn::Value(value) => TargetMeasure {
-                    value,
-                    sd: None,
-                    weight: 1.0,
-                },
-                MeasureIn::Obj(o) => TargetMeasure {
-                    value: o.value,
-                    sd: o.sd,
-                    weight: o.weight,
-                },
-            };
+            let MeasureIn(tm) = map
+                .next_value()
+                .map_err(|e: A::Error| de::Error::custom(format!("measure '{key}': {e}")))?;
             if out.insert(name, tm).is_some() {
                 return Err(de::Error::custom(format!("measure '{key}' is given twice")));
             }

@@ -17,7 +17,7 @@ pub use retention::{RetentionError, RetentionPolicy, keep_deleting_expired};
 pub use spec::JobSpec;
 pub use sqlite::SqliteStore;
 pub use store::{
-    DeleteOutcome, FitRecord, FitStatus, FitStore, InsertOutcome, NewFit, StoreError, open,
-    redact_database_url,
+    DeleteOutcome, FitRecord, FitStatus, FitStore, InsertOutcome, NewFit, QueueBounds, QueueScope,
+    StoreError, StoreErrorKind, open, redact_database_url,
 };
 pub use worker::{WorkerPool, WorkerSettings};

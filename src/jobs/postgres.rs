@@ -8,8 +8,8 @@
 
 use super::record::{FitFailure, FitProgress};
 use super::store::{
-    DeleteOutcome, FitRecord, FitStatus, FitStore, InsertOutcome, NewFit, StoreError, StoreResult,
-    rfc3339, status_counts,
+    DeleteOutcome, FitRecord, FitStatus, FitStore, InsertOutcome, NewFit, QueueBounds, StoreError,
+    StoreResult, rfc3339, status_counts,
 };
 use chrono::{DateTime, Utc};
 use futures_util::FutureExt;
@@ -25,7 +25,7 @@ use std::time::Duration;
 /// sqlx holds an advisory lock while migrating, so instances may start together.
 static MIGRATOR: sqlx::migrate::Migrator = sqlx::migrate!("./migrations/postgres");
 
-const COLUMNS: &str = "seq, id, lab, status, created_at, started_at, finished_at, spec, summary, progress, result, error, cancel_requested, attempts";
+const COLUMNS: &str = "seq, id, lab, status, created_at, started_at, finished_at, summary, progress, result, error, cancel_requested, attempts";
 
 /// The fits a claim may take: queued, or running on an expired lease.
 const CLAIMABLE: &str = "status = 'queued' OR (status = 'running' AND lease_expires_at < now())";
@@ -33,7 +33,7 @@ const CLAIMABLE: &str = "status = 'queued' OR (status = 'running' AND lease_expi
 fn json_col<T: serde::de::DeserializeOwned>(row: &PgRow, name: &str) -> StoreResult<Option<T>> {
     let v: Option<Json<T>> = row
         .try_get(name)
-        .map_err(|e| StoreError(format!("column {name}: {e}")))?;
+        .map_err(|e| StoreError::unavailable(format!("column {name}: {e}")))?;
     Ok(v.map(|Json(t)| t))
 }
 
@@ -48,11 +48,10 @@ fn record(row: &PgRow) -> StoreResult<FitRecord> {
         id: row.try_get("id")?,
         seq: row.try_get("seq")?,
         status: FitStatus::parse(&status)
-            .ok_or_else(|| StoreError(format!("unknown status {status}")))?,
+            .ok_or_else(|| StoreError::unavailable(format!("unknown status {status}")))?,
         created_at: time_col(row, "created_at")?.unwrap_or_default(),
         started_at: time_col(row, "started_at")?,
         finished_at: time_col(row, "finished_at")?,
-        spec: row.try_get("spec")?,
         summary: json_col(row, "summary")?.unwrap_or(serde_json::Value::Null),
         progress: json_col(row, "progress")?,
         result: json_col(row, "result")?,
@@ -74,7 +73,7 @@ impl PostgresStore {
     /// applies the migrations. Errors name the host and database, never the password.
     pub async fn open(url: &str) -> StoreResult<Self> {
         let opts = PgConnectOptions::from_str(url)
-            .map_err(|e| StoreError(format!("database URL: {e}")))?;
+            .map_err(|e| StoreError::unavailable(format!("database URL: {e}")))?;
         let place = format!(
             "{}:{}/{}",
             opts.get_host(),
@@ -85,7 +84,7 @@ impl PostgresStore {
         // timed out, this says why (refused, unknown database, password).
         sqlx::PgConnection::connect_with(&opts)
             .await
-            .map_err(|e| StoreError(format!("connecting to {place}: {e}")))?
+            .map_err(|e| StoreError::unavailable(format!("connecting to {place}: {e}")))?
             .close()
             .await?;
         let pool = PgPoolOptions::new()
@@ -93,11 +92,11 @@ impl PostgresStore {
             .acquire_timeout(Duration::from_secs(10))
             .connect_with(opts)
             .await
-            .map_err(|e| StoreError(format!("connecting to {place}: {e}")))?;
+            .map_err(|e| StoreError::unavailable(format!("connecting to {place}: {e}")))?;
         MIGRATOR
             .run(&pool)
             .await
-            .map_err(|e| StoreError(format!("migrating {place}: {e}")))?;
+            .map_err(|e| StoreError::unavailable(format!("migrating {place}: {e}")))?;
         Ok(PostgresStore { pool })
     }
 
@@ -112,7 +111,7 @@ impl PostgresStore {
         row.as_ref().map(record).transpose()
     }
 
-    async fn insert_inner(&self, new: NewFit, max_queued: i64) -> StoreResult<InsertOutcome> {
+    async fn insert_inner(&self, new: NewFit, bounds: QueueBounds) -> StoreResult<InsertOutcome> {
         if let Some(key) = &new.idempotency_key {
             let existing = sqlx::query(sqlx::AssertSqlSafe(format!(
                 "SELECT {COLUMNS}, request_hash FROM fits WHERE lab = $1 AND idempotency_key = $2"
@@ -128,34 +127,50 @@ impl PostgresStore {
         }
         // Instances count and insert separately: the bound may be passed by
         // the few requests that arrive at the same instant, never by more.
-        let queued: i64 = sqlx::query("SELECT COUNT(*) FROM fits WHERE status = 'queued'")
-            .fetch_one(&self.pool)
-            .await?
-            .try_get(0)?;
-        if queued >= max_queued {
-            return Ok(InsertOutcome::QueueFull { queued });
+        let counts = sqlx::query(
+            "SELECT COUNT(*) AS queued, COUNT(*) FILTER (WHERE lab = $1) AS of_lab
+             FROM fits WHERE status = 'queued'",
+        )
+        .bind(&new.lab)
+        .fetch_one(&self.pool)
+        .await?;
+        if let Some(scope) = bounds.reached(
+            &new.lab,
+            counts.try_get("queued")?,
+            counts.try_get("of_lab")?,
+        ) {
+            return Ok(InsertOutcome::QueueFull { scope });
         }
+        let mut tx = self.pool.begin().await?;
         let res = sqlx::query(sqlx::AssertSqlSafe(format!(
-            "INSERT INTO fits (id, lab, status, created_at, spec, summary, idempotency_key, request_hash)
-             VALUES ($1, $2, 'queued', now(), $3, $4, $5, $6)
+            "INSERT INTO fits (id, lab, status, created_at, summary, idempotency_key, request_hash)
+             VALUES ($1, $2, 'queued', now(), $3, $4, $5)
              RETURNING {COLUMNS}"
         )))
         .bind(&new.id)
         .bind(&new.lab)
-        .bind(&new.spec)
         .bind(Json(&new.summary))
         .bind(&new.idempotency_key)
         .bind(&new.request_hash)
-        .fetch_one(&self.pool)
+        .fetch_one(&mut *tx)
         .await;
         match res {
-            Ok(row) => Ok(InsertOutcome::Created(record(&row)?)),
+            Ok(row) => {
+                sqlx::query("INSERT INTO fit_requests (id, spec) VALUES ($1, $2)")
+                    .bind(&new.id)
+                    .bind(&new.spec)
+                    .execute(&mut *tx)
+                    .await?;
+                tx.commit().await?;
+                Ok(InsertOutcome::Created(record(&row)?))
+            }
             // Two requests with one key raced (on any instance): the loser
             // replays the winner.
             Err(sqlx::Error::Database(e))
                 if e.is_unique_violation() && new.idempotency_key.is_some() =>
             {
-                Box::pin(self.insert_inner(new, max_queued)).await
+                drop(tx);
+                Box::pin(self.insert_inner(new, bounds)).await
             }
             Err(e) => Err(e.into()),
         }
@@ -163,8 +178,32 @@ impl PostgresStore {
 }
 
 impl FitStore for PostgresStore {
-    fn insert(&self, new: NewFit, max_queued: i64) -> BoxFuture<'_, StoreResult<InsertOutcome>> {
-        self.insert_inner(new, max_queued).boxed()
+    fn insert(
+        &self,
+        new: NewFit,
+        bounds: QueueBounds,
+    ) -> BoxFuture<'_, StoreResult<InsertOutcome>> {
+        self.insert_inner(new, bounds).boxed()
+    }
+
+    fn request<'a>(
+        &'a self,
+        id: &'a str,
+        lab: Option<&'a str>,
+    ) -> BoxFuture<'a, StoreResult<Option<String>>> {
+        async move {
+            let row = sqlx::query(
+                "SELECT r.spec FROM fit_requests r JOIN fits f ON f.id = r.id
+                 WHERE r.id = $1 AND ($2::text IS NULL OR f.lab = $2)",
+            )
+            .bind(id)
+            .bind(lab)
+            .fetch_optional(&self.pool)
+            .await?;
+            row.map(|r| r.try_get("spec").map_err(StoreError::from))
+                .transpose()
+        }
+        .boxed()
     }
 
     fn get<'a>(
@@ -179,17 +218,19 @@ impl FitStore for PostgresStore {
         &'a self,
         lab: Option<&'a str>,
         status: Option<FitStatus>,
-        before: Option<i64>,
+        after: Option<&'a str>,
         limit: i64,
     ) -> BoxFuture<'a, StoreResult<Vec<FitRecord>>> {
         async move {
             let rows = sqlx::query(sqlx::AssertSqlSafe(format!(
                 "SELECT {COLUMNS} FROM fits WHERE ($1::text IS NULL OR lab = $1)
-                 AND ($2::text IS NULL OR status = $2) AND seq < $3 ORDER BY seq DESC LIMIT $4"
+                 AND ($2::text IS NULL OR status = $2)
+                 AND ($3::text IS NULL OR seq < (SELECT seq FROM fits WHERE id = $3))
+                 ORDER BY seq DESC LIMIT $4"
             )))
             .bind(lab)
             .bind(status.map(|s| s.as_str()))
-            .bind(before.unwrap_or(i64::MAX))
+            .bind(after)
             .bind(limit)
             .fetch_all(&self.pool)
             .await?;

@@ -3,8 +3,8 @@
 
 use super::record::{FitFailure, FitProgress};
 use super::store::{
-    DeleteOutcome, FitRecord, FitStatus, FitStore, InsertOutcome, NewFit, StoreError, StoreResult,
-    rfc3339, status_counts,
+    DeleteOutcome, FitRecord, FitStatus, FitStore, InsertOutcome, NewFit, QueueBounds, StoreError,
+    StoreResult, rfc3339, status_counts,
 };
 use futures_util::FutureExt;
 use futures_util::future::BoxFuture;
@@ -20,7 +20,7 @@ use std::time::Duration;
 /// Schema changes, applied in order at open (`migrations/sqlite/*.sql`).
 static MIGRATOR: sqlx::migrate::Migrator = sqlx::migrate!("./migrations/sqlite");
 
-const COLUMNS: &str = "seq, id, lab, status, created_at, started_at, finished_at, spec, summary, progress, result, error, cancel_requested, attempts";
+const COLUMNS: &str = "seq, id, lab, status, created_at, started_at, finished_at, summary, progress, result, error, cancel_requested, attempts";
 
 fn now_rfc3339() -> String {
     rfc3339(chrono::Utc::now())
@@ -34,7 +34,7 @@ fn now_unix() -> i64 {
 fn json_col<T: serde::de::DeserializeOwned>(row: &SqliteRow, name: &str) -> StoreResult<Option<T>> {
     let v: Option<Json<T>> = row
         .try_get(name)
-        .map_err(|e| StoreError(format!("column {name}: {e}")))?;
+        .map_err(|e| StoreError::unavailable(format!("column {name}: {e}")))?;
     Ok(v.map(|Json(t)| t))
 }
 
@@ -44,11 +44,10 @@ fn record(row: &SqliteRow) -> StoreResult<FitRecord> {
         id: row.try_get("id")?,
         seq: row.try_get("seq")?,
         status: FitStatus::parse(&status)
-            .ok_or_else(|| StoreError(format!("unknown status {status}")))?,
+            .ok_or_else(|| StoreError::unavailable(format!("unknown status {status}")))?,
         created_at: row.try_get("created_at")?,
         started_at: row.try_get("started_at")?,
         finished_at: row.try_get("finished_at")?,
-        spec: row.try_get("spec")?,
         summary: json_col(row, "summary")?.unwrap_or(serde_json::Value::Null),
         progress: json_col(row, "progress")?,
         result: json_col(row, "result")?,
@@ -63,6 +62,50 @@ fn record(row: &SqliteRow) -> StoreResult<FitRecord> {
 #[derive(Debug, Clone)]
 pub struct SqliteStore {
     pool: SqlitePool,
+    /// The lock that makes this process the file's only user (None in memory).
+    _lock: Option<std::sync::Arc<std::fs::File>>,
+}
+
+/// The database file a `sqlite:` URL names (None: in memory).
+fn database_path(url: &str) -> Option<std::path::PathBuf> {
+    let rest = url
+        .strip_prefix("sqlite://")
+        .or_else(|| url.strip_prefix("sqlite:"))
+        .unwrap_or(url);
+    let path = rest.split('?').next().unwrap_or(rest);
+    (!path.is_empty() && path != ":memory:").then(|| path.into())
+}
+
+/// Takes `PATH.lock` for this process: a second process on one file would
+/// re-queue (and run again) the first one's running fits at its start.
+/// The lock goes with the process, however it ends.
+fn lock_database(path: &std::path::Path) -> StoreResult<std::fs::File> {
+    let mut lock_path = path.as_os_str().to_owned();
+    lock_path.push(".lock");
+    let lock_path = std::path::PathBuf::from(lock_path);
+    let file = std::fs::OpenOptions::new()
+        .create(true)
+        .truncate(false)
+        .write(true)
+        .open(&lock_path)
+        .map_err(|e| {
+            StoreError::unavailable(format!(
+                "cannot open the lock file {}: {e}",
+                lock_path.display()
+            ))
+        })?;
+    match file.try_lock() {
+        Ok(()) => Ok(file),
+        Err(std::fs::TryLockError::WouldBlock) => Err(StoreError::unavailable(format!(
+            "the database {} is in use by another swayfit process (it holds {}); one process per SQLite file — stop the other, or use PostgreSQL for several instances",
+            path.display(),
+            lock_path.display()
+        ))),
+        Err(std::fs::TryLockError::Error(e)) => Err(StoreError::unavailable(format!(
+            "cannot lock {}: {e}",
+            lock_path.display()
+        ))),
+    }
 }
 
 impl SqliteStore {
@@ -75,7 +118,15 @@ impl SqliteStore {
             format!("sqlite://{url}")
         };
         let opts = SqliteConnectOptions::from_str(&url)
-            .map_err(|e| StoreError(format!("database URL '{url}': {e}")))?
+            .map_err(|e| StoreError::unavailable(format!("database URL '{url}': {e}")))?;
+        Self::open_with(&url, opts).await
+    }
+
+    /// Opens with connection options the caller set (pragmas, e.g. a page
+    /// limit that makes a small store "full").
+    pub async fn open_with(url: &str, opts: SqliteConnectOptions) -> StoreResult<Self> {
+        let lock = database_path(url).map(|p| lock_database(&p)).transpose()?;
+        let opts = opts
             .create_if_missing(true)
             .journal_mode(SqliteJournalMode::Wal)
             .busy_timeout(Duration::from_secs(10));
@@ -86,8 +137,11 @@ impl SqliteStore {
         MIGRATOR
             .run(&pool)
             .await
-            .map_err(|e| StoreError(format!("migrating {url}: {e}")))?;
-        Ok(SqliteStore { pool })
+            .map_err(|e| StoreError::unavailable(format!("migrating {url}: {e}")))?;
+        Ok(SqliteStore {
+            pool,
+            _lock: lock.map(std::sync::Arc::new),
+        })
     }
 
     async fn get_inner(&self, id: &str, lab: Option<&str>) -> StoreResult<Option<FitRecord>> {
@@ -101,7 +155,7 @@ impl SqliteStore {
         row.as_ref().map(record).transpose()
     }
 
-    async fn insert_inner(&self, new: NewFit, max_queued: i64) -> StoreResult<InsertOutcome> {
+    async fn insert_inner(&self, new: NewFit, bounds: QueueBounds) -> StoreResult<InsertOutcome> {
         if let Some(key) = &new.idempotency_key {
             let existing = sqlx::query(sqlx::AssertSqlSafe(format!(
                 "SELECT {COLUMNS}, request_hash FROM fits WHERE lab = ? AND idempotency_key = ?"
@@ -115,25 +169,32 @@ impl SqliteStore {
                 return Ok(InsertOutcome::for_used_key(record(&row)?, &hash, &new));
             }
         }
-        let queued: i64 = sqlx::query("SELECT COUNT(*) FROM fits WHERE status = 'queued'")
-            .fetch_one(&self.pool)
-            .await?
-            .try_get(0)?;
-        if queued >= max_queued {
-            return Ok(InsertOutcome::QueueFull { queued });
+        let counts = sqlx::query(
+            "SELECT COUNT(*) AS queued, COALESCE(SUM(CASE WHEN lab = ? THEN 1 ELSE 0 END), 0) AS of_lab
+             FROM fits WHERE status = 'queued'",
+        )
+        .bind(&new.lab)
+        .fetch_one(&self.pool)
+        .await?;
+        if let Some(scope) = bounds.reached(
+            &new.lab,
+            counts.try_get("queued")?,
+            counts.try_get("of_lab")?,
+        ) {
+            return Ok(InsertOutcome::QueueFull { scope });
         }
+        let mut tx = self.pool.begin().await?;
         let res = sqlx::query(
-            "INSERT INTO fits (id, lab, status, created_at, spec, summary, idempotency_key, request_hash)
-             VALUES (?, ?, 'queued', ?, ?, ?, ?, ?)",
+            "INSERT INTO fits (id, lab, status, created_at, summary, idempotency_key, request_hash)
+             VALUES (?, ?, 'queued', ?, ?, ?, ?)",
         )
         .bind(&new.id)
         .bind(&new.lab)
         .bind(now_rfc3339())
-        .bind(&new.spec)
         .bind(Json(&new.summary))
         .bind(&new.idempotency_key)
         .bind(&new.request_hash)
-        .execute(&self.pool)
+        .execute(&mut *tx)
         .await;
         match res {
             Ok(_) => {}
@@ -141,21 +202,52 @@ impl SqliteStore {
             Err(sqlx::Error::Database(e))
                 if e.is_unique_violation() && new.idempotency_key.is_some() =>
             {
-                return Box::pin(self.insert_inner(new, max_queued)).await;
+                drop(tx);
+                return Box::pin(self.insert_inner(new, bounds)).await;
             }
             Err(e) => return Err(e.into()),
         }
+        sqlx::query("INSERT INTO fit_requests (id, spec) VALUES (?, ?)")
+            .bind(&new.id)
+            .bind(&new.spec)
+            .execute(&mut *tx)
+            .await?;
+        tx.commit().await?;
         let rec = self
             .get_inner(&new.id, None)
             .await?
-            .ok_or_else(|| StoreError("inserted fit not found".into()))?;
+            .ok_or_else(|| StoreError::unavailable("inserted fit not found"))?;
         Ok(InsertOutcome::Created(rec))
     }
 }
 
 impl FitStore for SqliteStore {
-    fn insert(&self, new: NewFit, max_queued: i64) -> BoxFuture<'_, StoreResult<InsertOutcome>> {
-        self.insert_inner(new, max_queued).boxed()
+    fn insert(
+        &self,
+        new: NewFit,
+        bounds: QueueBounds,
+    ) -> BoxFuture<'_, StoreResult<InsertOutcome>> {
+        self.insert_inner(new, bounds).boxed()
+    }
+
+    fn request<'a>(
+        &'a self,
+        id: &'a str,
+        lab: Option<&'a str>,
+    ) -> BoxFuture<'a, StoreResult<Option<String>>> {
+        async move {
+            let row = sqlx::query(
+                "SELECT r.spec FROM fit_requests r JOIN fits f ON f.id = r.id
+                 WHERE r.id = ?1 AND (?2 IS NULL OR f.lab = ?2)",
+            )
+            .bind(id)
+            .bind(lab)
+            .fetch_optional(&self.pool)
+            .await?;
+            row.map(|r| r.try_get("spec").map_err(StoreError::from))
+                .transpose()
+        }
+        .boxed()
     }
 
     fn get<'a>(
@@ -170,16 +262,16 @@ impl FitStore for SqliteStore {
         &'a self,
         lab: Option<&'a str>,
         status: Option<FitStatus>,
-        before: Option<i64>,
+        after: Option<&'a str>,
         limit: i64,
     ) -> BoxFuture<'a, StoreResult<Vec<FitRecord>>> {
         async move {
             let rows = sqlx::query(sqlx::AssertSqlSafe(format!(
                 "SELECT {COLUMNS} FROM fits WHERE (?4 IS NULL OR lab = ?4) AND (?1 IS NULL OR status = ?1)
-                 AND seq < ?2 ORDER BY seq DESC LIMIT ?3"
+                 AND (?2 IS NULL OR seq < (SELECT seq FROM fits WHERE id = ?2)) ORDER BY seq DESC LIMIT ?3"
             )))
             .bind(status.map(|s| s.as_str()))
-            .bind(before.unwrap_or(i64::MAX))
+            .bind(after)
             .bind(limit)
             .bind(lab)
             .fetch_all(&self.pool)
@@ -312,14 +404,20 @@ impl FitStore for SqliteStore {
         lab: Option<&'a str>,
     ) -> BoxFuture<'a, StoreResult<DeleteOutcome>> {
         async move {
+            let mut tx = self.pool.begin().await?;
             let res = sqlx::query(
                 "DELETE FROM fits WHERE id = ?1 AND (?2 IS NULL OR lab = ?2)
                  AND status IN ('succeeded', 'failed', 'cancelled')",
             )
             .bind(id)
             .bind(lab)
-            .execute(&self.pool)
+            .execute(&mut *tx)
             .await?;
+            sqlx::query("DELETE FROM fit_requests WHERE id = ?1 AND NOT EXISTS (SELECT 1 FROM fits WHERE id = ?1)")
+                .bind(id)
+                .execute(&mut *tx)
+                .await?;
+            tx.commit().await?;
             if res.rows_affected() > 0 {
                 return Ok(DeleteOutcome::Deleted);
             }
@@ -353,12 +451,17 @@ impl FitStore for SqliteStore {
     ) -> BoxFuture<'_, StoreResult<u64>> {
         async move {
             // finished_at is RFC 3339 in UTC with milliseconds: it sorts as text.
+            let mut tx = self.pool.begin().await?;
             let res = sqlx::query(
                 "DELETE FROM fits WHERE status IN ('succeeded', 'failed', 'cancelled') AND finished_at < ?1",
             )
             .bind(rfc3339(cutoff))
-            .execute(&self.pool)
+            .execute(&mut *tx)
             .await?;
+            sqlx::query("DELETE FROM fit_requests WHERE id NOT IN (SELECT id FROM fits)")
+                .execute(&mut *tx)
+                .await?;
+            tx.commit().await?;
             Ok(res.rows_affected())
         }
         .boxed()
@@ -398,6 +501,40 @@ mod tests {
         idempotency_key TEXT UNIQUE, request_hash TEXT NOT NULL, lease_owner TEXT, lease_expires_at INTEGER,
         attempts INTEGER NOT NULL DEFAULT 0)";
 
+    /// A full database (SQLITE_FULL, here from a page limit) is told apart
+    /// from one that does not answer.
+    #[tokio::test]
+    async fn a_full_database_says_so() {
+        use super::super::store::{QueueBounds, StoreErrorKind};
+        let dir = tempfile::tempdir().unwrap();
+        let url = format!("sqlite://{}", dir.path().join("full.db").display());
+        let opts = SqliteConnectOptions::from_str(&url)
+            .unwrap()
+            .pragma("max_page_count", "40");
+        let store = SqliteStore::open_with(&url, opts).await.unwrap();
+        let bounds = QueueBounds {
+            total: 1_000_000,
+            per_lab: 1_000_000,
+        };
+        let mut err = None;
+        for i in 0..200 {
+            let new = NewFit {
+                id: format!("fit-{i}"),
+                lab: String::new(),
+                spec: "x".repeat(20_000),
+                summary: serde_json::json!({}),
+                idempotency_key: None,
+                request_hash: String::new(),
+            };
+            if let Err(e) = store.insert(new, bounds).await {
+                err = Some(e);
+                break;
+            }
+        }
+        let e = err.expect("the page limit is reached");
+        assert_eq!(e.kind, StoreErrorKind::Full, "{e}");
+    }
+
     #[tokio::test]
     async fn a_database_from_before_migrations_is_adopted_and_reads() {
         let dir = tempfile::tempdir().unwrap();
@@ -426,6 +563,14 @@ mod tests {
         assert_eq!(rec.progress.unwrap().iteration, 7);
         assert_eq!(rec.error.unwrap().title, "the fit could not run");
         assert_eq!(rec.summary["source"], "measures");
+        // A second store on the file is refused while the first is open.
+        let e = SqliteStore::open(&url).await.unwrap_err();
+        assert!(
+            e.to_string().contains("in use by another swayfit process"),
+            "{e}"
+        );
+        store.pool.close().await;
+        drop(store);
         // Opening again applies nothing new and keeps the row.
         let again = SqliteStore::open(&url).await.unwrap();
         assert!(again.get("old-1", None).await.unwrap().is_some());

@@ -66,9 +66,8 @@ pub struct FitRecord {
     pub created_at: String,
     pub started_at: Option<String>,
     pub finished_at: Option<String>,
-    /// The [`super::JobSpec`] as JSON.
-    pub spec: String,
-    /// What the client asked for, summarised for display.
+    /// What the client asked for, summarised for display (the request
+    /// itself is read apart, [`FitStore::request`]: it can be megabytes).
     pub summary: serde_json::Value,
     pub progress: Option<FitProgress>,
     pub result: Option<serde_json::Value>,
@@ -101,10 +100,40 @@ pub enum InsertOutcome {
     Replayed(FitRecord),
     /// Same key, different request.
     KeyConflict(FitRecord),
-    /// The queue holds its maximum.
+    /// The queue holds its maximum, the service's or the lab's.
     QueueFull {
-        queued: i64,
+        scope: QueueScope,
     },
+}
+
+/// Which bound a full queue reached.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum QueueScope {
+    /// The lab's own share (`max_queue_per_lab`).
+    Lab,
+    /// The whole service's (`max_queue`).
+    Service,
+}
+
+/// How many fits may wait: in all, and per lab (labs are API keys' labels;
+/// the unnamed lab of an open service has only the overall bound).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct QueueBounds {
+    pub total: i64,
+    pub per_lab: i64,
+}
+
+impl QueueBounds {
+    /// The bound a new fit of `lab` would pass, from the queued counts.
+    pub(crate) fn reached(&self, lab: &str, queued: i64, queued_of_lab: i64) -> Option<QueueScope> {
+        if !lab.is_empty() && queued_of_lab >= self.per_lab {
+            Some(QueueScope::Lab)
+        } else if queued >= self.total {
+            Some(QueueScope::Service)
+        } else {
+            None
+        }
+    }
 }
 
 /// What a delete did.
@@ -153,12 +182,60 @@ pub(crate) fn status_counts(
 
 /// A storage failure (not the client's fault).
 #[derive(Debug, thiserror::Error)]
-#[error("storage: {0}")]
-pub struct StoreError(pub String);
+#[error("storage: {message}")]
+pub struct StoreError {
+    pub message: String,
+    pub kind: StoreErrorKind,
+}
+
+/// What a storage failure means for the caller.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StoreErrorKind {
+    /// The database did not answer or failed; retrying may work.
+    Unavailable,
+    /// The disk or database is full: nothing can be stored until an
+    /// operator makes room (retrying in a few seconds will not help).
+    Full,
+}
+
+impl StoreError {
+    /// A failure that retrying may cure.
+    pub fn unavailable(message: impl Into<String>) -> Self {
+        StoreError {
+            message: message.into(),
+            kind: StoreErrorKind::Unavailable,
+        }
+    }
+
+    /// The store is out of space.
+    pub fn full(message: impl Into<String>) -> Self {
+        StoreError {
+            message: message.into(),
+            kind: StoreErrorKind::Full,
+        }
+    }
+}
+
+/// SQLite's SQLITE_FULL (13) and PostgreSQL's disk_full (53100) and
+/// out_of_memory class (53xxx: insufficient resources).
+fn is_full(e: &sqlx::Error) -> bool {
+    match e {
+        sqlx::Error::Database(db) => {
+            let code = db.code();
+            let code = code.as_deref().unwrap_or("");
+            code == "13" || code.starts_with("53")
+        }
+        _ => false,
+    }
+}
 
 impl From<sqlx::Error> for StoreError {
     fn from(e: sqlx::Error) -> Self {
-        StoreError(e.to_string())
+        if is_full(&e) {
+            StoreError::full(e.to_string())
+        } else {
+            StoreError::unavailable(e.to_string())
+        }
     }
 }
 
@@ -215,19 +292,28 @@ pub fn redact_database_url(url: &str) -> String {
 /// The durable queue and resource store.
 pub trait FitStore: Send + Sync + 'static {
     /// Inserts a queued fit unless its lab used the key already or the queue is full.
-    fn insert(&self, new: NewFit, max_queued: i64) -> BoxFuture<'_, StoreResult<InsertOutcome>>;
+    fn insert(&self, new: NewFit, bounds: QueueBounds)
+    -> BoxFuture<'_, StoreResult<InsertOutcome>>;
+    /// The request a fit runs ([`super::JobSpec`] as JSON), if the fit
+    /// exists and `lab` may see it; read only to run or report it.
+    fn request<'a>(
+        &'a self,
+        id: &'a str,
+        lab: Option<&'a str>,
+    ) -> BoxFuture<'a, StoreResult<Option<String>>>;
     /// The fit, if it exists and `lab` may see it.
     fn get<'a>(
         &'a self,
         id: &'a str,
         lab: Option<&'a str>,
     ) -> BoxFuture<'a, StoreResult<Option<FitRecord>>>;
-    /// `lab`'s fits newest first, with `seq < before`, at most `limit`.
+    /// `lab`'s fits newest first, after the fit `after` (a page cursor:
+    /// the last id of the previous page), at most `limit`.
     fn list<'a>(
         &'a self,
         lab: Option<&'a str>,
         status: Option<FitStatus>,
-        before: Option<i64>,
+        after: Option<&'a str>,
         limit: i64,
     ) -> BoxFuture<'a, StoreResult<Vec<FitRecord>>>;
     /// Takes the oldest fit that is queued, or running on a lease that has

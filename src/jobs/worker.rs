@@ -140,7 +140,20 @@ impl WorkerPool {
                 Ok(Some(rec)) => {
                     // Threads for replicates are reserved here, before this
                     // loop takes the next permit to look for more work.
-                    let spec = serde_json::from_str::<JobSpec>(&rec.spec);
+                    let spec = match self.store.request(&rec.id, None).await {
+                        Ok(Some(text)) => {
+                            serde_json::from_str::<JobSpec>(&text).map_err(|e| e.to_string())
+                        }
+                        Ok(None) => Err("the fit's request is missing from the store".to_string()),
+                        Err(e) => {
+                            // Not the fit's fault: hand it back for a later try.
+                            tracing::error!(error = %e, id = %rec.id, "reading a claimed fit's request failed");
+                            let _ = self.store.release(&rec.id, &self.owner).await;
+                            drop(permit);
+                            tokio::time::sleep(self.settings.poll).await;
+                            continue;
+                        }
+                    };
                     let replicates = spec.as_ref().map_or(1, |s| s.options.replicates);
                     let permits = self.reserve_threads(permit, replicates);
                     let pool = Arc::clone(&self);
@@ -166,14 +179,14 @@ impl WorkerPool {
     async fn run(
         self: Arc<Self>,
         rec: FitRecord,
-        spec: Result<JobSpec, serde_json::Error>,
+        spec: Result<JobSpec, String>,
         permits: Vec<OwnedSemaphorePermit>,
     ) {
         let id = rec.id.clone();
         let spec: JobSpec = match spec {
             Ok(s) => s,
             Err(e) => {
-                let err = failure("stored fit is unreadable", e.to_string());
+                let err = failure("stored fit is unreadable", e);
                 let _ = self
                     .store
                     .finish(&id, &self.owner, FitStatus::Failed, None, Some(err))
@@ -249,15 +262,30 @@ impl WorkerPool {
                 .map(FitProgress::from)
         };
         let mut tick = tokio::time::interval(self.settings.heartbeat);
+        // A store that keeps failing (a full disk) is logged when it starts
+        // and once a minute after, not every second.
+        let mut failing_since: u32 = 0;
         let outcome = loop {
             tokio::select! {
                 r = &mut handle => break r,
                 _ = tick.tick() => {
                     let progress = snapshot();
                     match self.store.heartbeat(id, &self.owner, progress.as_ref(), self.settings.lease_s).await {
-                        Ok(true) => token.cancel(),
-                        Ok(false) => {}
-                        Err(e) => tracing::warn!(fit = %id, error = %e, "heartbeat failed"),
+                        Ok(cancel) => {
+                            if failing_since > 0 {
+                                tracing::info!(fit = %id, failed = failing_since, "heartbeats recorded again");
+                            }
+                            failing_since = 0;
+                            if cancel {
+                                token.cancel();
+                            }
+                        }
+                        Err(e) => {
+                            if failing_since.is_multiple_of(60) {
+                                tracing::warn!(fit = %id, error = %e, failed = failing_since + 1, "heartbeat failed");
+                            }
+                            failing_since += 1;
+                        }
                     }
                 }
             }

@@ -90,8 +90,44 @@ pub enum RecordingError {
         units: Units,
         hint: String,
     },
+    #[error(
+        "the recording has {lines} lines, more than the {max} one recording may have; send a shorter recording or one at a lower rate"
+    )]
+    TooManyLines { lines: usize, max: usize },
+    #[error("{}", rate_out_of_range(*rate_hz, *min_hz, *max_hz, *from_time))]
+    RateOutOfRange {
+        rate_hz: f64,
+        min_hz: f64,
+        max_hz: f64,
+        /// Whether the rate came from the time column (else it was given).
+        from_time: bool,
+    },
+    #[error(
+        "the recording lasts {duration_s:.1} s, longer than the {max_s} s one recording may last; cut it into trials"
+    )]
+    TooLong { duration_s: f64, max_s: f64 },
     #[error("{0}")]
     Resampling(String),
+}
+
+/// The message of [`RecordingError::RateOutOfRange`]: where the rate came
+/// from and what would fix it.
+fn rate_out_of_range(rate_hz: f64, min_hz: f64, max_hz: f64, from_time: bool) -> String {
+    let source = if from_time {
+        "the time column gives"
+    } else {
+        "the given rate is"
+    };
+    let hint = if from_time && rate_hz < min_hz {
+        "; if the time column is in ms or µs, pass time_units=ms or time_units=us"
+    } else if from_time {
+        "; if the time column is in minutes or hours, convert it to seconds"
+    } else {
+        "; pass the rate in samples per second (Hz)"
+    };
+    format!(
+        "{source} {rate_hz} Hz, outside the {min_hz}–{max_hz} Hz a force plate samples quiet stance at{hint}"
+    )
 }
 
 impl RecordingError {
@@ -113,6 +149,9 @@ impl RecordingError {
             RecordingError::AmbiguousColumn { .. } => "ambiguous-column",
             RecordingError::TooShort { .. } => "recording-too-short",
             RecordingError::ImplausibleSway { .. } => "implausible-units",
+            RecordingError::TooManyLines { .. } => "too-many-lines",
+            RecordingError::RateOutOfRange { .. } => "rate-out-of-range",
+            RecordingError::TooLong { .. } => "recording-too-long",
             RecordingError::Resampling(_) => "resampling-failed",
         }
     }
@@ -127,6 +166,27 @@ impl RecordingError {
                 | RecordingError::BlankCell { .. }
                 | RecordingError::ShortRow { .. }
         )
+    }
+
+    /// The limit the recording broke (a [`super::RecordingLimits`] field), if any.
+    pub fn limit(&self) -> Option<&'static str> {
+        match self {
+            RecordingError::TooManyLines { .. } => Some("max_lines"),
+            RecordingError::RateOutOfRange {
+                rate_hz, min_hz, ..
+            } => Some(if rate_hz < min_hz {
+                "min_rate_hz"
+            } else {
+                "max_rate_hz"
+            }),
+            RecordingError::TooLong { .. } => Some("max_duration_s"),
+            _ => None,
+        }
+    }
+
+    /// True when the recording is too large to take (answered 413).
+    pub fn is_too_large(&self) -> bool {
+        matches!(self, RecordingError::TooManyLines { .. })
     }
 
     /// (line, column) the error points at, both from 1.

@@ -6,6 +6,7 @@
 mod columns;
 mod error;
 mod layout;
+mod limits;
 mod rate;
 mod read;
 mod resample;
@@ -14,6 +15,7 @@ mod units;
 
 pub use error::RecordingError;
 pub use layout::decode_text;
+pub use limits::RecordingLimits;
 pub use read::{ReadOptions, Recording, read_recording, read_recording_bytes, recording_protocol};
 pub use resample::resample;
 pub use units::{PLAUSIBLE_RMS_MM, TimeUnits, Units, UnitsSource};

@@ -23,7 +23,7 @@ use super::rows::parse_rows;
 use super::units::{
     TimeUnits, Units, UnitsSource, check_plausible, resolve_units, time_units_from_name,
 };
-use super::{ANALYSIS_RATE_HZ, resample::resample};
+use super::{ANALYSIS_RATE_HZ, RecordingLimits, resample::resample};
 use crate::measures::{MIN_SEGMENT_S, Protocol, ProtocolKind, remove_mean};
 use serde::Serialize;
 
@@ -43,6 +43,8 @@ pub struct ReadOptions {
     /// Units of the time column when its name and the units row do not say
     /// (default: seconds, or inferred from implausible steps with a warning).
     pub time_units: Option<TimeUnits>,
+    /// The budget the recording is held to before the work it causes.
+    pub limits: RecordingLimits,
 }
 
 /// A recording read and brought to the analysis rate.
@@ -109,6 +111,11 @@ pub fn read_recording(text: &str, opts: &ReadOptions) -> Result<Recording, Recor
     {
         return Err(RecordingError::InvalidRate(r));
     }
+    let limits = &opts.limits;
+    if let Some(r) = opts.rate_hz {
+        limits.check_rate(r, false)?;
+    }
+    limits.check_lines(text)?;
     let layout = detect_layout(text)?;
     let mut warnings = Vec::new();
     if let Some((n, first, last)) = layout.preamble {
@@ -137,7 +144,9 @@ pub fn read_recording(text: &str, opts: &ReadOptions) -> Result<Recording, Recor
         samples.time.iter_mut().for_each(|(_, t)| *t *= scale);
     }
     let rate = source_rate(opts.rate_hz, &samples.time)?;
+    limits.check_rate(rate, opts.rate_hz.is_none())?;
     let duration_s = samples.ap.len() as f64 / rate;
+    limits.check_duration(duration_s)?;
     let min_s = opts.min_duration_s.unwrap_or(MIN_SEGMENT_S);
     if duration_s + 1e-9 < min_s {
         return Err(RecordingError::TooShort {

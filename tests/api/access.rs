@@ -4,18 +4,29 @@
 use super::*;
 use swayfit::api::{AccessControl, ApiKeys};
 
-const KEYS: &str = "# test keys\nlab-a aaaaaaaaaaaaaaaaaaaaaaaa\nlab-b bbbbbbbbbbbbbbbbbbbbbbbb\n";
-const TOKEN_A: &str = "aaaaaaaaaaaaaaaaaaaaaaaa";
-const TOKEN_B: &str = "bbbbbbbbbbbbbbbbbbbbbbbb";
+const KEYS: &str = "# test keys\nlab-a 7f3a9c2e51b8d4f6a0e9\nlab-b 4b8e1d7c3a9f2e6b5d0c\nops 9d2c7b4e1a8f3c6e0b5a\n";
+pub(crate) const TOKEN_A: &str = "7f3a9c2e51b8d4f6a0e9";
+pub(crate) const TOKEN_B: &str = "4b8e1d7c3a9f2e6b5d0c";
+const TOKEN_OPS: &str = "9d2c7b4e1a8f3c6e0b5a";
 
-async fn keyed_app(public_metrics: bool) -> TestApp {
+/// A service with the test keys; `ops` may read `/metrics`.
+pub(crate) async fn keyed_app_with(
+    public_metrics: bool,
+    configure: impl FnOnce(&mut swayfit::api::ServeConfig),
+) -> TestApp {
     TestApp::spawn_configured(1, |cfg| {
         cfg.access = AccessControl {
             keys: Some(ApiKeys::parse(KEYS).expect("keys")),
             public_metrics,
+            metrics_labs: vec!["ops".into()],
         };
+        configure(cfg);
     })
     .await
+}
+
+async fn keyed_app(public_metrics: bool) -> TestApp {
+    keyed_app_with(public_metrics, |_| {}).await
 }
 
 /// (status, JSON body) of a request with an optional bearer token.
@@ -81,10 +92,24 @@ async fn without_a_known_key_nothing_but_the_open_paths_answers() {
     }
     let (s, _) = call(&app, reqwest::Method::GET, "/metrics", None, None).await;
     assert_eq!(s, 401, "metrics need a key unless --public-metrics");
+    // Its counts cover every lab: a lab's key is refused, the operator's is not.
     let r = app
         .client
         .get(app.url("/metrics"))
         .bearer_auth(TOKEN_B)
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 403);
+    let v: serde_json::Value = r.json().await.unwrap();
+    assert!(
+        v["detail"].as_str().unwrap().contains("--metrics-lab"),
+        "{v}"
+    );
+    let r = app
+        .client
+        .get(app.url("/metrics"))
+        .bearer_auth(TOKEN_OPS)
         .send()
         .await
         .unwrap();

@@ -8,6 +8,7 @@ mod access;
 mod expected;
 mod fits;
 mod lab;
+mod limits;
 mod measures;
 mod meta;
 mod report;

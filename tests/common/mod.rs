@@ -42,6 +42,29 @@ impl TestApp {
         let mut cfg = ServeConfig::new(url, workers);
         configure(&mut cfg);
         let (state, _dispatcher) = start(&cfg).await.expect("store opens");
+        Self::serve_state(state, dir).await
+    }
+
+    /// A server on a SQLite database that holds at most `max_pages` pages
+    /// (of 4 kB): a store that fills up as a full disk does.
+    pub async fn spawn_on_small_disk(max_pages: u32) -> TestApp {
+        use std::str::FromStr;
+        let dir = tempfile::tempdir().expect("temp dir");
+        let url = format!("sqlite://{}", dir.path().join("small.db").display());
+        let opts = sqlx::sqlite::SqliteConnectOptions::from_str(&url)
+            .expect("url")
+            .pragma("max_page_count", max_pages.to_string());
+        let store = swayfit::jobs::SqliteStore::open_with(&url, opts)
+            .await
+            .expect("store opens");
+        let cfg = ServeConfig::new(url, 1);
+        let (state, _dispatcher) = swayfit::api::start_with_store(&cfg, std::sync::Arc::new(store))
+            .await
+            .expect("starts");
+        Self::serve_state(state, dir).await
+    }
+
+    async fn serve_state(state: swayfit::api::AppState, dir: tempfile::TempDir) -> TestApp {
         let listener = tokio::net::TcpListener::bind("127.0.0.1:0")
             .await
             .expect("bind");
