@@ -93,15 +93,17 @@ pub async fn enforce(State(budget): State<Budget>, req: Request, next: Next) -> 
             BodyClass::Json => "a JSON body",
             BodyClass::Upload => "an upload",
         };
-        return too_large(
-            "payload-too-large",
-            format!(
-                "Content-Length {n} exceeds the {} limit of {what}; split the upload or send a shorter recording",
-                human_bytes(limit)
-            ),
-            name,
-        )
-        .into_response();
+        return closing(
+            too_large(
+                "payload-too-large",
+                format!(
+                    "Content-Length {n} exceeds the {} limit of {what}; split the upload or send a shorter recording",
+                    human_bytes(limit)
+                ),
+                name,
+            )
+            .into_response(),
+        );
     }
     let has_body =
         declared.is_some_and(|n| n > 0) || req.headers().contains_key(header::TRANSFER_ENCODING);
@@ -113,9 +115,30 @@ pub async fn enforce(State(budget): State<Budget>, req: Request, next: Next) -> 
         let Ok(_permit) = budget.uploads.clone().acquire_owned().await else {
             return super::Problem::internal("the upload limiter is closed").into_response();
         };
-        return next.run(req).await;
+        return after_body(next.run(req).await, has_body);
     }
-    next.run(req).await
+    after_body(next.run(req).await, has_body)
+}
+
+/// An error answered to a request with a body may leave some of it unread
+/// (a bad query is refused before the upload is read): the connection is
+/// then closed after the answer, and saying so keeps a client from sending
+/// its next request on it.
+fn after_body(res: Response, has_body: bool) -> Response {
+    let status = res.status();
+    if has_body && (status.is_client_error() || status.is_server_error()) {
+        closing(res)
+    } else {
+        res
+    }
+}
+
+fn closing(mut res: Response) -> Response {
+    res.headers_mut().insert(
+        header::CONNECTION,
+        axum::http::HeaderValue::from_static("close"),
+    );
+    res
 }
 
 #[cfg(test)]

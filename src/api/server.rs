@@ -72,11 +72,11 @@ pub async fn serve(
     drop(listener);
     tracing::info!("shutting down: running fits go back to the queue");
     let _ = stopping.send(true);
-    pool.shutdown().await;
-    let grace = Duration::from_secs_f64(limits.shutdown_grace_s);
+    let deadline = tokio::time::Instant::now() + Duration::from_secs_f64(limits.shutdown_grace_s);
+    pool.shutdown(deadline).await;
     tokio::select! {
         _ = graceful.shutdown() => {}
-        _ = tokio::time::sleep(grace) => {
+        _ = tokio::time::sleep_until(deadline) => {
             tracing::warn!(grace_s = limits.shutdown_grace_s, "requests still open after the grace period are cut");
         }
     }

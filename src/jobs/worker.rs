@@ -108,20 +108,33 @@ impl WorkerPool {
         tokio::spawn(async move { pool.dispatch().await })
     }
 
-    /// Stops claiming, hands running fits back to the queue and waits for
-    /// their threads to finish (within one evaluation).
-    pub async fn shutdown(&self) {
+    /// Stops claiming, hands running fits back to the queue at once, and
+    /// waits until `deadline` for their threads to stop (within one
+    /// evaluation, which a long simulation can make longer than a container
+    /// runtime waits: the fits are back in the queue either way, and an
+    /// outcome a stopped thread reports later is refused by its lost lease).
+    pub async fn shutdown(&self, deadline: tokio::time::Instant) {
         self.shutting_down.store(true, Ordering::SeqCst);
         self.stop.notify_waiters();
-        if let Ok(map) = self.running.lock() {
-            for t in map.values() {
-                t.cancel();
+        let running: Vec<String> = match self.running.lock() {
+            Ok(map) => {
+                map.values().for_each(CancelToken::cancel);
+                map.keys().cloned().collect()
+            }
+            Err(_) => Vec::new(),
+        };
+        for id in &running {
+            if let Err(e) = self.store.release(id, &self.owner).await {
+                tracing::error!(fit = %id, error = %e, "could not hand a running fit back; its lease will expire");
             }
         }
-        let _ = self
-            .permits
-            .acquire_many(self.settings.workers as u32)
-            .await;
+        let all = self.permits.acquire_many(self.settings.workers as u32);
+        if tokio::time::timeout_at(deadline, all).await.is_err() {
+            tracing::warn!(
+                fits = running.len(),
+                "fitting threads still busy at the deadline; their fits were handed back"
+            );
+        }
     }
 
     async fn dispatch(self: Arc<Self>) {

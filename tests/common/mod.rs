@@ -78,8 +78,11 @@ impl TestApp {
         });
         TestApp {
             base: format!("http://{addr}"),
+            // Idle connections are dropped before the server's 10-s
+            // keep-alive timeout closes them under a request.
             client: reqwest::Client::builder()
                 .timeout(Duration::from_secs(60))
+                .pool_idle_timeout(Duration::from_secs(5))
                 .build()
                 .expect("client"),
             _dir: dir,
