@@ -54,7 +54,7 @@ where
 
 fn long_fit() -> serde_json::Value {
     serde_json::json!({
-        "target": {"protocol": "full-record", "measures": {"MD": 2.2, "RMS": 2.8, "MV": 5.9, "RMSV": 7.4, "DS": 2.35}},
+        "target": {"protocol": "full-record", "measures": {"MD": 2.2, "RMS": 2.8, "MV": 5.9, "RMSV": 7.4, "DS": 2.35, "MFREQ": 0.47, "P95": 0.51}},
         "options": {"duration_s": 3600.0, "max_evaluations": 20000, "profile_kn": false, "engine": "simulation"}
     })
 }

@@ -3,7 +3,9 @@
 1. The upload page: choose a real recording, fit it, and the report appears
    in the page with its figures.
 2. The report on its own: every figure has labelled axes and drawn data.
-3. A bad file: the problem is shown beside it.
+3. A bad file: the problem is shown beside it; its remove button takes it
+   out, and a cm file without units fits once the units field says cm.
+4. Swagger UI at /docs loads the document and lists every operation.
 
 With --api-key TOKEN (a service run with --api-key-file), instead: without
 the key the page says the key is needed; with it the fit runs and the
@@ -123,7 +125,7 @@ def main():
             report.screenshot(path=screenshot, full_page=True)
             print(f"  screenshot: {screenshot}")
 
-        print("a bad file: the problem is shown beside it")
+        print("a bad file: the problem is shown beside it, and it can be removed")
         page.goto(base + "/")
         page.set_input_files("#file-input", files=[{"name": "bad.csv", "mimeType": "text/csv",
                                                      "buffer": b"time_s,cop_ap_mm\n0.00,1.0\n0.01,oops\n"}])
@@ -132,8 +134,39 @@ def main():
         problem = page.inner_text("#files .problem")
         assert "line 3" in problem, problem
         print("  " + problem[:100])
+        page.click("#files li button.remove")
+        assert page.locator("#files li").count() == 0, "the refused file is still listed"
+        # A BDS file's AP column in cm, under a header without units.
+        lines = open(recording, encoding="utf-8").read().splitlines()[1:]
+        cm = "time,ap\n" + "\n".join(f"{l.split()[0]},{l.split()[7]}" for l in lines if l.strip())
+        page.set_input_files("#file-input", files=[{"name": "no-units.csv", "mimeType": "text/csv",
+                                                     "buffer": cm.encode()}])
+        page.click("#submit")
+        page.wait_for_selector("#files .problem", timeout=30_000)
+        problem = page.inner_text("#files .problem")
+        assert "units" in problem, problem
+        print("  " + problem[:100])
+        page.select_option("#units", "cm")
+        fit_until_report(page, "units from the form")
+        print("  with units cm: " + page.inner_text("#status"))
+
+        page.fill("#height", "1.575")
+        page.fill("#mass", "")
+        page.click("#submit")
+        page.wait_for_function("document.getElementById('status').textContent.includes('height and mass')", timeout=10_000)
+        print("  a height without a mass: " + page.inner_text("#status"))
+
+        print("Swagger UI lists every operation of the document")
+        doc = page.evaluate("fetch('/openapi.json').then(r => r.json())")
+        operations = sum(len([m for m in ops if m in ("get", "post", "put", "delete", "patch")])
+                         for ops in doc["paths"].values())
+        page.goto(base + "/docs/")
+        page.wait_for_selector(".opblock", timeout=30_000)
+        shown = page.locator(".opblock").count()
+        assert shown == operations, f"Swagger UI shows {shown} operations, the document has {operations}"
+        print(f"  {shown} operations")
         browser.close()
-    print("browser: 3 passed, 0 failed")
+    print("browser: 4 passed, 0 failed")
 
 
 if __name__ == "__main__":

@@ -32,7 +32,7 @@ curl -sf "$BASE/v1/fits/$FIT" | json '"\n".join("%-6s target %8.4f simulated %8.
 
 echo "== 5. queue a fit of reported measures, then cancel it"
 LONG=$(curl -sf -X POST -H 'Content-Type: application/json' \
-  -d '{"target": {"protocol": "full-record", "measures": {"MD": 2.2, "RMS": 2.8, "MV": 5.9, "DS": 2.35}}, "options": {"replicates": 4}}' \
+  -d '{"target": {"protocol": "full-record", "measures": {"MD": 2.2, "RMS": 2.8, "MV": 5.9, "DS": 2.35, "MFREQ": 0.47}}, "options": {"replicates": 4}}' \
   "$BASE/v1/fits" | json 'd["id"]')
 curl -sf -X POST "$BASE/v1/fits/$LONG/cancel" | json 'd["status"]'
 for _ in $(seq 1 30); do

@@ -114,7 +114,7 @@ async fn sigterm_hands_a_running_fit_back_to_the_queue() {
     let client = reqwest::Client::new();
     let (mut child, base) = start_server(&db).await;
     let long = serde_json::json!({
-        "target": {"measures": {"MD": 2.2, "RMS": 2.8, "MV": 5.9, "DS": 2.35}},
+        "target": {"measures": {"MD": 2.2, "RMS": 2.8, "MV": 5.9, "DS": 2.35, "MFREQ": 0.47}},
         "options": {"duration_s": 3600.0, "max_evaluations": 20000, "profile_kn": false, "engine": "simulation"}
     });
     let v = post(&client, format!("{base}/v1/fits"), &long).await;
@@ -192,7 +192,7 @@ fn signal(child: &Child, name: &str) {
 
 fn long_fit() -> serde_json::Value {
     serde_json::json!({
-        "target": {"measures": {"MD": 2.2, "RMS": 2.8, "MV": 5.9, "DS": 2.35}},
+        "target": {"measures": {"MD": 2.2, "RMS": 2.8, "MV": 5.9, "DS": 2.35, "MFREQ": 0.47}},
         "options": {"duration_s": 3600.0, "max_evaluations": 20000, "profile_kn": false, "engine": "simulation"}
     })
 }

@@ -246,7 +246,7 @@ async fn keys_replay_and_cancels_cross_instances() {
     let a = start_instance(&db, &dir.path().join("a.log")).await;
     let b = start_instance(&db, &dir.path().join("b.log")).await;
     let long = serde_json::json!({
-        "target": {"measures": {"MD": 2.2, "RMS": 2.8, "MV": 5.9, "DS": 2.35}},
+        "target": {"measures": {"MD": 2.2, "RMS": 2.8, "MV": 5.9, "DS": 2.35, "MFREQ": 0.47}},
         "options": {"duration_s": 3600.0, "max_evaluations": 20000, "profile_kn": false, "engine": "simulation"}
     });
     let mut ids = Vec::new();

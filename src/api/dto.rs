@@ -26,6 +26,9 @@ pub struct RecordingOptions {
     pub time_units: Option<TimeUnits>,
     /// Sampling rate, Hz, when there is no time column.
     pub rate: Option<f64>,
+    /// Interpolate gaps of up to 0.1 s (skipped samples, blank or NaN
+    /// cells), said in the warnings; without it a gap is refused with where it is.
+    pub fill_gaps: Option<bool>,
     /// Measurement protocol (default `full-record` for measures, `matched` for fits).
     pub protocol: Option<ProtocolKind>,
     /// `matched` segment length, s (default the recording's length).
@@ -184,6 +187,8 @@ pub struct FitQuery {
     pub time_units: Option<TimeUnits>,
     /// Sampling rate, Hz, when there is no time column.
     pub rate: Option<f64>,
+    /// Interpolate gaps of up to 0.1 s.
+    pub fill_gaps: Option<bool>,
     /// Protocol (default matched).
     #[param(value_type = Option<String>)]
     pub protocol: Option<ProtocolKind>,

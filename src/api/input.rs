@@ -6,7 +6,7 @@ use super::problem::Problem;
 use super::{AppState, Limits};
 use crate::fit::{FitOptions, Target, Trial, validate_fit};
 use crate::jobs::JobSpec;
-use crate::measures::{MeasureName, Protocol, ProtocolKind};
+use crate::measures::{Protocol, ProtocolKind};
 use crate::model::{Body, ParamOverrides};
 use crate::recording::{ReadOptions, Recording, read_recording_bytes};
 use axum::body::Bytes;
@@ -234,6 +234,17 @@ pub async fn multipart(req: Request, state: &AppState) -> Result<Upload, Problem
     Ok(up)
 }
 
+/// Two uploads that are one recording.
+fn duplicate_trials(first: &str, second: &str) -> Problem {
+    Problem::unprocessable(
+        "duplicate-trials",
+        "The same recording twice",
+        format!(
+            "'{second}' holds the same samples as '{first}': a trial sent twice would count its information twice and narrow every interval by √2; send each trial once"
+        ),
+    )
+}
+
 /// A 413 that names the limit.
 pub fn too_large(code: &str, detail: String, limit: &str) -> Problem {
     Problem::new(StatusCode::PAYLOAD_TOO_LARGE, code, "Too large", detail).with_limit(limit)
@@ -274,6 +285,7 @@ pub fn read_trials(
         min_duration_s: None,
         time_units: opts.time_units,
         limits: limits.recording,
+        fill_gaps: opts.fill_gaps.unwrap_or(false),
     };
     let mut recs = Vec::with_capacity(trials.len());
     let mut total_s = 0.0;
@@ -286,6 +298,12 @@ pub fn read_trials(
             p
         })?;
         total_s += rec.duration_s;
+        let earlier = recs
+            .iter()
+            .position(|r: &Recording| r.cop_ap_mm == rec.cop_ap_mm);
+        if let Some(i) = earlier {
+            return Err(duplicate_trials(&trials[i].0, label));
+        }
         if total_s > limits.max_total_duration_s {
             return Err(Problem::unprocessable(
                 "recordings-too-long",
@@ -498,14 +516,6 @@ fn resolve_body(o: &FitOptionsInput) -> Result<Body, Problem> {
         (None, Some(s)) => Body::from_height_mass(s.height_m, s.mass_kg)
             .map_err(|e| invalid_option("subject", format!("options.{e}"))),
         (None, None) => Ok(Body::default()),
-    }
-}
-
-/// Restricts a recording's target to the requested measures.
-pub fn restrict(target: Target, measures: &Option<Vec<MeasureName>>) -> Target {
-    match measures {
-        Some(names) => target.restricted_to(names),
-        None => target,
     }
 }
 

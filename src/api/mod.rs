@@ -283,7 +283,8 @@ pub fn router(state: AppState) -> Router {
         .with_state(state);
     let app = Router::new()
         .route("/", get(upload_page))
-        .merge(SwaggerUi::new("/docs"))
+        // The UI reads the served document (with the API-key scheme).
+        .merge(SwaggerUi::new("/docs").config(utoipa_swagger_ui::Config::from("/openapi.json")))
         .merge(api)
         .fallback(not_found)
         .layer(axum::middleware::from_fn_with_state(

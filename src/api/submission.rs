@@ -154,6 +154,7 @@ impl FitQuery {
             units: self.units,
             time_units: self.time_units,
             rate: self.rate,
+            fill_gaps: self.fill_gaps,
             protocol: self.protocol,
             segment_s: self.segment_s,
             lowpass_hz: self.lowpass_hz,
@@ -260,9 +261,12 @@ fn recording_job(
     let protocol = input::recording_protocol(&ro, ProtocolKind::Matched, &recs);
     let slices: Vec<&[f64]> = recs.iter().map(|r| r.cop_ap_mm.as_slice()).collect();
     let m = compute_measures_trials(&slices, recs[0].rate_hz, &protocol)?;
-    let (target, left_out) =
-        input::restrict(Target::from_measures(protocol, &m.measures), &opts.measures)
-            .without_non_positive();
+    let (target, left_out) = Target::for_recording(
+        protocol,
+        &m.measures,
+        opts.measures.as_deref(),
+        opts.method.unwrap_or(Method::Spectral),
+    );
     let trials = uploads
         .iter()
         .zip(recs)

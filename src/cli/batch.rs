@@ -77,6 +77,7 @@ fn fit_one(path: &Path, a: &BatchArgs) -> Outcome {
             None,
             None,
             None,
+            a.method,
         )?;
         let opts = FitOptions {
             method: a.method,

@@ -278,6 +278,43 @@ pub struct RecordingArgs {
     /// Sampling rate, Hz, when the file has no time column.
     #[arg(long)]
     pub rate: Option<f64>,
+    /// Interpolate gaps of up to 0.1 s (skipped samples, blank or NaN
+    /// cells), with a warning; without it a gap is an error.
+    #[arg(long)]
+    pub fill_gaps: bool,
+}
+
+/// A message of the core (which names options as the API spells them:
+/// `units=cm`, `pass column`) in the command line's words (`--units cm`,
+/// `pass --column`).
+pub fn in_flag_words(message: &str) -> String {
+    let mut out = message.to_string();
+    for (api, cli) in [
+        ("time_units=", "--time-units "),
+        ("units=", "--units "),
+        ("pass time_units", "pass --time-units"),
+        ("pass units", "pass --units"),
+        ("pass column", "pass --column"),
+        ("pass rate", "pass --rate"),
+        ("pass fill_gaps", "pass --fill-gaps"),
+    ] {
+        let mut rebuilt = String::with_capacity(out.len());
+        let mut rest = out.as_str();
+        while let Some(i) = rest.find(api) {
+            let before = rebuilt.chars().last().or_else(|| rest[..i].chars().last());
+            let standalone = rest[..i]
+                .chars()
+                .last()
+                .or(before)
+                .is_none_or(|c| !(c.is_alphanumeric() || c == '_' || c == '-'));
+            rebuilt.push_str(&rest[..i]);
+            rebuilt.push_str(if standalone { cli } else { api });
+            rest = &rest[i + api.len()..];
+        }
+        rebuilt.push_str(rest);
+        out = rebuilt;
+    }
+    out
 }
 
 impl RecordingArgs {
@@ -291,12 +328,13 @@ impl RecordingArgs {
                 units: self.units,
                 rate_hz: self.rate,
                 time_units: self.time_units,
+                fill_gaps: self.fill_gaps,
                 ..ReadOptions::default()
             },
         )
-        .with_context(|| format!("{}", path.display()))?;
+        .map_err(|e| anyhow::anyhow!("{}: {}", path.display(), in_flag_words(&e.to_string())))?;
         for w in &rec.warnings {
-            eprintln!("warning: {w}");
+            eprintln!("warning: {}", in_flag_words(w));
         }
         Ok(rec)
     }
@@ -465,6 +503,7 @@ fn recording_trials(a: &FitArgs) -> Result<(Vec<Trial>, Target)> {
         a.segment_s,
         a.lowpass_hz,
         a.measures.as_deref(),
+        a.method,
     )
 }
 
@@ -477,6 +516,7 @@ pub(crate) fn trials_and_target(
     segment_s: Option<f64>,
     lowpass_hz: Option<f64>,
     measures: Option<&[MeasureName]>,
+    method: Option<swayfit::fit::Method>,
 ) -> Result<(Vec<Trial>, Target)> {
     let recordings = paths
         .iter()
@@ -484,14 +524,21 @@ pub(crate) fn trials_and_target(
         .collect::<Result<Vec<_>>>()?;
     let protocol = recording_protocol(protocol, segment_s, lowpass_hz, &recordings);
     let slices: Vec<&[f64]> = recordings.iter().map(|r| r.cop_ap_mm.as_slice()).collect();
+    if let Some((i, j)) = swayfit::recording::first_duplicate(&slices) {
+        bail!(
+            "{} holds the same samples as {}: a trial given twice would count its information twice and narrow every interval by √2; give each trial once",
+            paths[j].display(),
+            paths[i].display()
+        );
+    }
     let rate = recordings.first().map_or(100.0, |r| r.rate_hz);
     let m = compute_measures_trials(&slices, rate, &protocol)?;
-    let t = Target::from_measures(protocol, &m.measures);
-    let t = match measures {
-        Some(names) => t.restricted_to(names),
-        None => t,
-    };
-    let (target, left_out) = t.without_non_positive();
+    let (target, left_out) = Target::for_recording(
+        protocol,
+        &m.measures,
+        measures,
+        method.unwrap_or(swayfit::fit::Method::Spectral),
+    );
     for w in left_out {
         eprintln!("warning: {w}");
     }
@@ -681,5 +728,31 @@ async fn shutdown_signal() {
     tokio::select! {
         _ = ctrl_c => {}
         _ = term => {}
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::in_flag_words;
+
+    #[test]
+    fn messages_name_the_flags() {
+        assert_eq!(
+            in_flag_words("its sway is plausible either way; pass units=mm or units=cm"),
+            "its sway is plausible either way; pass --units mm or --units cm"
+        );
+        assert_eq!(
+            in_flag_words("if the time column is in ms or µs, pass time_units=ms or time_units=us"),
+            "if the time column is in ms or µs, pass --time-units ms or --time-units us"
+        );
+        assert_eq!(
+            in_flag_words("pass column (a name or a number from 1); pass fill_gaps to interpolate"),
+            "pass --column (a name or a number from 1); pass --fill-gaps to interpolate"
+        );
+        // Names inside other words stay.
+        assert_eq!(
+            in_flag_words("cop_units=3, bypass rate"),
+            "cop_units=3, bypass rate"
+        );
     }
 }

@@ -4,8 +4,8 @@
 use super::nelder_mead::{NelderMead, NmSettings, StopReason};
 use super::objective::Objective;
 use super::report::{
-    Engine, FitReport, Method, ParamStats, Residual, Uncertainty, measures_quality,
-    normalised_gains,
+    Engine, FitReport, Method, ParamStats, Residual, Uncertainty, default_body_note,
+    honest_verdict, measures_quality, normalised_gains, params_at_bound,
 };
 use super::target::{Target, TargetError};
 use super::whittle::DEFAULT_BAND_HZ;
@@ -226,12 +226,18 @@ impl FitOptions {
 
 /// A measures fit needs at least as many measures as free parameters.
 pub(crate) fn check_determined(target: &Target, opts: &FitOptions) -> Result<(), FitError> {
-    if target.measures.len() < opts.free.len() {
+    let independent = target.independent_measures();
+    if independent < opts.free.len() {
+        let twins = if independent < target.measures.len() {
+            " (MD and RMS count as one, as do MV and RMSV: they carry nearly the same information)"
+        } else {
+            ""
+        };
         return Err(FitError::Options {
             field: "free",
             reason: format!(
-                "{} measures cannot determine {} free parameters ({}); give at least as many measures as free parameters, or fix some",
-                target.measures.len(),
+                "{} independent measures{twins} cannot determine {} free parameters ({}); give at least as many measures as free parameters, or fix some",
+                independent,
                 opts.free.len(),
                 opts.free
                     .iter()
@@ -530,16 +536,29 @@ pub fn fit_with_hooks(
         main.reason
     };
     let (kp_over_mgh, kd_over_mgh) = normalised_gains(&main.params, &opts.body);
+    let converged = reason == StopReason::Tolerance;
+    let step_s = opts.sim_config(opts.seed).step_s;
+    let at_bound = params_at_bound(&main.params, &opts.free, step_s);
+    let mut notes = engine_notes(engine, target);
+    notes.extend(default_body_note(&opts.body));
+    let quality = honest_verdict(
+        measures_quality(
+            objective,
+            opts.objective,
+            target.measures.values().map(|m| m.weight).sum(),
+        ),
+        converged,
+        reason,
+        &at_bound,
+        step_s,
+        &mut notes,
+    );
     Ok(FitReport {
         params: main.params,
         body: opts.body,
         kp_over_mgh,
         kd_over_mgh,
-        quality: measures_quality(
-            objective,
-            opts.objective,
-            target.measures.values().map(|m| m.weight).sum(),
-        ),
+        quality,
         units: crate::model::ParamName::ALL
             .iter()
             .map(|p| (*p, p.unit()))
@@ -552,7 +571,7 @@ pub fn fit_with_hooks(
         kn_profiled: main.profiled,
         iterations: main.iterations,
         evaluations: main.evaluations,
-        converged: reason == StopReason::Tolerance,
+        converged,
         stop_reason: reason,
         wall_time_s: started.elapsed().as_secs_f64(),
         seed: opts.seed,
@@ -566,7 +585,8 @@ pub fn fit_with_hooks(
         goodness_of_fit: None,
         spectra: Vec::new(),
         trials: Vec::new(),
-        notes: engine_notes(engine, target),
+        at_bound,
+        notes,
     })
 }
 

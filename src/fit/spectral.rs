@@ -3,7 +3,10 @@
 
 use super::nelder_mead::StopReason;
 use super::periodogram::{Periodogram, tapered_periodogram};
-use super::report::{Engine, FitReport, Method, TrialFit, Verdict, normalised_gains};
+use super::report::{
+    Engine, FitReport, Method, TrialFit, Verdict, default_body_note, honest_verdict,
+    normalised_gains, params_at_bound,
+};
 use super::run::{
     CancelToken, FitError, FitOptions, Progress, check_determined, fit_with_hooks, residual_rows,
 };
@@ -272,14 +275,26 @@ fn fit_spectral(
         joint.reason
     };
     let model_measures = expected_measures(&joint.params, &opts.body, measures, opts);
-    let notes = notes(&joint, opts, trials.len());
+    let mut notes = notes(&joint, opts, trials.len());
+    notes.extend(default_body_note(&opts.body));
+    let converged = reason == StopReason::Tolerance;
+    let step_s = 1.0 / trials.first().map_or(100.0, |t| t.rate_hz);
+    let at_bound = params_at_bound(&joint.params, &opts.free, step_s);
+    let quality = honest_verdict(
+        joint.goodness_of_fit.verdict,
+        converged,
+        reason,
+        &at_bound,
+        step_s,
+        &mut notes,
+    );
     let (kp_over_mgh, kd_over_mgh) = normalised_gains(&joint.params, &opts.body);
     Ok(FitReport {
         params: joint.params,
         body: opts.body,
         kp_over_mgh,
         kd_over_mgh,
-        quality: joint.goodness_of_fit.verdict,
+        quality,
         units: ParamName::ALL
             .iter()
             .map(|p| (*p, p.unit()))
@@ -292,7 +307,7 @@ fn fit_spectral(
         kn_profiled: opts.free.contains(&ParamName::Kn),
         iterations: joint.iterations,
         evaluations: joint.evaluations,
-        converged: reason == StopReason::Tolerance,
+        converged,
         stop_reason: reason,
         wall_time_s: started.elapsed().as_secs_f64(),
         seed: opts.seed,
@@ -306,6 +321,7 @@ fn fit_spectral(
         goodness_of_fit: Some(joint.goodness_of_fit),
         spectra: joint.spectra,
         trials: per_trial,
+        at_bound,
         notes,
     })
 }

@@ -81,6 +81,38 @@ impl Target {
         (self, warnings)
     }
 
+    /// The target a recording's measures make: the `selection` if one is
+    /// given, else all of them for the spectral method's comparison and
+    /// [`MeasureName::RECORDING_DEFAULT`] for the measures method; measures
+    /// the recording gave as ≤ 0 left out, with a warning each.
+    pub fn for_recording(
+        protocol: Protocol,
+        measures: &SwayMeasures,
+        selection: Option<&[MeasureName]>,
+        method: super::Method,
+    ) -> (Self, Vec<String>) {
+        let all = Target::from_measures(protocol, measures);
+        let chosen = match (selection, method) {
+            (Some(names), _) => all.restricted_to(names),
+            (None, super::Method::Measures) => all.restricted_to(&MeasureName::RECORDING_DEFAULT),
+            (None, super::Method::Spectral) => all,
+        };
+        chosen.without_non_positive()
+    }
+
+    /// Distinct pieces of information the measures carry (near-duplicates
+    /// such as MD and RMS count once, [`MeasureName::information_group`]).
+    pub fn independent_measures(&self) -> usize {
+        let mut groups: Vec<MeasureName> = self
+            .measures
+            .keys()
+            .map(|m| m.information_group())
+            .collect();
+        groups.sort();
+        groups.dedup();
+        groups.len()
+    }
+
     /// Keeps only the named measures.
     pub fn restricted_to(mut self, names: &[MeasureName]) -> Self {
         self.measures.retain(|k, _| names.contains(k));

@@ -46,6 +46,36 @@ impl MeasureName {
         MeasureName::XC,
     ];
 
+    /// The measures a recording fitted by measures is matched on when none
+    /// are chosen: all but DL and P50, whose trial-to-trial spread on a
+    /// one-minute record (CV ≈ 0.2) would weigh noise as much as sway.
+    pub const RECORDING_DEFAULT: [MeasureName; 13] = [
+        MeasureName::MD,
+        MeasureName::RMS,
+        MeasureName::MAXD,
+        MeasureName::MV,
+        MeasureName::RMSV,
+        MeasureName::MFREQ,
+        MeasureName::POWER,
+        MeasureName::P95,
+        MeasureName::CFREQ,
+        MeasureName::FREQD,
+        MeasureName::DS,
+        MeasureName::TC,
+        MeasureName::XC,
+    ];
+
+    /// Measures that carry nearly the same information (MD and RMS are
+    /// both √(2/π)·σ-like for a Gaussian record, MV and RMSV likewise for
+    /// its increments): counted once when a target's information is judged.
+    pub fn information_group(self) -> MeasureName {
+        match self {
+            MeasureName::MD => MeasureName::RMS,
+            MeasureName::MV => MeasureName::RMSV,
+            other => other,
+        }
+    }
+
     /// The key used in JSON (`MD`, `RMS`, …).
     pub fn as_str(self) -> &'static str {
         match self {

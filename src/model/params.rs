@@ -363,6 +363,15 @@ impl ParamName {
         }
     }
 
+    /// Smallest valid value at a simulation step of `step_s` s: the delay
+    /// spans at least two steps (spec §5), the gains may reach zero.
+    pub fn lower_bound(self, step_s: f64) -> f64 {
+        match self {
+            ParamName::Delay => 2.0 * step_s,
+            _ => 0.0,
+        }
+    }
+
     /// Unit of the parameter on the wire.
     pub fn unit(self) -> &'static str {
         match self {

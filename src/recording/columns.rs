@@ -90,6 +90,36 @@ fn choose_ap_column(names: &[String], time_col: Option<usize>) -> Result<usize, 
     })
 }
 
+/// What a column's name says it holds when that is a force or a moment,
+/// not a position: `Fz[N]`, `My[Nm]`, `Mx (N.mm)`, `force_z`, `torque`.
+pub(super) fn force_or_moment(name: &str) -> Option<&'static str> {
+    let unit = match (name.find(['[', '(']), name.rfind([']', ')'])) {
+        (Some(a), Some(b)) if b > a => name[a + 1..b]
+            .chars()
+            .filter(|c| c.is_ascii_alphanumeric())
+            .collect::<String>()
+            .to_ascii_lowercase(),
+        _ => String::new(),
+    };
+    let n = normalise(name);
+    if matches!(
+        unit.as_str(),
+        "nm" | "nmm" | "knm" | "ftlb" | "lbft" | "lbin"
+    ) || matches!(n.as_str(), "mx" | "my" | "mz" | "moment" | "torque")
+        || n.starts_with("moment")
+        || n.starts_with("torque")
+    {
+        Some("a moment")
+    } else if matches!(unit.as_str(), "n" | "kn" | "lbf")
+        || matches!(n.as_str(), "fx" | "fy" | "fz" | "force")
+        || n.starts_with("force")
+    {
+        Some("a force")
+    } else {
+        None
+    }
+}
+
 /// True when a column's name says medio-lateral (`ML`, `COPy`, `y`), so a
 /// fit of it as AP deserves a warning.
 pub(super) fn looks_medio_lateral(name: &str) -> bool {

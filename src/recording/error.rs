@@ -20,14 +20,16 @@ pub enum RecordingError {
         name: String,
         value: String,
     },
-    #[error("line {line}, column {column} ('{name}') is blank; remove the row or fill the gap")]
+    #[error(
+        "line {line}, column {column} ('{name}') is blank; pass fill_gaps to interpolate gaps of up to 0.1 s, or fill it"
+    )]
     BlankCell {
         line: usize,
         column: usize,
         name: String,
     },
     #[error(
-        "line {line}, column {column} ('{name}') is '{value}', not a finite number; gaps in the recording must be removed or filled before upload"
+        "line {line}, column {column} ('{name}') is '{value}', not a finite number; pass fill_gaps to interpolate gaps of up to 0.1 s, or fill it"
     )]
     NotFinite {
         line: usize,
@@ -50,13 +52,37 @@ pub enum RecordingError {
         value: f64,
     },
     #[error(
-        "line {line}: time step {step_s} s differs from the usual {expected_s} s; the recording must be sampled at a constant rate without gaps"
+        "line {line}: the time step of {step_s:.6} s is neither the usual {expected_s:.6} s nor a whole number of them; the recording must be sampled at a constant rate"
     )]
     IrregularTime {
         line: usize,
         step_s: f64,
         expected_s: f64,
     },
+    #[error(
+        "line {line}: {missing} sample(s) missing between t = {from_s} and {to_s} (a gap of {gap_s:.3} s); pass fill_gaps to interpolate gaps of up to {max_s} s, or cut the recording there"
+    )]
+    Gap {
+        line: usize,
+        missing: usize,
+        from_s: f64,
+        to_s: f64,
+        gap_s: f64,
+        max_s: f64,
+    },
+    #[error(
+        "line {line}: a gap of {gap_s:.3} s ({missing} samples) is longer than the {max_s} s that is interpolated; cut the recording before or after it"
+    )]
+    GapTooLong {
+        line: usize,
+        missing: usize,
+        gap_s: f64,
+        max_s: f64,
+    },
+    #[error(
+        "line {line}: the recording {edge} with missing samples, which cannot be interpolated; cut them off"
+    )]
+    GapAtEdge { line: usize, edge: &'static str },
     #[error(
         "no time column found and no rate given: add a time column (e.g. 'time_s') or pass rate (Hz)"
     )]
@@ -106,6 +132,19 @@ pub enum RecordingError {
         "the recording lasts {duration_s:.1} s, longer than the {max_s} s one recording may last; cut it into trials"
     )]
     TooLong { duration_s: f64, max_s: f64 },
+    #[error(
+        "column '{column}' holds {kind}, not a centre-of-pressure position; pass column with the COP column ({available})"
+    )]
+    NotCop {
+        column: String,
+        kind: &'static str,
+        available: String,
+    },
+    #[error(
+        "no units in the header of '{column}' and none given, and its sway (RMS {rms_mm:.2} if mm, {:.1} if cm) is plausible either way; pass units=mm or units=cm",
+        rms_mm * 10.0
+    )]
+    UnitsAmbiguous { column: String, rms_mm: f64 },
     #[error("{0}")]
     Resampling(String),
 }
@@ -142,6 +181,9 @@ impl RecordingError {
             RecordingError::ShortRow { .. } => "short-row",
             RecordingError::TimeNotIncreasing { .. } => "time-not-increasing",
             RecordingError::IrregularTime { .. } => "irregular-time",
+            RecordingError::Gap { .. } => "gap",
+            RecordingError::GapTooLong { .. } => "gap-too-long",
+            RecordingError::GapAtEdge { .. } => "gap-at-edge",
             RecordingError::RateUnknown => "rate-unknown",
             RecordingError::RateMismatch { .. } => "rate-mismatch",
             RecordingError::InvalidRate(_) => "invalid-rate",
@@ -152,6 +194,8 @@ impl RecordingError {
             RecordingError::TooManyLines { .. } => "too-many-lines",
             RecordingError::RateOutOfRange { .. } => "rate-out-of-range",
             RecordingError::TooLong { .. } => "recording-too-long",
+            RecordingError::NotCop { .. } => "not-cop-column",
+            RecordingError::UnitsAmbiguous { .. } => "units-unknown",
             RecordingError::Resampling(_) => "resampling-failed",
         }
     }
@@ -198,7 +242,10 @@ impl RecordingError {
             RecordingError::NotText { line, .. }
             | RecordingError::ShortRow { line, .. }
             | RecordingError::TimeNotIncreasing { line, .. }
-            | RecordingError::IrregularTime { line, .. } => (Some(*line), None),
+            | RecordingError::IrregularTime { line, .. }
+            | RecordingError::Gap { line, .. }
+            | RecordingError::GapTooLong { line, .. }
+            | RecordingError::GapAtEdge { line, .. } => (Some(*line), None),
             _ => (None, None),
         }
     }

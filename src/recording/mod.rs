@@ -5,6 +5,7 @@
 
 mod columns;
 mod error;
+mod gaps;
 mod layout;
 mod limits;
 mod rate;
@@ -14,11 +15,19 @@ mod rows;
 mod units;
 
 pub use error::RecordingError;
+pub use gaps::MAX_FILLED_GAP_S;
 pub use layout::decode_text;
 pub use limits::RecordingLimits;
 pub use read::{ReadOptions, Recording, read_recording, read_recording_bytes, recording_protocol};
 pub use resample::resample;
 pub use units::{PLAUSIBLE_RMS_MM, TimeUnits, Units, UnitsSource};
+
+/// The first two recordings that are the same samples (the same file sent
+/// twice would count one trial's information twice and narrow every
+/// interval by √2), as indices.
+pub fn first_duplicate(trials: &[&[f64]]) -> Option<(usize, usize)> {
+    (0..trials.len()).find_map(|j| (0..j).find(|&i| trials[i] == trials[j]).map(|i| (i, j)))
+}
 
 /// The rate every analysis runs at, Hz (spec §7: simulations are output at 100 Hz).
 pub const ANALYSIS_RATE_HZ: f64 = 100.0;

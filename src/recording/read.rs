@@ -12,10 +12,13 @@
 //!   `COPx`-style name (`COPx[cm]`, `COP_X`, `COPNET_X`: force plates
 //!   conventionally put AP on x), else the only non-time column;
 //! - units: from the column name (`[cm]`, `(mm)`, `_m`), else as given,
-//!   else assumed mm with a warning; an implausible sway magnitude is an
-//!   error that names the units that would fit.
+//!   else assumed mm when mm is the only plausible reading (else an error
+//!   asking for them); an implausible sway magnitude is an error that names
+//!   the units that would fit; a force or moment column is refused;
+//! - gaps: samples the time column skips and blank or NaN cells are an
+//!   error with their line, or (`fill_gaps`) interpolated up to 0.1 s.
 
-use super::columns::{choose_columns, looks_medio_lateral};
+use super::columns::{choose_columns, force_or_moment, list_columns, looks_medio_lateral};
 use super::error::RecordingError;
 use super::layout::{decode_text, detect_layout};
 use super::rate::{source_rate, time_scale};
@@ -45,6 +48,10 @@ pub struct ReadOptions {
     pub time_units: Option<TimeUnits>,
     /// The budget the recording is held to before the work it causes.
     pub limits: RecordingLimits,
+    /// Interpolate gaps of up to [`super::MAX_FILLED_GAP_S`] (samples the
+    /// time column skips, blank or NaN cells), with a warning; without it a
+    /// gap is an error that says where it is.
+    pub fill_gaps: bool,
 }
 
 /// A recording read and brought to the analysis rate.
@@ -132,7 +139,7 @@ pub fn read_recording(text: &str, opts: &ReadOptions) -> Result<Recording, Recor
         opts.column.as_deref(),
         opts.rate_hz.is_some(),
     )?;
-    let mut samples = parse_rows(&layout, &cols)?;
+    let mut samples = parse_rows(&layout, &cols, opts.fill_gaps)?;
     let unit_in_row = |col: usize| layout.units_row.get(col).and_then(|u| u.as_deref());
     if let Some(tc) = cols.time {
         let name = &layout.names[tc];
@@ -143,19 +150,36 @@ pub fn read_recording(text: &str, opts: &ReadOptions) -> Result<Recording, Recor
         let scale = time_scale(stated, name, &samples.time, &mut warnings)?;
         samples.time.iter_mut().for_each(|(_, t)| *t *= scale);
     }
-    let rate = source_rate(opts.rate_hz, &samples.time)?;
+    let (rate, gaps) = source_rate(opts.rate_hz, &samples.time)?;
     limits.check_rate(rate, opts.rate_hz.is_none())?;
-    let duration_s = samples.ap.len() as f64 / rate;
+    let grid_len = samples.ap.len() + gaps.iter().map(|g| g.missing).sum::<usize>();
+    let duration_s = grid_len as f64 / rate;
     limits.check_duration(duration_s)?;
+    let rows = samples.ap.len();
+    let ap = fill_gaps(
+        samples.ap,
+        &gaps,
+        &layout,
+        rate,
+        opts.fill_gaps,
+        &mut warnings,
+    )?;
     let min_s = opts.min_duration_s.unwrap_or(MIN_SEGMENT_S);
     if duration_s + 1e-9 < min_s {
         return Err(RecordingError::TooShort {
-            samples: samples.ap.len(),
+            samples: rows,
             duration_s,
             min_s,
         });
     }
     let column = layout.names[cols.ap].clone();
+    if let Some(kind) = force_or_moment(&column) {
+        return Err(RecordingError::NotCop {
+            column,
+            kind,
+            available: list_columns(&layout.names),
+        });
+    }
     if looks_medio_lateral(&column) {
         warnings.push(format!(
             "column '{column}' looks medio-lateral; the model describes anterior-posterior sway, so pass column if another holds AP"
@@ -163,15 +187,15 @@ pub fn read_recording(text: &str, opts: &ReadOptions) -> Result<Recording, Recor
     }
     let (units, units_source) =
         resolve_units(opts.units, &column, unit_in_row(cols.ap), &mut warnings);
-    let mut cop: Vec<f64> = samples.ap.iter().map(|v| v * units.to_mm()).collect();
+    let mut cop: Vec<f64> = ap.iter().map(|v| v * units.to_mm()).collect();
     remove_mean(&mut cop);
-    check_plausible(&cop, units, units_source, &mut warnings)?;
+    check_plausible(&cop, units, units_source, &column, &mut warnings)?;
     let cop = to_analysis_rate(cop, rate, &mut warnings)?;
     Ok(Recording {
         cop_ap_mm: cop,
         rate_hz: ANALYSIS_RATE_HZ,
         source_rate_hz: rate,
-        samples: samples.ap.len(),
+        samples: rows,
         duration_s,
         column,
         units,
@@ -179,6 +203,40 @@ pub fn read_recording(text: &str, opts: &ReadOptions) -> Result<Recording, Recor
         time_column: cols.time.map(|i| layout.names[i].clone()),
         warnings,
     })
+}
+
+/// The AP column on the full sample grid with its short gaps interpolated
+/// (when asked), or the error that says where the first gap is.
+fn fill_gaps(
+    ap: Vec<f64>,
+    gaps: &[super::rate::Gap],
+    layout: &super::layout::Layout<'_>,
+    rate_hz: f64,
+    fill: bool,
+    warnings: &mut Vec<String>,
+) -> Result<Vec<f64>, RecordingError> {
+    let step_s = 1.0 / rate_hz;
+    let mut grid = super::gaps::on_grid(ap, gaps, step_s, fill)?;
+    if !fill {
+        return Ok(grid);
+    }
+    // The file line of each grid sample: inserted ones take the line after the gap.
+    let mut lines = Vec::with_capacity(grid.len());
+    let mut next_gap = gaps.iter().peekable();
+    for (i, (line, _)) in layout.rows.iter().enumerate() {
+        lines.push(*line);
+        if let Some(g) = next_gap.next_if(|g| g.after_row == i) {
+            lines.extend(std::iter::repeat_n(g.line, g.missing));
+        }
+    }
+    let (runs, filled, longest_s) =
+        super::gaps::interpolate(&mut grid, step_s, |i| lines.get(i).copied().unwrap_or(0))?;
+    if runs > 0 {
+        warnings.push(format!(
+            "filled {runs} gap(s), {filled} sample(s) in all (the longest {longest_s:.3} s), by linear interpolation"
+        ));
+    }
+    Ok(grid)
 }
 
 /// Brings a mean-removed record to the analysis rate (band-limited, spec §7).

@@ -59,8 +59,14 @@ fn cell(
     }
 }
 
-/// Every row's AP value (and time, strictly increasing).
-pub(super) fn parse_rows(layout: &Layout<'_>, cols: &Columns) -> Result<Samples, RecordingError> {
+/// Every row's AP value (and time, strictly increasing). With
+/// `missing_ap_allowed` a blank or non-finite AP cell is kept as NaN, for
+/// [`super::gaps`] to interpolate or refuse.
+pub(super) fn parse_rows(
+    layout: &Layout<'_>,
+    cols: &Columns,
+    missing_ap_allowed: bool,
+) -> Result<Samples, RecordingError> {
     let needed = cols.ap.max(cols.time.unwrap_or(0)) + 1;
     let mut ap = Vec::with_capacity(layout.rows.len());
     let mut time: Vec<(usize, f64)> = Vec::new();
@@ -73,7 +79,15 @@ pub(super) fn parse_rows(layout: &Layout<'_>, cols: &Columns) -> Result<Samples,
                 needed,
             });
         }
-        ap.push(cell(layout, &cells, line, cols.ap)?);
+        match cell(layout, &cells, line, cols.ap) {
+            Ok(v) => ap.push(v),
+            Err(RecordingError::BlankCell { .. } | RecordingError::NotFinite { .. })
+                if missing_ap_allowed =>
+            {
+                ap.push(f64::NAN)
+            }
+            Err(e) => return Err(e),
+        }
         if let Some(tc) = cols.time {
             let t = cell(layout, &cells, line, tc)?;
             if let Some(&(_, prev)) = time.last()

@@ -187,16 +187,27 @@ pub const PLAUSIBLE_RMS_MM: (f64, f64) = (0.5, 50.0);
 
 /// Sway RMS outside [`PLAUSIBLE_RMS_MM`] means the units are wrong: an error
 /// that names the units under which it would be plausible, or, when the
-/// caller chose the units, a warning (an explicit choice wins).
+/// caller chose the units, a warning (an explicit choice wins). Units that
+/// were assumed must also be the only plausible reading.
 pub(super) fn check_plausible(
     cop_mm: &[f64],
     units: Units,
     source: UnitsSource,
+    column: &str,
     warnings: &mut Vec<String>,
 ) -> Result<(), RecordingError> {
     let rms = (cop_mm.iter().map(|v| v * v).sum::<f64>() / cop_mm.len() as f64).sqrt();
     let (lo, hi) = PLAUSIBLE_RMS_MM;
-    if (lo..=hi).contains(&rms) {
+    let plausible = |r: f64| (lo..=hi).contains(&r);
+    // Assumed mm that would be as plausible in cm is a guess, not a reading:
+    // a wrong guess changes K_N tenfold, so ask (a warning is not seen by a script).
+    if source == UnitsSource::Assumed && plausible(rms) && plausible(rms * 10.0) {
+        return Err(RecordingError::UnitsAmbiguous {
+            column: column.to_string(),
+            rms_mm: rms,
+        });
+    }
+    if plausible(rms) {
         return Ok(());
     }
     if source == UnitsSource::Given {

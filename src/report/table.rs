@@ -48,12 +48,23 @@ fn number(v: Option<f64>) -> String {
         .map_or_else(String::new, |x| format!("{x}"))
 }
 
+/// A cell of the user's own text (a label, a file name, an error that may
+/// quote them), safe to open in a spreadsheet: one that a spreadsheet would
+/// read as a formula (`=`, `+`, `-`, `@`, a tab or a carriage return first)
+/// gets a leading `'`, as OWASP's CSV-injection advice has it.
+pub fn text_cell(s: &str) -> String {
+    match s.chars().next() {
+        Some('=' | '+' | '-' | '@' | '\t' | '\r') => format!("'{s}"),
+        _ => s.to_string(),
+    }
+}
+
 /// The cells of `row`, in [`header`]'s order.
 pub fn cells(row: &ResultRow<'_>) -> Vec<String> {
     let r = row.report;
     let mut c = vec![
-        row.file.to_string(),
-        row.label.unwrap_or("").to_string(),
+        text_cell(row.file),
+        text_cell(row.label.unwrap_or("")),
         row.status.to_string(),
         number(row.duration_s),
         number(row.rate_hz),
@@ -86,7 +97,7 @@ pub fn cells(row: &ResultRow<'_>) -> Vec<String> {
     })));
     c.push(number(measure(MeasureName::RMS)));
     c.push(number(measure(MeasureName::MV)));
-    c.push(row.error.unwrap_or("").to_string());
+    c.push(text_cell(row.error.unwrap_or("")));
     c
 }
 
@@ -104,6 +115,37 @@ pub fn to_csv(rows: &[ResultRow<'_>]) -> Result<String, csv::Error> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn user_text_cannot_become_a_formula() {
+        let text = to_csv(&[ResultRow {
+            file: "@SUM(A1).csv",
+            label: Some("=HYPERLINK(\"http://x.example\",\"S01\")"),
+            status: "failed",
+            duration_s: Some(60.0),
+            rate_hz: Some(100.0),
+            report: None,
+            error: Some("-1+1"),
+        }])
+        .unwrap();
+        let row: Vec<String> = csv::Reader::from_reader(text.as_bytes())
+            .records()
+            .next()
+            .unwrap()
+            .unwrap()
+            .iter()
+            .map(String::from)
+            .collect();
+        assert_eq!(row[0], "'@SUM(A1).csv");
+        assert_eq!(row[1], "'=HYPERLINK(\"http://x.example\",\"S01\")");
+        assert_eq!(row.last().unwrap(), "'-1+1");
+        for safe in ["S01 EO", "", "trial-1.csv"] {
+            assert_eq!(text_cell(safe), safe);
+        }
+        for unsafe_start in ["+1", "\tx", "\rx"] {
+            assert!(text_cell(unsafe_start).starts_with('\''));
+        }
+    }
 
     #[test]
     fn a_failed_file_has_its_error_and_empty_numbers() {

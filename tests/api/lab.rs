@@ -156,7 +156,7 @@ async fn a_non_positive_measure_is_left_out_with_a_warning() {
     let app = TestApp::spawn(1).await;
     let (status, _, v) = post_csv(
         &app,
-        "/v1/fits?method=measures&duration_s=200&free=kp,kn",
+        "/v1/fits?method=measures&duration_s=200&free=kp,kn&measures=RMS,MV,DS,DL,MFREQ",
         negative_dl_csv(),
     )
     .await;

@@ -109,12 +109,12 @@ async fn row_counts_trials_and_option_parts_have_limits() {
     let v: serde_json::Value = r.json().await.unwrap();
     assert_eq!(problem_type(&v), "options-too-large");
     // Trials that last more than two hours together.
-    let long = simulated_csv(1000.0, 4);
     let mut form = reqwest::multipart::Form::new();
     for i in 0..8 {
         form = form.part(
             "recording",
-            reqwest::multipart::Part::text(long.clone()).file_name(format!("l{i}.csv")),
+            reqwest::multipart::Part::text(simulated_csv(1000.0, 40 + i))
+                .file_name(format!("l{i}.csv")),
         );
     }
     let r = app.post_multipart("/v1/measures", form).await;

@@ -7,6 +7,7 @@ mod common;
 mod access;
 mod expected;
 mod fits;
+mod honest;
 mod lab;
 mod limits;
 mod measures;

@@ -144,7 +144,7 @@ async fn bad_inputs_get_their_status_and_problem_type() {
             "invalid-target",
         ),
         (
-            serde_json::json!({"target": {"measures": {"MV": 6.0, "RMS": 2.8, "DS": 2.3, "MD": 2.2}}, "options": {"start": {"kp": 9.0}, "duration_s": 100.0}}),
+            serde_json::json!({"target": {"measures": {"MV": 6.0, "RMS": 2.8, "DS": 2.3, "MD": 2.2, "MFREQ": 0.47}}, "options": {"start": {"kp": 9.0}, "duration_s": 100.0}}),
             "unstable-start",
         ),
         (

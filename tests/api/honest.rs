@@ -1,0 +1,204 @@
+//! No silent wrong answer: inputs that used to give a 200 with a wrong
+//! number (or a warning a script never sees) are refused with the fix, and
+//! what the service answers says what it did.
+
+use super::*;
+
+/// A BDS file's `Time[s]` and AP (`COPx[cm]`) columns, rewritten by `row`.
+fn bds_columns(name: &str, header: &str, row: impl Fn(f64, &str) -> String) -> String {
+    let text = real_recording(name);
+    let mut out = format!("{header}\n");
+    for line in text.lines().skip(1).filter(|l| !l.trim().is_empty()) {
+        let cells: Vec<&str> = line.split('\t').collect();
+        let t: f64 = cells[0].parse().unwrap();
+        out.push_str(&row(t, cells[7]));
+        out.push('\n');
+    }
+    out
+}
+
+#[tokio::test]
+async fn time_and_length_units_that_cannot_be_right_are_refused() {
+    let app = TestApp::spawn(1).await;
+    // Milliseconds under a `Time[s]` header were read as 0.1 Hz (MV 0.0056 mm/s).
+    let ms = bds_columns("BDS00001.txt", "Time[s]\tCOPx[cm]", |t, x| {
+        format!("{}\t{x}", (t * 1000.0).round())
+    });
+    let (s, _, v) = post_csv(&app, "/v1/measures", ms.clone()).await;
+    assert_eq!(s, 422, "{v}");
+    assert_eq!(problem_type(&v), "rate-out-of-range");
+    assert!(
+        v["detail"].as_str().unwrap().contains("time_units=ms"),
+        "{v}"
+    );
+    let (s, _, v) = post_csv(&app, "/v1/measures?time_units=ms", ms).await;
+    assert_eq!(s, 200, "{v}");
+    assert!(
+        (v["measures"]["MV"].as_f64().unwrap() - 5.6).abs() < 1.0,
+        "{v}"
+    );
+    // cm without units was read as mm (K_N 10× too small) with a warning only.
+    let cm = bds_columns("BDS00007.txt", "time,ap", |t, x| format!("{t},{x}"));
+    let (s, _, v) = post_csv(&app, "/v1/measures", cm.clone()).await;
+    assert_eq!(s, 422, "{v}");
+    assert_eq!(problem_type(&v), "units-unknown");
+    assert!(v["detail"].as_str().unwrap().contains("units=cm"), "{v}");
+    let (s, _, v) = post_csv(&app, "/v1/measures?units=cm", cm).await;
+    assert_eq!(s, 200, "{v}");
+    // A moment column is not a COP in mm.
+    let (s, _, v) = post_csv(
+        &app,
+        "/v1/measures?column=My%5BNm%5D",
+        real_recording("BDS00001.txt"),
+    )
+    .await;
+    assert_eq!(s, 422, "{v}");
+    assert_eq!(problem_type(&v), "not-cop-column");
+    assert!(v["detail"].as_str().unwrap().contains("a moment"), "{v}");
+}
+
+#[tokio::test]
+async fn the_same_trial_twice_is_refused() {
+    let app = TestApp::spawn(1).await;
+    let csv = simulated_csv(60.0, 3);
+    let form = reqwest::multipart::Form::new()
+        .part(
+            "recording",
+            reqwest::multipart::Part::text(csv.clone()).file_name("S01-EO1.csv"),
+        )
+        .part(
+            "recording",
+            reqwest::multipart::Part::text(csv).file_name("S01-EO2.csv"),
+        );
+    let r = app.post_multipart("/v1/fits", form).await;
+    assert_eq!(r.status(), 422);
+    let v: serde_json::Value = r.json().await.unwrap();
+    assert_eq!(problem_type(&v), "duplicate-trials");
+    assert!(v["detail"].as_str().unwrap().contains("S01-EO2.csv"), "{v}");
+}
+
+#[tokio::test]
+async fn twin_measures_count_once() {
+    let app = TestApp::spawn(1).await;
+    // The README's old 4-measure target: MD and RMS carry one piece of
+    // information, so four free parameters are not determined.
+    let body =
+        serde_json::json!({"target": {"measures": {"MD": 2.2, "RMS": 2.8, "MV": 5.9, "DS": 2.35}}});
+    let r = app.post_json("/v1/fits", &body).await;
+    assert_eq!(r.status(), 422);
+    let v: serde_json::Value = r.json().await.unwrap();
+    assert_eq!(v["field"], "options.free");
+    assert!(
+        v["detail"].as_str().unwrap().contains("count as one"),
+        "{v}"
+    );
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn gaps_are_refused_where_they_are_or_filled_on_request() {
+    let app = TestApp::spawn(1).await;
+    let full = simulated_csv(60.0, 8);
+    let lines: Vec<&str> = full.lines().collect();
+    // Rows 1001–1005 dropped: 5 samples, 0.05 s, before file line 1002.
+    let dropped: String = lines
+        .iter()
+        .enumerate()
+        .filter(|(i, _)| !(1001..=1005).contains(i))
+        .map(|(_, l)| format!("{l}\n"))
+        .collect();
+    let (s, _, v) = post_csv(&app, "/v1/measures", dropped.clone()).await;
+    assert_eq!(s, 422, "{v}");
+    assert_eq!(problem_type(&v), "gap");
+    assert_eq!(v["line"], 1002);
+    let detail = v["detail"].as_str().unwrap();
+    assert!(
+        detail.contains("5 sample(s) missing") && detail.contains("fill_gaps"),
+        "{v}"
+    );
+    let (s, _, v) = post_csv(&app, "/v1/measures?fill_gaps=true", dropped).await;
+    assert_eq!(s, 200, "{v}");
+    let warnings = v["recording"]["warnings"].as_array().unwrap();
+    assert!(
+        warnings
+            .iter()
+            .any(|w| w.as_str().unwrap().contains("filled 1 gap(s), 5 sample(s)")),
+        "{v}"
+    );
+    // A NaN cell, filled on request.
+    let mut nan: Vec<String> = lines.iter().map(|l| l.to_string()).collect();
+    let t = nan[300].split(',').next().unwrap().to_string();
+    nan[300] = format!("{t},NaN,0");
+    let (s, _, v) = post_csv(&app, "/v1/measures?fill_gaps=true", nan.join("\n")).await;
+    assert_eq!(s, 200, "{v}");
+    // 0.3 s is too long to draw a line across.
+    let long: String = lines
+        .iter()
+        .enumerate()
+        .filter(|(i, _)| !(2001..=2030).contains(i))
+        .map(|(_, l)| format!("{l}\n"))
+        .collect();
+    let (s, _, v) = post_csv(&app, "/v1/measures?fill_gaps=true", long).await;
+    assert_eq!(s, 422, "{v}");
+    assert_eq!(problem_type(&v), "gap-too-long");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn answers_say_the_body_they_used_and_tables_are_spreadsheet_safe() {
+    let app = TestApp::spawn(1).await;
+    let mut body = quick_fit_body(2);
+    body["options"]["label"] = serde_json::json!("=HYPERLINK(\"http://x.example\",\"S01\")");
+    let r = app.post_json("/v1/fits", &body).await;
+    assert_eq!(r.status(), 202);
+    let id = r.json::<serde_json::Value>().await.unwrap()["id"]
+        .as_str()
+        .unwrap()
+        .to_string();
+    let done = app.wait_finished(&id, Duration::from_secs(60)).await;
+    let notes = done["result"]["notes"].as_array().unwrap();
+    assert!(
+        notes
+            .iter()
+            .any(|n| n.as_str().unwrap().contains("default body")),
+        "{done}"
+    );
+    let text = app.get_typed("/v1/fits?format=csv", None, "text/csv").await;
+    let mut rows = csv::Reader::from_reader(text.as_bytes());
+    let label_col = rows
+        .headers()
+        .unwrap()
+        .iter()
+        .position(|h| h == "label")
+        .unwrap();
+    let row = rows.records().next().unwrap().unwrap();
+    assert!(
+        row[label_col].starts_with("'=HYPERLINK"),
+        "{}",
+        &row[label_col]
+    );
+    // With the subject's height and mass, no such note.
+    let mut body = quick_fit_body(3);
+    body["options"]["subject"] = serde_json::json!({"height_m": 1.575, "mass_kg": 54.25});
+    let r = app.post_json("/v1/fits", &body).await;
+    assert_eq!(r.status(), 202);
+    let id = r.json::<serde_json::Value>().await.unwrap()["id"]
+        .as_str()
+        .unwrap()
+        .to_string();
+    let done = app.wait_finished(&id, Duration::from_secs(60)).await;
+    let notes = done["result"]["notes"].as_array().unwrap();
+    assert!(
+        !notes
+            .iter()
+            .any(|n| n.as_str().unwrap().contains("default body")),
+        "{done}"
+    );
+}
+
+#[tokio::test]
+async fn swagger_ui_is_pointed_at_the_document() {
+    let app = TestApp::spawn(1).await;
+    let js = app
+        .get_typed("/docs/swagger-initializer.js", None, "")
+        .await;
+    assert!(js.contains("\"url\": \"/openapi.json\""), "{js}");
+}
