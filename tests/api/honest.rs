@@ -142,24 +142,31 @@ async fn gaps_are_refused_where_they_are_or_filled_on_request() {
     assert_eq!(problem_type(&v), "gap-too-long");
 }
 
+/// Queues `body`, waits for the fit's end and returns its notes.
+async fn notes_of(app: &TestApp, body: &serde_json::Value) -> Vec<String> {
+    let r = app.post_json("/v1/fits", body).await;
+    assert_eq!(r.status(), 202);
+    let v: serde_json::Value = r.json().await.unwrap();
+    let done = app
+        .wait_finished(v["id"].as_str().unwrap(), Duration::from_secs(60))
+        .await;
+    done["result"]["notes"]
+        .as_array()
+        .unwrap_or_else(|| panic!("{done}"))
+        .iter()
+        .filter_map(|n| n.as_str().map(String::from))
+        .collect()
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn answers_say_the_body_they_used_and_tables_are_spreadsheet_safe() {
     let app = TestApp::spawn(1).await;
     let mut body = quick_fit_body(2);
     body["options"]["label"] = serde_json::json!("=HYPERLINK(\"http://x.example\",\"S01\")");
-    let r = app.post_json("/v1/fits", &body).await;
-    assert_eq!(r.status(), 202);
-    let id = r.json::<serde_json::Value>().await.unwrap()["id"]
-        .as_str()
-        .unwrap()
-        .to_string();
-    let done = app.wait_finished(&id, Duration::from_secs(60)).await;
-    let notes = done["result"]["notes"].as_array().unwrap();
+    let notes = notes_of(&app, &body).await;
     assert!(
-        notes
-            .iter()
-            .any(|n| n.as_str().unwrap().contains("default body")),
-        "{done}"
+        notes.iter().any(|n| n.contains("default body")),
+        "{notes:?}"
     );
     let text = app.get_typed("/v1/fits?format=csv", None, "text/csv").await;
     let mut rows = csv::Reader::from_reader(text.as_bytes());
@@ -178,19 +185,10 @@ async fn answers_say_the_body_they_used_and_tables_are_spreadsheet_safe() {
     // With the subject's height and mass, no such note.
     let mut body = quick_fit_body(3);
     body["options"]["subject"] = serde_json::json!({"height_m": 1.575, "mass_kg": 54.25});
-    let r = app.post_json("/v1/fits", &body).await;
-    assert_eq!(r.status(), 202);
-    let id = r.json::<serde_json::Value>().await.unwrap()["id"]
-        .as_str()
-        .unwrap()
-        .to_string();
-    let done = app.wait_finished(&id, Duration::from_secs(60)).await;
-    let notes = done["result"]["notes"].as_array().unwrap();
+    let notes = notes_of(&app, &body).await;
     assert!(
-        !notes
-            .iter()
-            .any(|n| n.as_str().unwrap().contains("default body")),
-        "{done}"
+        !notes.iter().any(|n| n.contains("default body")),
+        "{notes:?}"
     );
 }
 

@@ -269,12 +269,10 @@ async fn declared_over(
     content_type: &str,
     len: usize,
 ) -> (u16, serde_json::Value) {
-    let mut s = tokio::net::TcpStream::connect(addr).await.unwrap();
     let head = format!(
         "POST {path} HTTP/1.1\r\nHost: x\r\nContent-Type: {content_type}\r\nContent-Length: {len}\r\n\r\n"
     );
-    s.write_all(head.as_bytes()).await.unwrap();
-    read_response(&mut s).await
+    send_raw(addr, &head, &[]).await
 }
 
 /// The answer to a chunked POST of one `len`-byte chunk, left unterminated.
@@ -284,12 +282,17 @@ async fn streamed_over(
     content_type: &str,
     len: usize,
 ) -> (u16, serde_json::Value) {
-    let mut s = tokio::net::TcpStream::connect(addr).await.unwrap();
     let head = format!(
         "POST {path} HTTP/1.1\r\nHost: x\r\nContent-Type: {content_type}\r\nTransfer-Encoding: chunked\r\n\r\n{len:x}\r\n"
     );
+    send_raw(addr, &head, &vec![b' '; len]).await
+}
+
+/// Writes `head` and `body` on a new connection and reads the answer.
+async fn send_raw(addr: &str, head: &str, body: &[u8]) -> (u16, serde_json::Value) {
+    let mut s = tokio::net::TcpStream::connect(addr).await.unwrap();
     s.write_all(head.as_bytes()).await.unwrap();
-    s.write_all(&vec![b' '; len]).await.unwrap();
+    s.write_all(body).await.unwrap();
     read_response(&mut s).await
 }
 
