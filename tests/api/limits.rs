@@ -491,3 +491,52 @@ async fn healthz_answers_throughout_a_hostile_burst() {
     assert_eq!(failed, 0, "/healthz failed {failed} times ({ok} answered)");
     assert!(ok > 0);
 }
+
+/// Uploads are parsed a few at a time: with one permit, an upload whose
+/// body is still arriving holds the next one back (its body unread) until
+/// it is done; JSON and GETs are not held.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn uploads_take_turns() {
+    let app = TestApp::spawn_configured(1, |cfg| cfg.limits.max_concurrent_uploads = 1).await;
+    let addr = app.base.trim_start_matches("http://").to_string();
+    let csv = simulated_csv(20.0, 6);
+    let mut slow = tokio::net::TcpStream::connect(&addr).await.unwrap();
+    let head = format!(
+        "POST /v1/measures HTTP/1.1\r\nHost: x\r\nContent-Type: text/csv\r\nContent-Length: {}\r\n\r\n",
+        csv.len()
+    );
+    slow.write_all(head.as_bytes()).await.unwrap();
+    slow.write_all(&csv.as_bytes()[..1000]).await.unwrap();
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    let waiting = {
+        let (client, url, csv) = (app.client.clone(), app.url("/v1/measures"), csv.clone());
+        tokio::spawn(async move {
+            let r = client
+                .post(url)
+                .header("content-type", "text/csv")
+                .body(csv)
+                .send()
+                .await
+                .unwrap();
+            (Instant::now(), r.status().as_u16())
+        })
+    };
+    tokio::time::sleep(Duration::from_millis(500)).await;
+    assert!(
+        !waiting.is_finished(),
+        "the second upload did not wait its turn"
+    );
+    let r = app.post_json("/v1/expected", &serde_json::json!({"params": swayfit::model::ControlParams::center_normal(), "duration_s": 60})).await;
+    assert_eq!(r.status(), 200, "JSON is not held behind uploads");
+    healthy(&app).await;
+    let released = Instant::now();
+    slow.write_all(&csv.as_bytes()[1000..]).await.unwrap();
+    let (s, _) = read_response(&mut slow).await;
+    assert_eq!(s, 200);
+    let (done_at, status) = waiting.await.unwrap();
+    assert_eq!(status, 200);
+    assert!(
+        done_at >= released,
+        "the second upload ran before the first finished"
+    );
+}
