@@ -301,12 +301,8 @@ pub fn in_flag_words(message: &str) -> String {
         let mut rebuilt = String::with_capacity(out.len());
         let mut rest = out.as_str();
         while let Some(i) = rest.find(api) {
-            let before = rebuilt.chars().last().or_else(|| rest[..i].chars().last());
-            let standalone = rest[..i]
-                .chars()
-                .last()
-                .or(before)
-                .is_none_or(|c| !(c.is_alphanumeric() || c == '_' || c == '-'));
+            let prev = rest[..i].chars().last().or_else(|| rebuilt.chars().last());
+            let standalone = prev.is_none_or(|c| !(c.is_alphanumeric() || c == '_' || c == '-'));
             rebuilt.push_str(&rest[..i]);
             rebuilt.push_str(if standalone { cli } else { api });
             rest = &rest[i + api.len()..];
