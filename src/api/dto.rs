@@ -1,6 +1,6 @@
 //! Request and response bodies of the API.
 
-use crate::fit::{Engine, FitReport, Method, Objective, Target};
+use crate::fit::{Engine, FitReport, Method, Objective, SpectralLikelihood, Target};
 use crate::measures::{MeasureName, Protocol, ProtocolKind, SwayMeasures};
 use crate::model::{Body, ControlParams, ParamName};
 use crate::recording::{TimeUnits, Units, UnitsSource};
@@ -127,7 +127,8 @@ pub struct Subject {
 #[schema(example = json!({"free": ["kp", "kd", "delay", "kn"], "fixed": {"ki": 0.6}, "seed": 1,
     "duration_s": 800.0, "replicates": 1, "objective": "logratio"}))]
 pub struct FitOptionsInput {
-    /// Parameters to estimate (default kp, kd, delay, kn).
+    /// Parameters to estimate (default kp, kd, delay, kn; and ki for a
+    /// recording fitted by the debiased spectral likelihood).
     pub free: Option<Vec<ParamName>>,
     /// Values of fixed parameters (overrides `start`; must not be free).
     pub fixed: Option<BTreeMap<ParamName, f64>>,
@@ -165,10 +166,23 @@ pub struct FitOptionsInput {
     /// seed, deterministic, milliseconds; the default unless replicates > 1)
     /// or `simulation` (one simulation per evaluation with `seed`).
     pub engine: Option<Engine>,
-    /// Band of the spectral fit, Hz, `[low, high]` (default [0.05, 5]).
+    /// Spectral method: `debiased` (default: the exact expected periodogram
+    /// on every line from 1/T, ki estimated) or `whittle` (S(f) on
+    /// 0.05–5 Hz, ki held).
+    pub likelihood: Option<SpectralLikelihood>,
+    /// Band of the spectral fit, Hz, `[low, high]` (default [0, 5]: every
+    /// line from 1/T for `debiased`; [0.05, 5] for `whittle`).
     pub band_hz: Option<[f64; 2]>,
-    /// Let the spectral fit free ki, kpas or bpas, which spontaneous sway
-    /// does not determine (default false: refused with 422).
+    /// The low-pass the lab's software ran over the recording, Hz (the
+    /// model's measures pass through it too; detected when not given).
+    #[schema(minimum = 0.0, maximum = 10000.0)]
+    pub lab_lowpass_hz: Option<f64>,
+    /// Butterworth order of `lab_lowpass_hz` (default 4; twice it for a
+    /// forward–backward filter).
+    #[schema(minimum = 1, maximum = 8)]
+    pub lab_lowpass_order: Option<u32>,
+    /// Let the spectral fit free kpas or bpas (and ki with `whittle`),
+    /// which spontaneous sway does not determine (default false: refused with 422).
     pub allow_unidentifiable: Option<bool>,
 }
 
@@ -220,9 +234,17 @@ pub struct FitQuery {
     /// Measures method: `analytic` (default unless replicates > 1) or `simulation`.
     #[param(value_type = Option<String>)]
     pub engine: Option<Engine>,
-    /// Band of the spectral fit, Hz, as `LO,HI` (default `0.05,5`).
+    /// `debiased` (default) or `whittle`.
+    #[param(value_type = Option<String>)]
+    pub likelihood: Option<SpectralLikelihood>,
+    /// Band of the spectral fit, Hz, as `LO,HI` (default `0,5` for
+    /// `debiased`, `0.05,5` for `whittle`).
     pub band_hz: Option<String>,
-    /// Let the spectral fit free ki, kpas or bpas.
+    /// The lab's low-pass over the recording, Hz (detected when not given).
+    pub lab_lowpass_hz: Option<f64>,
+    /// Butterworth order of `lab_lowpass_hz` (default 4).
+    pub lab_lowpass_order: Option<u32>,
+    /// Let the spectral fit free kpas or bpas (and ki with `whittle`).
     pub allow_unidentifiable: Option<bool>,
     /// Free text kept with the fit and shown in lists.
     pub label: Option<String>,

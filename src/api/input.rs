@@ -4,9 +4,9 @@
 use super::dto::{FitOptionsInput, RecordingOptions, RecordingSummary};
 use super::problem::Problem;
 use super::{AppState, Limits};
-use crate::fit::{FitOptions, Target, Trial, validate_fit};
+use crate::fit::{FitOptions, Method, Target, Trial, validate_fit};
 use crate::jobs::JobSpec;
-use crate::measures::{Protocol, ProtocolKind};
+use crate::measures::{DEFAULT_LAB_FILTER_ORDER, LabFilter, Protocol, ProtocolKind};
 use crate::model::{Body, ParamOverrides};
 use crate::recording::{ReadOptions, Recording, read_recording_bytes};
 use axum::body::Bytes;
@@ -396,7 +396,30 @@ pub fn job_spec(
     limits: &Limits,
 ) -> Result<JobSpec, Problem> {
     let defaults = FitOptions::default();
-    let free = o.free.clone().unwrap_or_else(|| defaults.free.clone());
+    let likelihood = o.likelihood.unwrap_or(defaults.likelihood);
+    let method = o.method.unwrap_or(if trials.is_empty() {
+        Method::Measures
+    } else {
+        Method::Spectral
+    });
+    let free = o
+        .free
+        .clone()
+        .unwrap_or_else(|| FitOptions::default_free(method, likelihood));
+    let lab_filter = match (o.lab_lowpass_hz, o.lab_lowpass_order) {
+        (Some(hz), order) => Some(
+            LabFilter::declared(hz, order.unwrap_or(DEFAULT_LAB_FILTER_ORDER))
+                .map_err(|e| invalid_option("lab_lowpass_hz", format!("options.{e}")))?,
+        ),
+        (None, Some(_)) => {
+            return Err(invalid_option(
+                "lab_lowpass_order",
+                "options.lab_lowpass_order: give lab_lowpass_hz too (the order alone is no filter)"
+                    .into(),
+            ));
+        }
+        (None, None) => None,
+    };
     let body = resolve_body(o)?;
     // Without an explicit start, the preset's gains are scaled to the body.
     let mut start = match &o.start {
@@ -490,7 +513,9 @@ pub fn job_spec(
         max_evaluations: o.max_evaluations,
         method: o.method,
         engine: o.engine,
-        band_hz: o.band_hz.unwrap_or(defaults.band_hz),
+        band_hz: o.band_hz.unwrap_or_else(|| likelihood.default_band_hz()),
+        likelihood,
+        lab_filter,
         allow_unidentifiable: o
             .allow_unidentifiable
             .unwrap_or(defaults.allow_unidentifiable),

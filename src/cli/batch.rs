@@ -34,6 +34,8 @@ pub struct BatchArgs {
     #[arg(long)]
     pub label: Option<String>,
     #[command(flatten)]
+    pub spectral: super::SpectralArgs,
+    #[command(flatten)]
     pub recording: RecordingArgs,
 }
 
@@ -79,10 +81,14 @@ fn fit_one(path: &Path, a: &BatchArgs) -> Outcome {
             None,
             a.method,
         )?;
-        let opts = FitOptions {
-            method: a.method,
-            ..FitOptions::default()
-        };
+        let opts = a.spectral.apply(
+            FitOptions {
+                method: a.method,
+                ..FitOptions::default()
+            },
+            a.method.unwrap_or(Method::Spectral),
+            None,
+        )?;
         let input = FitInput::Recording {
             trials: &trials,
             measures: &target,

@@ -9,11 +9,11 @@ use std::io::{BufWriter, Write};
 use std::path::PathBuf;
 use std::sync::Arc;
 use swayfit::fit::{
-    CancelToken, Engine, FitInput, FitOptions, Method, Objective, Progress, Target, Trial,
-    parse_band_hz, run_fit,
+    CancelToken, Engine, FitInput, FitOptions, Method, Objective, Progress, SpectralLikelihood,
+    Target, Trial, parse_band_hz, run_fit,
 };
 use swayfit::measures::{
-    MeasureName, Protocol, ProtocolKind, compute_measures, compute_measures_trials,
+    LabFilter, MeasureName, Protocol, ProtocolKind, compute_measures, compute_measures_trials,
 };
 use swayfit::model::{Body, ParamName, ParamOverrides, SimConfig, simulate};
 use swayfit::recording::{
@@ -135,10 +135,10 @@ pub struct FitArgs {
     /// seed, the default unless --replicates > 1) or simulation.
     #[arg(long)]
     pub engine: Option<Engine>,
-    /// Band of the spectral fit, Hz: LO,HI.
-    #[arg(long, value_parser = parse_band_hz, default_value = "0.05,5")]
-    pub band: [f64; 2],
-    /// Let the spectral fit free ki, kpas or bpas, which spontaneous sway does not determine.
+    #[command(flatten)]
+    pub spectral: SpectralArgs,
+    /// Let the spectral fit free kpas or bpas (and ki with --likelihood whittle),
+    /// which spontaneous sway does not determine.
     #[arg(long)]
     pub allow_unidentifiable: bool,
     #[command(flatten)]
@@ -157,9 +157,10 @@ pub struct FitArgs {
     /// Measures of the recording to fit, comma-separated (default all 15).
     #[arg(long, value_delimiter = ',')]
     pub measures: Option<Vec<MeasureName>>,
-    /// Free parameters, comma-separated.
-    #[arg(long, value_delimiter = ',', default_values_t = FitOptions::default().free)]
-    pub free: Vec<ParamName>,
+    /// Free parameters, comma-separated (default kp,kd,delay,kn; and ki
+    /// with the debiased spectral likelihood).
+    #[arg(long, value_delimiter = ',')]
+    pub free: Option<Vec<ParamName>>,
     /// Start point (and values of the fixed parameters).
     #[command(flatten)]
     pub start: ParamOverrides,
@@ -187,6 +188,55 @@ pub struct FitArgs {
     /// A label for the report's title.
     #[arg(long)]
     pub label: Option<String>,
+}
+
+/// How the spectral method compares a recording with the model (spec §11, §13).
+#[derive(Debug, Args, Clone, Copy)]
+pub struct SpectralArgs {
+    /// debiased (default: the exact expected periodogram on every line from
+    /// 1/T, K_I estimated) or whittle (S on 0.05–5 Hz, K_I held).
+    #[arg(long, default_value_t = SpectralLikelihood::default())]
+    pub likelihood: SpectralLikelihood,
+    /// Band of the spectral fit, Hz: LO,HI (default 0,5 for debiased: every
+    /// line from 1/T; 0.05,5 for whittle).
+    #[arg(long, value_parser = parse_band_hz)]
+    pub band: Option<[f64; 2]>,
+    /// The low-pass the lab's software ran over the recording, Hz (the
+    /// model's measures pass through it too; detected when not given).
+    #[arg(long)]
+    pub lab_lowpass_hz: Option<f64>,
+    /// Butterworth order of --lab-lowpass-hz (twice it for a forward–backward filter).
+    #[arg(long, default_value_t = swayfit::measures::DEFAULT_LAB_FILTER_ORDER, requires = "lab_lowpass_hz")]
+    pub lab_lowpass_order: u32,
+}
+
+impl SpectralArgs {
+    /// `opts` with these settings, and the free parameters `free` or the
+    /// default for `method`.
+    pub fn apply(
+        &self,
+        opts: FitOptions,
+        method: Method,
+        free: Option<&[ParamName]>,
+    ) -> Result<FitOptions> {
+        let lab_filter = self
+            .lab_lowpass_hz
+            .map(|hz| LabFilter::declared(hz, self.lab_lowpass_order))
+            .transpose()
+            .map_err(anyhow::Error::msg)?;
+        Ok(FitOptions {
+            free: free.map_or_else(
+                || FitOptions::default_free(method, self.likelihood),
+                <[ParamName]>::to_vec,
+            ),
+            likelihood: self.likelihood,
+            band_hz: self
+                .band
+                .unwrap_or_else(|| self.likelihood.default_band_hz()),
+            lab_filter,
+            ..opts
+        })
+    }
 }
 
 /// The subject whose body the model takes.
@@ -436,10 +486,14 @@ fn run_fit_command(a: FitArgs) -> Result<()> {
     } else {
         a.start.resolve()
     };
+    let method = a.method.unwrap_or(if a.target.is_some() {
+        Method::Measures
+    } else {
+        Method::Spectral
+    });
     let opts = FitOptions {
         body,
         start,
-        free: a.free.clone(),
         duration_s: a.duration,
         seed: a.seed,
         objective: a.objective,
@@ -450,10 +504,10 @@ fn run_fit_command(a: FitArgs) -> Result<()> {
             .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())),
         method: a.method,
         engine: a.engine,
-        band_hz: a.band,
         allow_unidentifiable: a.allow_unidentifiable,
         ..FitOptions::default()
     };
+    let opts = a.spectral.apply(opts, method, a.free.as_deref())?;
     let progress = |p: Progress| {
         eprintln!(
             "replicate {} iteration {} evaluations {} best {:.6}",

@@ -4,6 +4,8 @@
 //! Nelder–Mead with fminsearch semantics, common random numbers, K_N profiled
 //! out in closed form, and refits over seeds for uncertainty).
 
+mod debiased;
+mod lab_filter;
 mod nelder_mead;
 mod objective;
 mod periodogram;
@@ -13,19 +15,25 @@ mod spectral;
 mod target;
 mod whittle;
 
+pub use debiased::{
+    DebiasedLines, EXACT_BELOW_HZ, KERNEL_REACH_HZ, MAX_EXACT_LINES, MIN_EXACT_LINES,
+    exact_line_count,
+};
+pub use lab_filter::detect_lab_filter;
 pub use nelder_mead::{NelderMead, NmOutcome, NmSettings, StopReason};
 pub use objective::Objective;
 pub use periodogram::{
     Periodogram, TAPER_SHARE_PER_END, detrend_linear, tapered_periodogram, tukey_window,
 };
 pub use report::{
-    Confidence, Correlation, Engine, FitReport, GoodnessOfFit, Interval, Method, ParamStats,
-    Residual, TrialFit, TrialSpectrum, Uncertainty, Verdict,
+    Confidence, Correlation, Engine, FitReport, FittedLines, GoodnessOfFit, Interval, KiComparison,
+    Method, ParamStats, RepeatSpread, Residual, TrialFit, TrialSpectrum, Uncertainty, Verdict,
 };
 pub use run::{CancelToken, FitError, FitOptions, Progress, fit, fit_with_hooks};
-pub use spectral::{FitInput, Trial, run_fit, validate_fit, validate_spectral};
+pub use spectral::{FitInput, REPEAT_SD_LOG, Trial, run_fit, validate_fit, validate_spectral};
 pub use target::{Target, TargetError, TargetMeasure};
 pub use whittle::{
-    CONFIDENCE_LEVEL, DEFAULT_BAND_HZ, Likelihood, MIN_BAND_LINES, POORLY_DETERMINED_SE_LOG,
-    UNIDENTIFIABLE, WhittleLikelihood, goodness_of_fit, parse_band_hz,
+    CONFIDENCE_LEVEL, DEBIASED_BAND_HZ, DEFAULT_BAND_HZ, Likelihood, LineModel, MIN_BAND_LINES,
+    POORLY_DETERMINED_SE_LOG, SpectralLikelihood, UNIDENTIFIABLE, WhittleLikelihood,
+    goodness_of_fit, parse_band_hz,
 };

@@ -18,6 +18,10 @@ pub struct Periodogram {
     pub taper_inflation: f64,
     /// Record length, s.
     pub duration_s: f64,
+    /// Samples in the record (n).
+    pub samples: usize,
+    /// k of the first line in the band (f = k·fs/n).
+    pub first_line: usize,
 }
 
 /// Tukey window of `n` points with `share` of the points in each cosine end.
@@ -67,18 +71,25 @@ pub fn tapered_periodogram(x: &[f64], rate_hz: f64, band_hz: [f64; 2]) -> Period
     // one_sided_psd is 2|X|²/(n fs); the tapered periodogram divides by Σw² instead of n.
     let rescale = n as f64 / sum_w2;
     let psd = one_sided_psd(&tapered, rate_hz);
+    let in_band = |k: usize| {
+        let f = k as f64 * rate_hz / n as f64;
+        f >= band_hz[0] - 1e-9 && f <= band_hz[1] + 1e-9
+    };
+    let first_line = (1..psd.len()).find(|k| in_band(*k)).unwrap_or(psd.len());
     let (freqs_hz, power_mm2_per_hz) = psd
         .iter()
         .enumerate()
-        .skip(1)
+        .skip(first_line)
+        .take_while(|(k, _)| in_band(*k))
         .map(|(k, p)| (k as f64 * rate_hz / n as f64, p * rescale))
-        .filter(|(f, _)| *f >= band_hz[0] - 1e-9 && *f <= band_hz[1] + 1e-9)
         .unzip();
     Periodogram {
         freqs_hz,
         power_mm2_per_hz,
         taper_inflation: n as f64 * sum_w4 / (sum_w2 * sum_w2),
         duration_s: n as f64 / rate_hz,
+        samples: n,
+        first_line,
     }
 }
 

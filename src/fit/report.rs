@@ -2,7 +2,8 @@
 
 use super::nelder_mead::StopReason;
 use super::objective::Objective;
-use crate::measures::{MeasureName, Protocol};
+use super::whittle::SpectralLikelihood;
+use crate::measures::{LabFilter, MeasureName, Protocol};
 use crate::model::{Body, ControlParams, ParamName};
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -124,13 +125,16 @@ pub struct FitReport {
     pub wall_time_s: f64,
     /// Noise seed of the (first) fit.
     pub seed: u64,
-    /// Simulated duration per evaluation, s.
+    /// Simulated duration per evaluation, s (`spectral`: the recordings'
+    /// mean length, which the expected measures are for).
     pub duration_s: f64,
     /// The protocol target and simulations went through.
     pub protocol: Protocol,
     /// Per measure, in the spec's order: the target (for `spectral`, the
-    /// recording's own measures) beside the fitted model's, simulated for
-    /// `duration_s` with `seed` under `protocol`.
+    /// recording's own measures) beside the fitted model's: for `measures`
+    /// as the engine computed them; for `spectral` its expected measures
+    /// (spec §12) for the recording as processed (its length, `protocol`,
+    /// `lab_filter`), deterministic.
     pub residuals: Vec<Residual>,
     /// Present when replicates > 1 (measures method).
     pub uncertainty: Option<Uncertainty>,
@@ -151,8 +155,70 @@ pub struct FitReport {
     /// not an estimate (the quality is then never "good").
     #[serde(default)]
     pub at_bound: Vec<ParamName>,
+    /// Spectral: which likelihood compared the periodogram with the model.
+    #[serde(default)]
+    pub likelihood: Option<SpectralLikelihood>,
+    /// Spectral: the periodogram lines the likelihood used.
+    #[serde(default)]
+    pub lines: Option<FittedLines>,
+    /// Debiased spectral fit with K_I free: the likelihood-ratio comparison
+    /// with K_I held at its start value (spec §13).
+    #[serde(default)]
+    pub ki_comparison: Option<KiComparison>,
+    /// The lab's low-pass the model's measures were passed through:
+    /// declared, or detected from the periodogram above the band (spec §13).
+    #[serde(default)]
+    pub lab_filter: Option<LabFilter>,
+    /// Spectral: how much estimates of one person move between repeated
+    /// trials (the README's repeat study on the public database), to read
+    /// beside `confidence`, whose intervals are within-trial.
+    #[serde(default)]
+    pub repeat_spread: Option<RepeatSpread>,
     /// What the fit does not determine and how to read it.
     pub notes: Vec<String>,
+}
+
+/// The periodogram lines a spectral fit used.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, serde::Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[cfg_attr(feature = "openapi", schema(example = json!({"count": 300, "first_hz": 0.0167, "last_hz": 5.0, "exact": 30})))]
+pub struct FittedLines {
+    /// Lines over all trials.
+    pub count: usize,
+    /// Lowest and highest line frequency, Hz.
+    pub first_hz: f64,
+    pub last_hz: f64,
+    /// Lines (per trial, the lowest) compared with their exact expected
+    /// periodogram; above them Ē = S (0 for the plain likelihood).
+    pub exact: usize,
+}
+
+/// The likelihood-ratio test of K_I free against K_I fixed.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, serde::Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[cfg_attr(feature = "openapi", schema(example = json!({"fixed_ki": 0.6, "two_delta_log_likelihood": 7.0, "p_value": 0.008,
+    "fixed_fit": {"kp": 17.0, "kd": 7.4, "ki": 0.6, "delay": 0.145, "kn": 990.0, "kpas": 0.0, "bpas": 0.0}})))]
+pub struct KiComparison {
+    /// The value K_I was held at in the comparison fit, Nm/(s deg).
+    pub fixed_ki: f64,
+    /// 2(L_fixed − L_free): twice the log-likelihood K_I's freedom gains.
+    pub two_delta_log_likelihood: f64,
+    /// P(χ²₁ > 2ΔL): small when the data reject the fixed K_I.
+    pub p_value: f64,
+    /// K_P, K_D, τ_d, K_N of the fit with K_I fixed.
+    pub fixed_fit: ControlParams,
+}
+
+/// Between-trial spread of the estimates of one person in one condition.
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[cfg_attr(feature = "openapi", schema(example = json!({"sd_log": {"kp": 0.066, "kd": 0.076}, "source": "README, repeat study"})))]
+pub struct RepeatSpread {
+    /// Within-subject SD of the log estimates over repeats.
+    #[cfg_attr(feature = "openapi", schema(value_type = BTreeMap<String, f64>))]
+    pub sd_log: BTreeMap<ParamName, f64>,
+    /// Where the figures come from.
+    pub source: String,
 }
 
 /// How close to a bound an estimate may come before it counts as at it.

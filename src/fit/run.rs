@@ -8,7 +8,8 @@ use super::report::{
     honest_verdict, measures_quality, normalised_gains, params_at_bound,
 };
 use super::target::{Target, TargetError};
-use super::whittle::DEFAULT_BAND_HZ;
+use super::whittle::SpectralLikelihood;
+use crate::measures::LabFilter;
 use crate::measures::{SwayMeasures, compute_measures};
 use crate::model::{Body, ControlParams, NoiseSequence, ParamName, SimConfig, simulate_with_noise};
 use crate::spectral::ExpectedEngine;
@@ -73,8 +74,16 @@ pub struct FitOptions {
     /// Measures method: expected measures (`analytic`, spec §12) or
     /// simulations; None: analytic, unless replicates > 1 ask for seeds.
     pub engine: Option<Engine>,
-    /// Band of the spectral fit, Hz (spec §11, default 0.05–5).
+    /// Band of the spectral fit, Hz (default: every line from 1/T to 5 Hz
+    /// for the debiased likelihood, 0.05–5 for the plain one; spec §11, §13).
     pub band_hz: [f64; 2],
+    /// Spectral method: the debiased Whittle likelihood (default, spec §13)
+    /// or the plain one (spec §11). Fits stored before the choice ran plain.
+    #[serde(default = "SpectralLikelihood::stored_default")]
+    pub likelihood: SpectralLikelihood,
+    /// The low-pass the lab's software ran over the recording, if declared
+    /// (spec §13); the model's measures pass through it too.
+    pub lab_filter: Option<LabFilter>,
     /// Let the spectral fit free K_I, K_pas or B_pas, which spontaneous sway
     /// does not determine (spec §11).
     pub allow_unidentifiable: bool,
@@ -104,9 +113,24 @@ impl Default for FitOptions {
             restarts: 3,
             method: None,
             engine: None,
-            band_hz: DEFAULT_BAND_HZ,
+            band_hz: SpectralLikelihood::default().default_band_hz(),
+            likelihood: SpectralLikelihood::default(),
+            lab_filter: None,
             allow_unidentifiable: false,
         }
+    }
+}
+
+impl FitOptions {
+    /// The parameters a fit estimates when the request names none: K_P, K_D,
+    /// τ_d and K_N; with the debiased spectral likelihood also K_I, which
+    /// the lowest lines determine (spec §13).
+    pub fn default_free(method: Method, likelihood: SpectralLikelihood) -> Vec<ParamName> {
+        let mut free = FitOptions::default().free;
+        if method == Method::Spectral && likelihood == SpectralLikelihood::Debiased {
+            free.insert(3, ParamName::Ki);
+        }
+        free
     }
 }
 
@@ -586,6 +610,11 @@ pub fn fit_with_hooks(
         spectra: Vec::new(),
         trials: Vec::new(),
         at_bound,
+        likelihood: None,
+        lines: None,
+        ki_comparison: None,
+        lab_filter: None,
+        repeat_spread: None,
         notes,
     })
 }

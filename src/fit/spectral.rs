@@ -1,18 +1,23 @@
 //! Fitting recordings by their spectrum (spec §11) and the entry point that
 //! chooses between the spectral and the measures method.
 
+use super::debiased::exact_line_count;
+use super::lab_filter::detect_lab_filter;
 use super::nelder_mead::StopReason;
 use super::periodogram::{Periodogram, tapered_periodogram};
 use super::report::{
-    Engine, FitReport, Method, TrialFit, Verdict, default_body_note, honest_verdict,
-    normalised_gains, params_at_bound,
+    Engine, FitReport, FittedLines, KiComparison, Method, RepeatSpread, TrialFit, Verdict,
+    default_body_note, honest_verdict, normalised_gains, params_at_bound,
 };
 use super::run::{
     CancelToken, FitError, FitOptions, Progress, check_determined, fit_with_hooks, residual_rows,
 };
 use super::target::Target;
-use super::whittle::{MIN_BAND_LINES, UNIDENTIFIABLE, WhittleEstimate, whittle_fit};
-use crate::measures::compute_measures;
+use super::whittle::{
+    MIN_BAND_LINES, SpectralLikelihood, UNIDENTIFIABLE, WhittleEstimate, WhittleLikelihood,
+    whittle_fit, whittle_fit_on,
+};
+use crate::measures::{LabFilter, LabFilterSource, MeasureName, SwayMeasures};
 use crate::model::{Body, ControlParams, ParamName, SimConfig, simulate};
 use crate::spectral::{ExpectedEngine, ExpectedError, LinearLoop, stability};
 use serde::{Deserialize, Serialize};
@@ -165,7 +170,10 @@ pub fn validate_spectral(
     opts.validate(measures)?;
     let opt = |field: &'static str, reason: String| FitError::Options { field, reason };
     if !opts.allow_unidentifiable
-        && let Some(p) = opts.free.iter().find(|p| UNIDENTIFIABLE.contains(p))
+        && let Some(p) = opts
+            .free
+            .iter()
+            .find(|p| opts.likelihood.unidentifiable().contains(p))
     {
         return Err(opt(
             "free",
@@ -176,11 +184,16 @@ pub fn validate_spectral(
     }
     let [lo, hi] = opts.band_hz;
     let nyquist = 0.5 * SimConfig::default().output_rate_hz;
-    if !(lo.is_finite() && hi.is_finite() && lo > 0.0 && lo < hi && hi < nyquist) {
+    if !(lo.is_finite() && hi.is_finite() && lo >= 0.0 && lo < hi && hi < nyquist) {
         return Err(opt(
             "band_hz",
-            format!("[{lo}, {hi}] must satisfy 0 < low < high < {nyquist} Hz (default [0.05, 5])"),
+            format!(
+                "[{lo}, {hi}] must satisfy 0 ≤ low < high < {nyquist} Hz (default [0, 5] for the debiased likelihood: every line from 1/T; [0.05, 5] for whittle)"
+            ),
         ));
+    }
+    if let Some(f) = opts.lab_filter {
+        LabFilter::declared(f.lowpass_hz, f.order).map_err(|e| opt("lab_lowpass_hz", e))?;
     }
     if trials.is_empty() {
         return Err(opt("recording", "give at least one recorded trial".into()));
@@ -200,7 +213,8 @@ pub fn validate_spectral(
             return Err(bad(format!("sample {} is not a finite number", i + 1)));
         }
         let duration = t.cop_ap_mm.len() as f64 / t.rate_hz;
-        let lines = ((hi.min(nyquist) - lo) * duration).floor() as usize;
+        let lines = ((hi.min(nyquist) * duration).floor() - (lo * duration).ceil().max(1.0) + 1.0)
+            .max(0.0) as usize;
         if lines < MIN_BAND_LINES {
             return Err(bad(format!(
                 "{duration:.1} s gives {lines} periodogram lines in {lo}–{hi} Hz; at least {MIN_BAND_LINES} are needed (record longer or widen band_hz)"
@@ -237,6 +251,91 @@ fn trial_fit(
     })
 }
 
+/// The within-subject SD of log estimates over repeats of one person in one
+/// condition, debiased fit (README, "Repeatability on real trials":
+/// `cargo run --release --example real_repeatability`).
+pub const REPEAT_SD_LOG: [(ParamName, f64); 5] = [
+    (ParamName::Kp, 0.066),
+    (ParamName::Kd, 0.076),
+    (ParamName::Delay, 0.062),
+    (ParamName::Ki, 0.40),
+    (ParamName::Kn, 0.13),
+];
+
+fn repeat_spread(free: &[ParamName]) -> RepeatSpread {
+    RepeatSpread {
+        sd_log: REPEAT_SD_LOG
+            .iter()
+            .filter(|(p, _)| free.contains(p))
+            .copied()
+            .collect(),
+        source: "within-subject SD of repeated trials (14 young adults × 4 conditions × 3 repeats of the public BDS database; README, repeat study)".into(),
+    }
+}
+
+/// The debiased fit's comparison with K_I held at its start value (spec §13):
+/// 2ΔL against χ²₁.
+fn ki_comparison(
+    likelihood: &WhittleLikelihood,
+    named: &[(&str, &Periodogram)],
+    free_fit: &WhittleEstimate,
+    opts: &FitOptions,
+    cancel: &CancelToken,
+) -> Option<KiComparison> {
+    if opts.likelihood != SpectralLikelihood::Debiased || !opts.free.contains(&ParamName::Ki) {
+        return None;
+    }
+    let held = FitOptions {
+        free: opts
+            .free
+            .iter()
+            .copied()
+            .filter(|p| *p != ParamName::Ki)
+            .collect(),
+        start: ControlParams {
+            ki: opts.start.ki,
+            ..free_fit.params
+        },
+        ..opts.clone()
+    };
+    let fixed = whittle_fit_on(likelihood, named, &held, &|_| {}, cancel);
+    let two_delta = (2.0 * (fixed.neg_log_likelihood - free_fit.neg_log_likelihood)).max(0.0);
+    two_delta.is_finite().then(|| KiComparison {
+        fixed_ki: opts.start.ki,
+        two_delta_log_likelihood: two_delta,
+        p_value: statrs::function::erf::erfc((two_delta / 2.0).sqrt()),
+        fixed_fit: fixed.params,
+    })
+}
+
+/// The lines the likelihood used, over all trials.
+fn fitted_lines(periodograms: &[Periodogram], opts: &FitOptions) -> Option<FittedLines> {
+    let first = periodograms
+        .iter()
+        .filter_map(|p| p.freqs_hz.first())
+        .copied()
+        .fold(f64::INFINITY, f64::min);
+    let last = periodograms
+        .iter()
+        .filter_map(|p| p.freqs_hz.last())
+        .copied()
+        .fold(0.0, f64::max);
+    let exact = match opts.likelihood {
+        SpectralLikelihood::Whittle => 0,
+        SpectralLikelihood::Debiased => periodograms
+            .iter()
+            .map(|p| exact_line_count(p.first_line, p.freqs_hz.len(), p.duration_s))
+            .min()
+            .unwrap_or(0),
+    };
+    first.is_finite().then(|| FittedLines {
+        count: periodograms.iter().map(|p| p.freqs_hz.len()).sum(),
+        first_hz: first,
+        last_hz: last,
+        exact,
+    })
+}
+
 /// The spectral fit of `trials` with the report's comparison measures.
 fn fit_spectral(
     trials: &[Trial],
@@ -260,7 +359,9 @@ fn fit_spectral(
         field: "band_hz",
         reason: e.to_string(),
     };
-    let joint = whittle_fit(&named, opts, progress, cancel).map_err(spectral_error)?;
+    let refs: Vec<&Periodogram> = periodograms.iter().collect();
+    let likelihood = WhittleLikelihood::new(&refs, opts).map_err(spectral_error)?;
+    let joint = whittle_fit_on(&likelihood, &named, opts, progress, cancel);
     let per_trial: Vec<TrialFit> = if trials.len() > 1 {
         named
             .iter()
@@ -269,13 +370,30 @@ fn fit_spectral(
     } else {
         Vec::new()
     };
+    let ki_comparison = ki_comparison(&likelihood, &named, &joint, opts, cancel);
     let reason = if cancel.is_cancelled() {
         StopReason::Cancelled
     } else {
         joint.reason
     };
-    let model_measures = expected_measures(&joint.params, &opts.body, measures, opts);
+    let lab_filter = opts.lab_filter.or_else(|| {
+        let records: Vec<&[f64]> = trials.iter().map(|t| t.cop_ap_mm.as_slice()).collect();
+        let rate_hz = trials.first().map_or(100.0, |t| t.rate_hz);
+        detect_lab_filter(
+            &records,
+            rate_hz,
+            &joint.params,
+            &opts.body,
+            opts.band_hz[1],
+        )
+    });
+    let model_measures = expected_measures(&joint.params, &opts.body, trials, measures, lab_filter);
     let mut notes = notes(&joint, opts, trials.len());
+    notes.extend(ki_note(ki_comparison.as_ref(), &joint));
+    notes.push(lab_filter_note(lab_filter));
+    if model_measures.is_none() {
+        notes.push("The fitted model has no expected measures for this protocol and record length (an unstable or edge parameter set): the residuals show the recording's measures only.".into());
+    }
     notes.extend(default_body_note(&opts.body));
     let converged = reason == StopReason::Tolerance;
     let step_s = 1.0 / trials.first().map_or(100.0, |t| t.rate_hz);
@@ -311,7 +429,7 @@ fn fit_spectral(
         stop_reason: reason,
         wall_time_s: started.elapsed().as_secs_f64(),
         seed: opts.seed,
-        duration_s: opts.duration_s,
+        duration_s: recorded_duration_s(trials),
         protocol: measures.protocol,
         residuals: residual_rows(measures, model_measures.as_ref(), None, f64::NAN),
         uncertainty: None,
@@ -322,27 +440,109 @@ fn fit_spectral(
         spectra: joint.spectra,
         trials: per_trial,
         at_bound,
+        likelihood: Some(opts.likelihood),
+        lines: fitted_lines(&periodograms, opts),
+        ki_comparison,
+        lab_filter,
+        repeat_spread: Some(repeat_spread(&opts.free)),
         notes,
     })
 }
 
-/// The fitted model's measures under the recording's protocol: one
-/// `duration_s` simulation with `seed`, cut into segments like the recording.
+/// The trials' mean length, s (what the model's expected measures are for).
+fn recorded_duration_s(trials: &[Trial]) -> f64 {
+    trials
+        .iter()
+        .map(|t| t.cop_ap_mm.len() as f64 / t.rate_hz)
+        .sum::<f64>()
+        / trials.len().max(1) as f64
+}
+
+/// The fitted model's expected measures (spec §12) for the recordings as
+/// processed: each trial's length under the protocol, through the lab's
+/// filter, averaged over the trials like their measures. Deterministic.
 fn expected_measures(
     p: &ControlParams,
     body: &Body,
+    trials: &[Trial],
     measures: &Target,
-    opts: &FitOptions,
-) -> Option<crate::measures::SwayMeasures> {
-    let cfg = SimConfig {
-        duration_s: opts.duration_s,
-        seed: opts.seed,
-        ..SimConfig::default()
+    lab_filter: Option<LabFilter>,
+) -> Option<SwayMeasures> {
+    let mut total = SwayMeasures::zero();
+    for t in trials {
+        let cfg = SimConfig {
+            duration_s: t.cop_ap_mm.len() as f64 / t.rate_hz,
+            ..SimConfig::default()
+        };
+        let mut engine = ExpectedEngine::new(&measures.protocol, body, &cfg).ok()?;
+        if let Some(f) = lab_filter {
+            engine = engine.with_output_filter(move |hz| f.power_gain(hz));
+        }
+        let m = engine.measures(p).ok()?;
+        for name in MeasureName::ALL {
+            total.set(name, total.get(name) + m.get(name) / trials.len() as f64);
+        }
+    }
+    (!trials.is_empty()).then_some(total)
+}
+
+/// What the comparison with K_I fixed says (spec §13).
+fn ki_note(c: Option<&KiComparison>, e: &WhittleEstimate) -> Option<String> {
+    let c = c?;
+    let ki = e.params.ki;
+    let verdict = if c.p_value < 0.05 {
+        "the recording rejects the fixed value"
+    } else {
+        "the recording does not distinguish them"
     };
-    let sim = simulate(p, body, &cfg).ok().filter(|s| !s.fell())?;
-    compute_measures(&sim.cop_ap_mm, sim.rate_hz, &measures.protocol)
-        .ok()
-        .map(|r| r.measures)
+    let poorly = e
+        .confidence
+        .as_ref()
+        .and_then(|conf| conf.params.get(&ParamName::Ki))
+        .is_some_and(|i| i.poorly_determined);
+    Some(format!(
+        "ki estimated at {ki:.2} Nm/(s deg){}; held at {:.2} instead, the likelihood is worse by 2ΔL = {:.1} (χ²₁ p = {}): {verdict}.",
+        if poorly {
+            ", poorly determined (the integral gain shows only in the few lowest lines)"
+        } else {
+            ""
+        },
+        c.fixed_ki,
+        c.two_delta_log_likelihood,
+        p_value_text(c.p_value)
+    ))
+}
+
+/// A p-value to two significant digits (`< 1e-6` below that).
+fn p_value_text(p: f64) -> String {
+    if p < 1e-6 {
+        "< 1e-6".into()
+    } else if p < 0.01 {
+        format!("{p:.1e}")
+    } else {
+        format!("{p:.2}")
+    }
+}
+
+/// What the residuals' filter is (spec §13).
+fn lab_filter_note(f: Option<LabFilter>) -> String {
+    match f {
+        Some(LabFilter {
+            lowpass_hz,
+            order,
+            source: LabFilterSource::Declared,
+        }) => format!(
+            "The model's measures passed through the declared lab low-pass ({lowpass_hz:.3} Hz, order {order}), like the recording."
+        ),
+        Some(LabFilter {
+            lowpass_hz,
+            order,
+            source: LabFilterSource::Detected,
+        }) => format!(
+            "A lab low-pass near {lowpass_hz:.1} Hz (order about {order}) was detected: above the fitted band the recording's power falls below the model's from there. The model's measures passed through it; declare lab_lowpass_hz (CLI --lab-lowpass-hz) if the lab's filter is known."
+        ),
+        None => "No lab low-pass was declared or detected: if the lab's software filtered the COP, the velocity measures (MV, RMSV, MFREQ) of the unfiltered model may exceed the recording's; declare it with lab_lowpass_hz (CLI --lab-lowpass-hz).".into(),
+    }
 }
 
 /// What the reader of a spectral fit should know.
@@ -355,7 +555,7 @@ fn notes(e: &WhittleEstimate, opts: &FitOptions, trials: usize) -> Vec<String> {
         .collect();
     if !held.is_empty() {
         notes.push(format!(
-            "{} held fixed: spontaneous sway does not determine the integral gain or the passive terms.",
+            "{} held fixed: spontaneous sway does not determine them (the passive terms; and the integral gain without the lowest lines).",
             held.join(", ")
         ));
     }
@@ -388,9 +588,16 @@ fn notes(e: &WhittleEstimate, opts: &FitOptions, trials: usize) -> Vec<String> {
         );
     }
     let [lo, hi] = opts.band_hz;
-    notes.push(format!(
-        "Fitted on {lo}–{hi} Hz. Below {lo} Hz the model puts much of its power, so its expected slow-sway measures (RMS, MD, POWER, P50, DL) can differ from the recording's; compare fits by method and band."
-    ));
+    match opts.likelihood {
+        SpectralLikelihood::Debiased => notes.push(format!(
+            "Fitted by the debiased Whittle likelihood (spec §13) on every periodogram line from {} to {hi} Hz, each compared with its exact expectation for the tapered, line-removed record.",
+            if lo > 0.0 { format!("{lo} Hz") } else { "1/T".to_string() }
+        )),
+        SpectralLikelihood::Whittle => notes.push(format!(
+            "Fitted by the plain Whittle likelihood on {lo}–{hi} Hz. Below {lo} Hz the model puts much of its power, so its expected slow-sway measures (RMS, MD, POWER, P50, DL) can differ from the recording's; the debiased likelihood (the default) fits every line from 1/T."
+        )),
+    }
+    notes.push("The 95 % intervals are within-trial (what this recording determines); repeat trials of one person vary more (repeat_spread).".into());
     match e.goodness_of_fit.verdict {
         Verdict::Good => {}
         Verdict::Fair => notes.push("The model's spectrum explains the periodogram only fairly (see goodness_of_fit).".into()),

@@ -1,21 +1,28 @@
-//! Whittle estimation from one or several recordings (spec §11): the
-//! negative log-likelihood L(θ) = Σ_k [ln S_θ(f_k) + I_k/S_θ(f_k)] of the
-//! tapered periodogram, K_N profiled in closed form, Nelder–Mead on log
-//! parameters with unstable sets infeasible, Fisher-information intervals
-//! and the whitened periodogram as goodness of fit.
+//! Whittle estimation from one or several recordings (spec §11, §13): the
+//! negative log-likelihood L(θ) = Σ_k [ln E_k(θ) + I_k/E_k(θ)] of the
+//! tapered periodogram, with E_k the exact expected periodogram (debiased,
+//! the default, §13) or S(f_k) (plain Whittle, §11); K_N profiled in closed
+//! form, Nelder–Mead on log parameters with unstable sets infeasible,
+//! Fisher-information intervals and the whitened periodogram as goodness of fit.
 
+use super::debiased::DebiasedLines;
 use super::nelder_mead::{NelderMead, NmSettings, StopReason};
 use super::periodogram::Periodogram;
 use super::report::{Confidence, Correlation, GoodnessOfFit, Interval, TrialSpectrum, Verdict};
 use super::run::{CancelToken, FitOptions, Progress};
-use crate::model::{ControlParams, ParamName, SimConfig};
+use crate::measures::LabFilter;
+use crate::model::{Body, ControlParams, ParamName, SimConfig};
 use crate::spectral::{LinearLoop, SampledSpectrum, SpectrumError, stability};
+use serde::{Deserialize, Serialize};
 use std::cell::RefCell;
 use std::collections::BTreeMap;
 
-/// Default band, Hz (spec §11: below 0.05 Hz a 60-s record has 3 lines;
-/// above 5 Hz plates add noise and the body is no longer one link).
+/// Band of the plain Whittle fit, Hz (spec §11: below 0.05 Hz a 60-s record
+/// has 3 lines whose periodogram the taper and line removal bias; above
+/// 5 Hz plates add noise and the body is no longer one link).
 pub const DEFAULT_BAND_HZ: [f64; 2] = [0.05, 5.0];
+/// Band of the debiased fit, Hz (spec §13): every line from 1/T to 5 Hz.
+pub const DEBIASED_BAND_HZ: [f64; 2] = [0.0, 5.0];
 /// Coverage of the reported intervals.
 pub const CONFIDENCE_LEVEL: f64 = 0.95;
 /// The standard normal quantile for [`CONFIDENCE_LEVEL`].
@@ -23,12 +30,77 @@ const Z_95: f64 = 1.959_963_985;
 /// se_log above which a parameter is flagged as not determined (×/÷ 1.5 at 95 %).
 pub const POORLY_DETERMINED_SE_LOG: f64 = 0.2;
 /// Parameters that spontaneous sway does not determine (spec §11: the bound
-/// on K_I alone is ≈ 330 % at 60 s): freeing them needs an explicit override.
+/// on K_I alone is ≈ 330 % at 60 s from 0.05 Hz): freeing them needs an
+/// explicit override. The debiased fit reaches the lowest lines, which
+/// carry K_I (spec §13), so only the passive terms remain.
 pub const UNIDENTIFIABLE: [ParamName; 3] = [ParamName::Ki, ParamName::Kpas, ParamName::Bpas];
 /// Fewest periodogram lines a trial must have in the band.
 pub const MIN_BAND_LINES: usize = 20;
-/// Relative step of the numerical derivatives of ln S in log parameters.
+/// Relative step of the numerical derivatives of ln E in log parameters.
 const LOG_STEP: f64 = 1e-4;
+
+/// Which expectation of the periodogram the likelihood compares it with.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[cfg_attr(feature = "openapi", schema(example = json!("debiased")))]
+#[serde(rename_all = "lowercase")]
+pub enum SpectralLikelihood {
+    /// S(f_k) on the band's lines, K_I held (spec §11).
+    Whittle,
+    /// The exact expected periodogram Ē_k on every line from 1/T, K_I
+    /// estimated (spec §13).
+    #[default]
+    Debiased,
+}
+
+impl SpectralLikelihood {
+    /// What fits stored before the choice existed ran.
+    pub fn stored_default() -> Self {
+        SpectralLikelihood::Whittle
+    }
+
+    pub fn as_str(self) -> &'static str {
+        match self {
+            SpectralLikelihood::Whittle => "whittle",
+            SpectralLikelihood::Debiased => "debiased",
+        }
+    }
+
+    /// The band when a request names none.
+    pub fn default_band_hz(self) -> [f64; 2] {
+        match self {
+            SpectralLikelihood::Whittle => DEFAULT_BAND_HZ,
+            SpectralLikelihood::Debiased => DEBIASED_BAND_HZ,
+        }
+    }
+
+    /// Parameters this likelihood refuses to free without an override.
+    pub fn unidentifiable(self) -> &'static [ParamName] {
+        match self {
+            SpectralLikelihood::Whittle => &UNIDENTIFIABLE,
+            SpectralLikelihood::Debiased => &UNIDENTIFIABLE[1..],
+        }
+    }
+}
+
+impl std::fmt::Display for SpectralLikelihood {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+impl std::str::FromStr for SpectralLikelihood {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "whittle" => Ok(SpectralLikelihood::Whittle),
+            "debiased" => Ok(SpectralLikelihood::Debiased),
+            _ => Err(format!(
+                "likelihood '{s}': expected debiased (the default) or whittle"
+            )),
+        }
+    }
+}
 
 /// Reads a band written `LO,HI` (Hz), as the CLI and query strings give it.
 pub fn parse_band_hz(s: &str) -> Result<[f64; 2], String> {
@@ -42,9 +114,63 @@ pub fn parse_band_hz(s: &str) -> Result<[f64; 2], String> {
     }
 }
 
+/// What the likelihood compares one trial's periodogram with.
+#[derive(Debug)]
+pub enum LineModel {
+    /// S(f_k) (spec §11).
+    Spectrum(SampledSpectrum),
+    /// Ē_k (spec §13).
+    Debiased(DebiasedLines),
+}
+
+impl LineModel {
+    /// The model of `p`'s lines for `likelihood`, through the lab's filter.
+    pub fn new(
+        p: &Periodogram,
+        likelihood: SpectralLikelihood,
+        body: &Body,
+        filter: Option<LabFilter>,
+    ) -> Result<Self, SpectrumError> {
+        let cfg = SimConfig::default();
+        let step_s = 1.0 / cfg.output_rate_hz;
+        Ok(match likelihood {
+            SpectralLikelihood::Whittle => LineModel::Spectrum(
+                SampledSpectrum::new(&p.freqs_hz, body, cfg.noise_tau_s, step_s, 2)?
+                    .filtered(|f| filter.map_or(1.0, |lf| lf.power_gain(f))),
+            ),
+            SpectralLikelihood::Debiased => LineModel::Debiased(DebiasedLines::new(
+                p.samples,
+                p.samples as f64 / p.duration_s,
+                p.first_line,
+                p.freqs_hz.len(),
+                body,
+                cfg.noise_tau_s,
+                filter,
+            )?),
+        })
+    }
+
+    /// E_k at K_N = 1, into `out`.
+    pub fn unit_noise_into(&self, p: &ControlParams, out: &mut [f64]) {
+        match self {
+            LineModel::Spectrum(s) => s.unit_noise_into(p, out),
+            LineModel::Debiased(d) => d.unit_noise_into(p, out),
+        }
+    }
+
+    /// E_k with K_N, mm²/Hz.
+    pub fn evaluate(&self, p: &ControlParams) -> Vec<f64> {
+        match self {
+            LineModel::Spectrum(s) => s.evaluate(p),
+            LineModel::Debiased(d) => d.evaluate(p),
+        }
+    }
+}
+
 /// The likelihood of a set of trials with shared parameters.
 pub struct WhittleLikelihood {
-    trials: Vec<(SampledSpectrum, Vec<f64>)>,
+    trials: Vec<(LineModel, Vec<f64>)>,
+    body: Body,
     lines: usize,
     step_s: f64,
     scratch: RefCell<Vec<f64>>,
@@ -60,20 +186,33 @@ pub struct Likelihood {
 }
 
 impl WhittleLikelihood {
-    /// Prepares the periodograms of one condition for `opts.body`.
+    /// Prepares the periodograms of one condition for `opts.body`, with the
+    /// likelihood and lab filter `opts` name.
     pub fn new(periodograms: &[&Periodogram], opts: &FitOptions) -> Result<Self, SpectrumError> {
-        let cfg = SimConfig::default();
-        let step_s = 1.0 / cfg.output_rate_hz;
+        Self::with(periodograms, opts.likelihood, &opts.body, opts.lab_filter)
+    }
+
+    /// Prepares the periodograms for `body` under `likelihood` and `filter`.
+    pub fn with(
+        periodograms: &[&Periodogram],
+        likelihood: SpectralLikelihood,
+        body: &Body,
+        filter: Option<LabFilter>,
+    ) -> Result<Self, SpectrumError> {
+        let step_s = 1.0 / SimConfig::default().output_rate_hz;
         let mut trials = Vec::with_capacity(periodograms.len());
         let mut widest = 0;
         for p in periodograms {
-            let s = SampledSpectrum::new(&p.freqs_hz, &opts.body, cfg.noise_tau_s, step_s, 2)?;
             widest = widest.max(p.freqs_hz.len());
-            trials.push((s, p.power_mm2_per_hz.clone()));
+            trials.push((
+                LineModel::new(p, likelihood, body, filter)?,
+                p.power_mm2_per_hz.clone(),
+            ));
         }
         Ok(WhittleLikelihood {
             lines: trials.iter().map(|(_, i)| i.len()).sum(),
             trials,
+            body: *body,
             step_s,
             scratch: RefCell::new(vec![0.0; widest]),
         })
@@ -85,11 +224,7 @@ impl WhittleLikelihood {
         if p.validate(self.step_s).is_err() {
             return None;
         }
-        let lp = LinearLoop::new(
-            p,
-            self.trials.first()?.0.body(),
-            SimConfig::default().noise_tau_s,
-        );
+        let lp = LinearLoop::new(p, &self.body, SimConfig::default().noise_tau_s);
         if !stability(&lp).is_stable() {
             return None;
         }
@@ -115,12 +250,12 @@ impl WhittleLikelihood {
         })
     }
 
-    /// S(f_k) at `p` per trial, mm²/Hz.
+    /// E_k at `p` per trial, mm²/Hz.
     pub fn model(&self, p: &ControlParams) -> Vec<Vec<f64>> {
         self.trials.iter().map(|(s, _)| s.evaluate(p)).collect()
     }
 
-    /// Fisher information in log parameters, F_ij = Σ ∂_i ln S ∂_j ln S (spec §11 item 5).
+    /// Fisher information in log parameters, F_ij = Σ ∂_i ln E ∂_j ln E (spec §11 item 5, §13).
     fn fisher(&self, p: &ControlParams, free: &[ParamName]) -> Vec<Vec<f64>> {
         let grads: Vec<Vec<f64>> = free
             .iter()
@@ -283,6 +418,156 @@ pub fn goodness_of_fit(periodogram: &[f64], model: &[f64]) -> GoodnessOfFit {
     }
 }
 
+/// Where Fisher scoring ended.
+struct Scored {
+    x: Vec<f64>,
+    iterations: usize,
+    evaluations: usize,
+    converged: bool,
+}
+
+/// Most Fisher-scoring iterations before Nelder–Mead takes over.
+const MAX_SCORING_ITERATIONS: usize = 40;
+/// Largest step in any log parameter (a factor e): far from the optimum the
+/// quadratic model is not to be trusted further.
+const MAX_LOG_STEP: f64 = 1.0;
+
+/// Fisher scoring on the profiled likelihood in log parameters: with d_k =
+/// ∂ ln E₁_k/∂x (forward differences), r_k = 1 − I_k/(K_N² E₁_k), the
+/// gradient is g = Σ r_k d_k and the expected Hessian the centred
+/// F = Σ d_k d_kᵀ − (Σd_k)(Σd_k)ᵀ/n (K_N profiled); steps −F⁻¹g with
+/// backtracking, unstable points infeasible (spec §11, §13).
+fn fisher_scoring(
+    w: &WhittleLikelihood,
+    start: &ControlParams,
+    searched: &[ParamName],
+    opts: &FitOptions,
+    progress: &(dyn Fn(Progress) + Sync),
+    cancel: &CancelToken,
+) -> Scored {
+    let np = searched.len();
+    let power: Vec<f64> = w
+        .trials
+        .iter()
+        .flat_map(|(_, i)| i.iter().copied())
+        .collect();
+    let lines = power.len() as f64;
+    let unit = |x: &[f64]| -> Option<Vec<f64>> {
+        let p = params_at(start, searched, x);
+        w.evaluate(&p, true)?;
+        Some(w.model(&ControlParams { kn: 1.0, ..p }).concat())
+    };
+    let value = |e1: &[f64]| -> f64 {
+        let kn2 = power.iter().zip(e1).map(|(i, e)| i / e).sum::<f64>() / lines;
+        sum_of_logs(e1) + lines * kn2.ln() + lines
+    };
+    let mut out = Scored {
+        x: vec![0.0; np],
+        iterations: 0,
+        evaluations: 0,
+        converged: false,
+    };
+    let Some(mut e1) = unit(&out.x) else {
+        return out;
+    };
+    out.evaluations += 1;
+    let mut f = value(&e1);
+    while out.iterations < MAX_SCORING_ITERATIONS && !cancel.is_cancelled() {
+        out.iterations += 1;
+        // d_kj by forward differences (backward where the step is infeasible).
+        let mut d = vec![vec![0.0; e1.len()]; np];
+        for (j, dj) in d.iter_mut().enumerate() {
+            let mut xs = out.x.clone();
+            xs[j] += LOG_STEP;
+            out.evaluations += 1;
+            let (e, sign) = match unit(&xs) {
+                Some(e) => (e, 1.0),
+                None => {
+                    xs[j] -= 2.0 * LOG_STEP;
+                    out.evaluations += 1;
+                    match unit(&xs) {
+                        Some(e) => (e, -1.0),
+                        None => return out,
+                    }
+                }
+            };
+            for (k, slot) in dj.iter_mut().enumerate() {
+                *slot = sign * (e[k].ln() - e1[k].ln()) / LOG_STEP;
+            }
+        }
+        let kn2 = power.iter().zip(&e1).map(|(i, e)| i / e).sum::<f64>() / lines;
+        let r: Vec<f64> = power
+            .iter()
+            .zip(&e1)
+            .map(|(i, e)| 1.0 - i / (kn2 * e))
+            .collect();
+        let g: Vec<f64> = d
+            .iter()
+            .map(|dj| dj.iter().zip(&r).map(|(a, b)| a * b).sum())
+            .collect();
+        let sums: Vec<f64> = d.iter().map(|dj| dj.iter().sum()).collect();
+        let fisher: Vec<Vec<f64>> = (0..np)
+            .map(|a| {
+                (0..np)
+                    .map(|b| {
+                        d[a].iter().zip(&d[b]).map(|(x, y)| x * y).sum::<f64>()
+                            - sums[a] * sums[b] / lines
+                    })
+                    .collect()
+            })
+            .collect();
+        let Some(inv) = spd_inverse(&fisher) else {
+            return out;
+        };
+        let mut step: Vec<f64> = (0..np)
+            .map(|a| -(0..np).map(|b| inv[a][b] * g[b]).sum::<f64>())
+            .collect();
+        let longest = step.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        if longest > MAX_LOG_STEP {
+            step.iter_mut().for_each(|v| *v *= MAX_LOG_STEP / longest);
+        }
+        let slope: f64 = g.iter().zip(&step).map(|(a, b)| a * b).sum();
+        // Predicted decrease below the tolerance: at the optimum.
+        if -slope / 2.0 < 0.01 * opts.tol_fun {
+            out.converged = true;
+            return out;
+        }
+        let mut t = 1.0;
+        let mut accepted = false;
+        for _ in 0..12 {
+            let trial: Vec<f64> = out.x.iter().zip(&step).map(|(x, s)| x + t * s).collect();
+            out.evaluations += 1;
+            if let Some(e) = unit(&trial) {
+                let ft = value(&e);
+                if ft <= f + 1e-4 * t * slope {
+                    let moved = step.iter().fold(0.0f64, |m, v| m.max((t * v).abs()));
+                    let gained = f - ft;
+                    out.x = trial;
+                    e1 = e;
+                    f = ft;
+                    accepted = true;
+                    progress(Progress {
+                        replicate: 0,
+                        iteration: out.iterations,
+                        evaluations: out.evaluations,
+                        best_objective: f,
+                    });
+                    if gained < 0.01 * opts.tol_fun && moved < opts.tol_x {
+                        out.converged = true;
+                        return out;
+                    }
+                    break;
+                }
+            }
+            t /= 2.0;
+        }
+        if !accepted {
+            return out;
+        }
+    }
+    out
+}
+
 /// The result of one Whittle search.
 #[derive(Debug, Clone)]
 pub(crate) struct WhittleEstimate {
@@ -314,6 +599,19 @@ pub(crate) fn whittle_fit(
 ) -> Result<WhittleEstimate, SpectrumError> {
     let periodograms: Vec<&Periodogram> = trials.iter().map(|(_, p)| *p).collect();
     let w = WhittleLikelihood::new(&periodograms, opts)?;
+    Ok(whittle_fit_on(&w, trials, opts, progress, cancel))
+}
+
+/// Fits the trials with the likelihood `w` prepared for them (and `opts`'
+/// likelihood, body and filter): several searches share one preparation.
+pub(crate) fn whittle_fit_on(
+    w: &WhittleLikelihood,
+    trials: &[(&str, &Periodogram)],
+    opts: &FitOptions,
+    progress: &(dyn Fn(Progress) + Sync),
+    cancel: &CancelToken,
+) -> WhittleEstimate {
+    let periodograms: Vec<&Periodogram> = trials.iter().map(|(_, p)| *p).collect();
     let profile = opts.free.contains(&ParamName::Kn);
     let searched: Vec<ParamName> = opts
         .free
@@ -339,7 +637,21 @@ pub(crate) fn whittle_fit(
     };
     let (mut x, mut iterations, mut evaluations, mut reason) =
         (vec![0.0; n], 0, 0, StopReason::Tolerance);
-    if n > 0 {
+    // The debiased fit takes Fisher-scoring steps (a handful of iterations);
+    // if they do not converge, Nelder–Mead goes on from where they stopped.
+    let scored = (opts.likelihood == SpectralLikelihood::Debiased && profile && n > 0)
+        .then(|| fisher_scoring(w, &opts.start, &searched, opts, progress, cancel));
+    if let Some(sc) = &scored {
+        x.clone_from(&sc.x);
+        iterations = sc.iterations;
+        evaluations = sc.evaluations;
+        reason = if cancel.is_cancelled() {
+            StopReason::Cancelled
+        } else {
+            StopReason::Tolerance
+        };
+    }
+    if n > 0 && !scored.as_ref().is_some_and(|sc| sc.converged) && !cancel.is_cancelled() {
         // One restart from the result confirms the optimum (or moves on).
         let mut best = f64::INFINITY;
         for round in 0..=opts.restarts.min(2) {
@@ -364,7 +676,7 @@ pub(crate) fn whittle_fit(
                 break;
             }
         }
-    } else {
+    } else if n == 0 {
         evaluations = 1;
     }
     let mut params = params_at(&opts.start, &searched, &x);
@@ -378,7 +690,7 @@ pub(crate) fn whittle_fit(
     let inflation = periodograms.iter().map(|p| p.taper_inflation).sum::<f64>()
         / periodograms.len().max(1) as f64;
     let uncertainty =
-        at_estimate.and_then(|_| fisher_uncertainty(&w, &params, &opts.free, inflation));
+        at_estimate.and_then(|_| fisher_uncertainty(w, &params, &opts.free, inflation));
     let model = w.model(&params);
     let spectra: Vec<TrialSpectrum> = trials
         .iter()
@@ -399,7 +711,7 @@ pub(crate) fn whittle_fit(
         Some((c, r)) => (Some(c), Some(r)),
         None => (None, None),
     };
-    Ok(WhittleEstimate {
+    WhittleEstimate {
         params,
         neg_log_likelihood: at_estimate.map_or(f64::INFINITY, |l| l.neg_log_likelihood),
         iterations,
@@ -409,28 +721,67 @@ pub(crate) fn whittle_fit(
         correlation,
         goodness_of_fit: goodness_of_fit(&all_i, &all_s),
         spectra,
-    })
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    /// A "periodogram" equal to the model's own spectrum at `truth`.
-    fn expected_periodogram(truth: &ControlParams, duration_s: f64) -> Periodogram {
-        let freqs_hz: Vec<f64> = (1..)
+    /// Options of the plain Whittle fit (spec §11).
+    fn plain() -> FitOptions {
+        FitOptions {
+            likelihood: SpectralLikelihood::Whittle,
+            band_hz: DEFAULT_BAND_HZ,
+            ..FitOptions::default()
+        }
+    }
+
+    /// A "periodogram" equal to the model's expectation at `truth` under `opts`.
+    fn expected_periodogram(
+        truth: &ControlParams,
+        duration_s: f64,
+        opts: &FitOptions,
+    ) -> Periodogram {
+        let n = (duration_s * 100.0).round() as usize;
+        let band = opts.band_hz;
+        let first_line = (1..)
+            .find(|k| *k as f64 / duration_s >= band[0] - 1e-9)
+            .unwrap_or(1);
+        let freqs_hz: Vec<f64> = (first_line..)
             .map(|k| k as f64 / duration_s)
-            .skip_while(|f| *f < DEFAULT_BAND_HZ[0])
-            .take_while(|f| *f <= DEFAULT_BAND_HZ[1])
+            .take_while(|f| *f <= band[1])
             .collect();
-        let opts = FitOptions::default();
-        let s = SampledSpectrum::new(&freqs_hz, &opts.body, 100.0, 0.01, 2).unwrap();
-        Periodogram {
-            power_mm2_per_hz: s.evaluate(truth),
+        let mut p = Periodogram {
+            power_mm2_per_hz: vec![1.0; freqs_hz.len()],
             freqs_hz,
             taper_inflation: 1.116,
             duration_s,
+            samples: n,
+            first_line,
+        };
+        p.power_mm2_per_hz = LineModel::new(&p, opts.likelihood, &opts.body, None)
+            .unwrap()
+            .evaluate(truth);
+        p
+    }
+
+    fn assert_recovered(e: &WhittleEstimate, truth: &ControlParams, names: &[ParamName]) {
+        assert_eq!(e.reason, StopReason::Tolerance);
+        for name in names {
+            let rel = e.params.get(*name) / truth.get(*name) - 1.0;
+            assert!(
+                rel.abs() < 1e-3,
+                "{name}: {} vs {}",
+                e.params.get(*name),
+                truth.get(*name)
+            );
         }
+        // I = E exactly: the whitened periodogram is 1 everywhere.
+        assert!(e.goodness_of_fit.whitened_variance < 1e-9);
+        let c = e.confidence.as_ref().unwrap();
+        assert_eq!(c.params.len(), names.len());
+        assert!(c.params.values().all(|i| i.se_log > 0.0 && i.lo < i.hi));
     }
 
     #[test]
@@ -443,39 +794,55 @@ mod tests {
             kn: c.kn * 1.2,
             ..c
         };
-        let p = expected_periodogram(&truth, 60.0);
         let opts = FitOptions {
             tol_fun: 1e-10,
             tol_x: 1e-8,
-            ..FitOptions::default()
+            ..plain()
         };
+        let p = expected_periodogram(&truth, 60.0, &opts);
         let e = whittle_fit(&[("truth", &p)], &opts, &|_| {}, &CancelToken::new()).unwrap();
-        assert_eq!(e.reason, StopReason::Tolerance);
-        for name in [
+        let names = [
             ParamName::Kp,
             ParamName::Kd,
             ParamName::Delay,
             ParamName::Kn,
-        ] {
-            let rel = e.params.get(name) / truth.get(name) - 1.0;
-            assert!(
-                rel.abs() < 1e-3,
-                "{name}: {} vs {}",
-                e.params.get(name),
-                truth.get(name)
-            );
-        }
-        // I = S exactly: the whitened periodogram is 1 everywhere.
-        assert!(e.goodness_of_fit.whitened_variance < 1e-9);
+        ];
+        assert_recovered(&e, &truth, &names);
+    }
+
+    #[test]
+    fn debiased_recovery_with_ki_free_is_exact() {
+        let truth = ControlParams {
+            ki: 4.0,
+            kp: 17.0,
+            ..ControlParams::center_normal()
+        };
+        let names = [
+            ParamName::Kp,
+            ParamName::Kd,
+            ParamName::Delay,
+            ParamName::Ki,
+            ParamName::Kn,
+        ];
+        let opts = FitOptions {
+            tol_fun: 1e-12,
+            tol_x: 1e-9,
+            free: names.to_vec(),
+            ..FitOptions::default()
+        };
+        let p = expected_periodogram(&truth, 60.0, &opts);
+        assert_eq!(p.first_line, 1);
+        let e = whittle_fit(&[("truth", &p)], &opts, &|_| {}, &CancelToken::new()).unwrap();
+        assert_recovered(&e, &truth, &names);
+        // K_I is determined by the lowest lines, but far less well than the gains.
         let c = e.confidence.unwrap();
-        assert_eq!(c.params.len(), 4);
-        assert!(c.params.values().all(|i| i.se_log > 0.0 && i.lo < i.hi));
+        assert!(c.params[&ParamName::Ki].se_log > 2.0 * c.params[&ParamName::Kp].se_log);
     }
 
     #[test]
     fn unstable_points_are_infeasible() {
-        let p = expected_periodogram(&ControlParams::center_normal(), 60.0);
-        let w = WhittleLikelihood::new(&[&p], &FitOptions::default()).unwrap();
+        let p = expected_periodogram(&ControlParams::center_normal(), 60.0, &plain());
+        let w = WhittleLikelihood::new(&[&p], &plain()).unwrap();
         assert!(w.evaluate(&ControlParams::center_normal(), true).is_some());
         let falls = ControlParams {
             kp: 11.0,
@@ -487,7 +854,7 @@ mod tests {
     #[test]
     fn profiled_kn_is_the_mean_whitened_power() {
         let truth = ControlParams::center_normal();
-        let p = expected_periodogram(&truth, 60.0);
+        let p = expected_periodogram(&truth, 60.0, &FitOptions::default());
         let w = WhittleLikelihood::new(&[&p], &FitOptions::default()).unwrap();
         let l = w
             .evaluate(&ControlParams { kn: 1.0, ..truth }, true)
@@ -512,6 +879,20 @@ mod tests {
         assert!((sum_of_logs(&v) - plain).abs() < 1e-9 * plain.abs());
         let tiny = vec![1e-30; 40];
         assert!((sum_of_logs(&tiny) - 40.0 * (1e-30f64).ln()).abs() < 1e-9);
+    }
+
+    #[test]
+    fn the_debiased_likelihood_frees_ki_but_not_the_passive_terms() {
+        let debiased = SpectralLikelihood::Debiased.unidentifiable();
+        assert!(!debiased.contains(&ParamName::Ki));
+        assert!(debiased.contains(&ParamName::Kpas) && debiased.contains(&ParamName::Bpas));
+        assert!(
+            SpectralLikelihood::Whittle
+                .unidentifiable()
+                .contains(&ParamName::Ki)
+        );
+        assert_eq!("whittle".parse(), Ok(SpectralLikelihood::Whittle));
+        assert!("exact".parse::<SpectralLikelihood>().is_err());
     }
 
     #[test]

@@ -34,9 +34,86 @@ pub fn lowpass_first_order(x: &mut [f64], cutoff_hz: f64, rate_hz: f64) {
     }
 }
 
+/// The order a declared lab low-pass has when none is given (the common
+/// 4th-order Butterworth).
+pub const DEFAULT_LAB_FILTER_ORDER: u32 = 4;
+
+/// Highest order of a lab's declared low-pass (a Butterworth of order 8
+/// already falls 48 dB per octave).
+pub const MAX_LAB_FILTER_ORDER: u32 = 8;
+
+/// The low-pass a lab's software ran over the COP before it was exported
+/// (spec §13: BDS ≈ 10 Hz). It is part of the recording: the model's
+/// measures set beside the recording's pass through the same filter.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[cfg_attr(feature = "openapi", schema(example = json!({"lowpass_hz": 10.0, "order": 8, "source": "detected"})))]
+#[serde(deny_unknown_fields)]
+pub struct LabFilter {
+    /// −3 dB cut-off, Hz.
+    pub lowpass_hz: f64,
+    /// Butterworth order (1–8; 4 is the common choice; a zero-phase
+    /// forward–backward run of order N is order 2N here).
+    pub order: u32,
+    /// How it became known: declared by the user, or detected from the
+    /// recording's periodogram above the fitted band.
+    #[serde(default)]
+    pub source: LabFilterSource,
+}
+
+/// Where a [`LabFilter`] came from.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[cfg_attr(feature = "openapi", schema(example = json!("declared")))]
+#[serde(rename_all = "lowercase")]
+pub enum LabFilterSource {
+    #[default]
+    Declared,
+    Detected,
+}
+
+impl LabFilter {
+    /// A declared filter, checked: 0 < cut-off ≤ 10 kHz, order 1–8.
+    pub fn declared(lowpass_hz: f64, order: u32) -> Result<Self, String> {
+        if !(lowpass_hz.is_finite() && lowpass_hz > 0.0 && lowpass_hz <= 10_000.0) {
+            return Err(format!(
+                "lab low-pass {lowpass_hz} Hz: give the cut-off in Hz, above 0 and at most 10000"
+            ));
+        }
+        if !(1..=MAX_LAB_FILTER_ORDER).contains(&order) {
+            return Err(format!(
+                "lab low-pass order {order}: give 1 to {MAX_LAB_FILTER_ORDER} (4 when unsure; twice the order for a forward–backward filter)"
+            ));
+        }
+        Ok(LabFilter {
+            lowpass_hz,
+            order,
+            source: LabFilterSource::Declared,
+        })
+    }
+
+    /// |H(f)|² = 1/(1 + (f/f_c)^{2N}), the Butterworth power gain.
+    pub fn power_gain(&self, freq_hz: f64) -> f64 {
+        1.0 / (1.0 + (freq_hz / self.lowpass_hz).powi(2 * self.order as i32))
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn lab_filter_gain_is_half_at_the_cutoff_and_falls_by_its_order() {
+        let f = LabFilter::declared(10.0, 4).unwrap();
+        assert!((f.power_gain(10.0) - 0.5).abs() < 1e-12);
+        assert!((f.power_gain(0.0) - 1.0).abs() < 1e-12);
+        // 8 orders of f² an octave above: 1/(1 + 2^8).
+        assert!((f.power_gain(20.0) - 1.0 / 257.0).abs() < 1e-12);
+        assert!(LabFilter::declared(0.0, 4).is_err());
+        assert!(LabFilter::declared(10.0, 0).is_err());
+        assert!(LabFilter::declared(10.0, 9).is_err());
+        assert!(LabFilter::declared(f64::NAN, 2).is_err());
+    }
 
     #[test]
     fn constant_passes_and_gain_at_cutoff_is_half_power() {

@@ -13,7 +13,10 @@ mod time_domain;
 
 pub(crate) use diffusion::LineWeights;
 pub use diffusion::{SdfLines, sdf_direct, sdf_fast};
-pub use filter::{lowpass_first_order, lowpass_power_gain};
+pub use filter::{
+    DEFAULT_LAB_FILTER_ORDER, LabFilter, LabFilterSource, MAX_LAB_FILTER_ORDER,
+    lowpass_first_order, lowpass_power_gain,
+};
 pub use names::{MeasureName, SwayMeasures};
 pub(crate) use protocol::SegmentRule;
 pub use protocol::{

@@ -2,8 +2,8 @@
 //! every string it inserts; the SVG figures are inserted as they are).
 
 use super::figures::{self, FigureError, ParamMark, SdfLine};
-use crate::fit::{FitReport, Method, Trial, Verdict};
-use crate::measures::{LineWeights, Protocol, sdf_fast};
+use crate::fit::{FitReport, Method, SpectralLikelihood, Trial, Verdict};
+use crate::measures::{LabFilterSource, LineWeights, Protocol, sdf_fast};
 use crate::model::{ControlParams, ParamName, SimConfig};
 use crate::spectral::ExpectedEngine;
 use maud::{DOCTYPE, Markup, PreEscaped, html};
@@ -85,9 +85,13 @@ pub fn render(input: ReportInput<'_>) -> Result<String, FigureError> {
 fn header(input: ReportInput<'_>) -> Markup {
     let r = input.report;
     let method = match (r.method, r.engine, r.band_hz) {
-        (Method::Spectral, _, Some([lo, hi])) => {
-            format!("spectral (Whittle likelihood, band {lo}–{hi} Hz)")
-        }
+        (Method::Spectral, _, Some([lo, hi])) => match (r.likelihood, r.lines) {
+            (Some(SpectralLikelihood::Debiased), Some(l)) => format!(
+                "spectral (debiased Whittle likelihood, {} lines {:.4}–{} Hz, the lowest {} at their exact expectation)",
+                l.count, l.first_hz, l.last_hz, l.exact
+            ),
+            _ => format!("spectral (Whittle likelihood, band {lo}–{hi} Hz)"),
+        },
         (Method::Measures, Some(e), _) => format!(
             "measures ({} engine, {} objective)",
             e.as_str(),
@@ -110,6 +114,12 @@ fn header(input: ReportInput<'_>) -> Markup {
                 dt { "Subject" } dd { (format!("{height_m:.2} m, {mass_kg:.1} kg")) }
             }
             dt { "Body" } dd { (format!("{:.1} kg, centre of mass {:.2} m above the ankle", r.body.mass_kg, r.body.com_height_m)) }
+            @if let Some(f) = r.lab_filter {
+                dt { "Lab low-pass" } dd { (format!("{:.1} Hz, order {} ({})", f.lowpass_hz, f.order, match f.source {
+                    LabFilterSource::Declared => "declared",
+                    LabFilterSource::Detected => "detected from the periodogram above the band",
+                })) }
+            }
             @if let Some(c) = input.created_at {
                 dt { "Fitted" } dd { (c) }
             }
@@ -136,8 +146,9 @@ fn parameter_table(r: &FitReport) -> Markup {
     html! {
         table {
             thead { tr {
-                th { "parameter" } th { "estimate" } th { "95 % interval" } th { "unit" }
-                th { "young reference" } th { "elderly reference" } th { "" }
+                th { "parameter" } th { "estimate" } th { "95 % interval (within-trial)" }
+                @if r.repeat_spread.is_some() { th { "repeat spread" } }
+                th { "unit" } th { "young reference" } th { "elderly reference" } th { "" }
             } }
             tbody {
                 @for p in ParamName::ALL {
@@ -146,6 +157,9 @@ fn parameter_table(r: &FitReport) -> Markup {
                         td { (p.as_str()) }
                         td { (format!("{:.4}", r.params.get(p))) }
                         td { @if let Some((lo, hi)) = interval(r, p) { (format!("{lo:.4} – {hi:.4}")) } @else if free { "–" } @else { "fixed" } }
+                        @if let Some(spread) = &r.repeat_spread {
+                            td { @if let Some(sd) = spread.sd_log.get(&p) { (format!("±{:.0} %", 100.0 * sd)) } }
+                        }
                         td { (p.unit()) }
                         td { (format!("{}", young.get(p))) }
                         td { (format!("{}", elderly.get(p))) }
@@ -155,6 +169,13 @@ fn parameter_table(r: &FitReport) -> Markup {
             }
         }
         p { (format!("K_P/(m g h) = {:.3}, K_D/(m g h) = {:.3} s (gains normalised to the body).", r.kp_over_mgh, r.kd_over_mgh)) }
+        @if let Some(spread) = &r.repeat_spread {
+            p.hint { "The 95 % intervals say what this recording determines; repeated trials of one person in one condition vary by the repeat spread (SD of the log estimates: " (spread.source) ")." }
+        }
+        @if let Some(c) = r.ki_comparison {
+            p { (format!("K_I free against K_I held at {:.2}: 2ΔL = {:.1}, χ²₁ p = {:.2e} ({}).", c.fixed_ki, c.two_delta_log_likelihood, c.p_value,
+                if c.p_value < 0.05 { "the recording rejects the held value" } else { "the recording does not distinguish them" })) }
+        }
     }
 }
 
@@ -210,7 +231,12 @@ fn figure_list(input: ReportInput<'_>) -> Result<Vec<(&'static str, String, Stri
         .filter_map(|x| Some((x.measure.as_str().to_string(), x.ln_ratio?)))
         .collect();
     if !residuals.is_empty() {
-        out.push(("figure-residuals", "Each measure's ln(model / target): 0 is a perfect match; red bars are more than 25 % off.".into(),
+        let model = if r.method == Method::Spectral {
+            "the fitted model's expected measures (no simulation) for this recording as processed: its length, protocol and lab low-pass"
+        } else {
+            "the model's"
+        };
+        out.push(("figure-residuals", format!("Each measure's ln(model / target), {model}: 0 is a perfect match; red bars are more than 25 % off."),
             figures::residual_bars(&residuals)?));
     }
     let marks: Vec<ParamMark> = [
@@ -264,6 +290,10 @@ fn diffusion_figure(r: &FitReport, trial: Option<&Trial>) -> Result<String, Figu
             ..SimConfig::default()
         },
     )
+    .map(|e| match r.lab_filter {
+        Some(f) => e.with_output_filter(move |hz| f.power_gain(hz)),
+        None => e,
+    })
     .and_then(|e| e.sdf(&r.params, max_lag))
     .ok();
     let lines = data.as_ref().map_or_else(Vec::new, |d| {

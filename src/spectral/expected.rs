@@ -592,6 +592,17 @@ impl ExpectedEngine {
         })
     }
 
+    /// The same expectations for a recording that a lab low-pass filtered
+    /// before export (power gain `gain(f)`, spec §13): every spectrum the
+    /// engine reads is the filtered one.
+    pub fn with_output_filter(mut self, gain: impl Fn(f64) -> f64 + Copy) -> Self {
+        self.quad = self.quad.filtered(gain);
+        for set in &mut self.line_sets {
+            set.spectrum = set.spectrum.clone().filtered(gain);
+        }
+        self
+    }
+
     /// The protocol prepared.
     pub fn protocol(&self) -> &Protocol {
         &self.protocol

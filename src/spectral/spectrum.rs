@@ -182,6 +182,16 @@ impl SampledSpectrum {
         }
     }
 
+    /// This spectrum seen through an output filter of power gain `gain(f)`
+    /// (a lab's low-pass, spec §13): each line's constant is scaled once, so
+    /// evaluations cost the same.
+    pub fn filtered(mut self, gain: impl Fn(f64) -> f64) -> Self {
+        for line in &mut self.lines {
+            line.scale *= gain(line.freq_hz);
+        }
+        self
+    }
+
     /// S(f) in mm²/Hz for `p` (K_N included).
     pub fn evaluate(&self, p: &ControlParams) -> Vec<f64> {
         let mut out = vec![0.0; self.lines.len()];

@@ -16,13 +16,57 @@ async fn fit_csv(app: &TestApp, query: &str, csv: String) -> serde_json::Value {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_recording_is_fitted_by_its_spectrum_with_intervals() {
     let app = TestApp::spawn(2).await;
+    // The default: the debiased likelihood on every line from 1/T, K_I free (spec §13).
     let done = fit_csv(&app, "", real_recording("BDS00001.txt")).await;
     assert_eq!(done["request"]["method"], "spectral");
+    assert_eq!(done["request"]["likelihood"], "debiased");
+    assert_eq!(done["request"]["band_hz"], serde_json::json!([0.0, 5.0]));
+    let r = &done["result"];
+    assert_eq!(r["likelihood"], "debiased");
+    assert_eq!(r["lines"]["count"], 300);
+    assert_eq!(r["lines"]["exact"], 30);
+    assert_eq!(
+        r["free"],
+        serde_json::json!(["kp", "kd", "delay", "ki", "kn"])
+    );
+    for p in ["kp", "kd", "delay", "ki", "kn"] {
+        let est = r["params"][p].as_f64().unwrap();
+        let i = &r["confidence"][p];
+        assert!(
+            i["lo"].as_f64().unwrap() < est && est < i["hi"].as_f64().unwrap(),
+            "{p}: {i}"
+        );
+    }
+    // Spec §13: K_I 1.8–7.5 on the BDS files, poorly determined; the
+    // comparison with K_I held at 0.6 reported.
+    let ki = r["params"]["ki"].as_f64().unwrap();
+    assert!((1.0..10.0).contains(&ki), "ki {ki}");
+    assert_eq!(r["confidence"]["ki"]["poorly_determined"], true);
+    assert_eq!(r["ki_comparison"]["fixed_ki"], 0.6);
+    assert!(r["ki_comparison"]["p_value"].as_f64().unwrap() < 0.05);
+    // The BDS software's ≈ 10-Hz low-pass is found above the band.
+    assert_eq!(r["lab_filter"]["source"], "detected");
+    let fc = r["lab_filter"]["lowpass_hz"].as_f64().unwrap();
+    assert!((8.0..13.0).contains(&fc), "{fc}");
+    // The model explains the whole record: its expected RMS is the recording's.
+    let rms = r["residuals"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|x| x["measure"] == "RMS")
+        .unwrap();
+    assert!((rms["ratio"].as_f64().unwrap() - 1.0).abs() < 0.1, "{rms}");
+    assert_eq!(r["repeat_spread"]["sd_log"]["kp"], 0.066);
+
+    // The plain Whittle fit stays reachable, unchanged.
+    let done = fit_csv(&app, "?likelihood=whittle", real_recording("BDS00001.txt")).await;
     assert_eq!(done["request"]["band_hz"], serde_json::json!([0.05, 5.0]));
     let r = &done["result"];
     assert_eq!(r["method"], "spectral");
+    assert_eq!(r["likelihood"], "whittle");
     assert_eq!(r["band_hz"], serde_json::json!([0.05, 5.0]));
     assert_eq!(r["confidence"]["level"], 0.95);
+    assert!(r["ki_comparison"].is_null());
     for p in ["kp", "kd", "delay", "kn"] {
         let est = r["params"][p].as_f64().unwrap();
         let i = &r["confidence"][p];
@@ -73,7 +117,13 @@ async fn a_recording_is_fitted_by_its_spectrum_with_intervals() {
 async fn spectral_options_are_validated() {
     let app = TestApp::spawn(1).await;
     let csv = simulated_csv(60.0, 4);
-    let (status, _, v) = post_csv(&app, "/v1/fits?free=kp,ki,kn", csv.clone()).await;
+    // K_I is refused by the plain likelihood (it leaves out the lines that carry it)...
+    let (status, _, v) = post_csv(
+        &app,
+        "/v1/fits?free=kp,ki,kn&likelihood=whittle",
+        csv.clone(),
+    )
+    .await;
     assert_eq!(status, 422, "{v}");
     assert_eq!(v["field"], "options.free");
     assert!(
@@ -86,11 +136,34 @@ async fn spectral_options_are_validated() {
     insta::assert_json_snapshot!("spectral-fit-freeing-ki", v);
     let (status, _, _) = post_csv(
         &app,
-        "/v1/fits?free=kp,ki,kn&allow_unidentifiable=true",
+        "/v1/fits?free=kp,ki,kn&likelihood=whittle&allow_unidentifiable=true",
         csv.clone(),
     )
     .await;
     assert_eq!(status, 202);
+    // ...and estimated by the debiased one.
+    let (status, _, v) = post_csv(&app, "/v1/fits?free=kp,ki,kn", csv.clone()).await;
+    assert_eq!(status, 202, "{v}");
+    let (status, _, v) = post_csv(&app, "/v1/fits?likelihood=exact", csv.clone()).await;
+    assert_eq!(status, 400, "{v}");
+    // A lab filter is checked before it is queued.
+    let (status, _, v) = post_csv(&app, "/v1/fits?lab_lowpass_hz=0", csv.clone()).await;
+    assert_eq!(status, 422, "{v}");
+    assert_eq!(v["field"], "options.lab_lowpass_hz");
+    let (status, _, v) = post_csv(
+        &app,
+        "/v1/fits?lab_lowpass_hz=10&lab_lowpass_order=12",
+        csv.clone(),
+    )
+    .await;
+    assert_eq!(status, 422, "{v}");
+    let (status, _, v) = post_csv(&app, "/v1/fits?lab_lowpass_order=4", csv.clone()).await;
+    assert_eq!(status, 422, "{v}");
+    assert_eq!(v["field"], "options.lab_lowpass_order");
+    let (status, _, v) = post_csv(&app, "/v1/fits?lab_lowpass_hz=10", csv.clone()).await;
+    assert_eq!(status, 202, "{v}");
+    assert_eq!(v["request"]["lab_filter"]["lowpass_hz"], 10.0);
+    assert_eq!(v["request"]["lab_filter"]["order"], 4);
     let (status, _, v) = post_csv(&app, "/v1/fits?band_hz=5,1", csv.clone()).await;
     assert_eq!(status, 422, "{v}");
     assert_eq!(v["field"], "options.band_hz");
