@@ -1,22 +1,22 @@
-//! Monte Carlo validation of estimation from one 60-s trial (spec §11):
-//! simulated trials with known truth (three parameter sets × N trials, the
-//! window 120–180 s of a simulation after its burn-in), each fitted with the
-//! spectral method and with the measures method, and per method and
-//! parameter: bias and SD of the log estimates, the share more than 25 % off
-//! and the coverage of the 95 % intervals (spectral: Fisher; measures: none).
+//! Monte Carlo validation of estimation from one 60-s trial (spec §11, §13):
+//! simulated trials with known truth (four parameter sets, K_I 0.6 and 4,
+//! × N trials, the window 120–180 s of a simulation after its burn-in),
+//! each fitted by the spectral method under the debiased likelihood (K_I
+//! free, the default) and the plain Whittle likelihood (K_I held at the
+//! truth), and by the measures method; per fit and parameter: bias and SD
+//! of the log estimates, the share more than 25 % off, the coverage of the
+//! 95 % intervals (spectral: Fisher; measures: none) and the estimates left
+//! at a bound (each flagged in `at_bound`).
 //!
 //! `cargo run --release --example monte_carlo [-- --trials=30] [--spectral-only]`
 
 use swayfit::fit::{CancelToken, FitInput, FitOptions, Method, Target, Trial, run_fit};
 use swayfit::measures::{Protocol, compute_measures};
-use swayfit::model::{Body, ControlParams, ParamName, SimConfig, simulate};
+use swayfit::model::{Body, ControlParams, SimConfig, simulate};
 
-const FREE: [ParamName; 4] = [
-    ParamName::Kp,
-    ParamName::Kd,
-    ParamName::Delay,
-    ParamName::Kn,
-];
+#[path = "shared/fitters.rs"]
+mod fitters;
+use fitters::{FITTERS, Fitter};
 const WINDOW_S: (f64, f64) = (120.0, 180.0);
 
 /// Per parameter: log errors and whether the interval covered the truth.
@@ -25,6 +25,8 @@ struct Tally {
     log_errors: Vec<f64>,
     covered: Vec<bool>,
     failed: usize,
+    /// Estimates flagged at a bound of their range.
+    at_bound: usize,
 }
 
 fn trial(truth: &ControlParams, seed: u64) -> Trial {
@@ -62,22 +64,34 @@ fn main() {
         .iter()
         .find_map(|a| a.strip_prefix("--trials=")?.parse().ok())
         .unwrap_or(30);
-    let methods: Vec<Method> = if args.iter().any(|a| a == "--spectral-only") {
-        vec![Method::Spectral]
+    let fitters: Vec<Fitter> = if args.iter().any(|a| a == "--spectral-only") {
+        FITTERS[..2].to_vec()
     } else {
-        vec![Method::Spectral, Method::Measures]
+        FITTERS.to_vec()
     };
+    let stiff_fast = ControlParams {
+        kp: 22.0,
+        kd: 5.5,
+        delay: 0.14,
+        kn: 550.0,
+        ..ControlParams::center_normal()
+    };
+    // K_I = 4 is the level the BDS trials give (spec §13: 1.8–7.5).
     let sets = [
-        ("center-normal", ControlParams::center_normal()),
+        ("center-normal (ki 0.6)", ControlParams::center_normal()),
+        (
+            "center-normal, ki 4",
+            ControlParams {
+                ki: 4.0,
+                ..ControlParams::center_normal()
+            },
+        ),
         ("elderly", ControlParams::elderly()),
         (
-            "stiff-fast",
+            "stiff-fast, ki 4",
             ControlParams {
-                kp: 22.0,
-                kd: 5.5,
-                delay: 0.14,
-                kn: 550.0,
-                ..ControlParams::center_normal()
+                ki: 4.0,
+                ..stiff_fast
             },
         ),
     ];
@@ -89,25 +103,30 @@ fn main() {
         WINDOW_S.1
     );
     println!(
-        "| set | method | parameter | bias | SD of log | > 25 % off | 95 % coverage | fit time |"
+        "| set | fit | parameter | bias | SD of log | > 25 % off | 95 % coverage | at a bound | fit time |"
     );
-    println!("|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|");
     for (set, truth) in sets {
         let data: Vec<Trial> = (0..trials).map(|i| trial(&truth, 1000 + i)).collect();
-        for method in &methods {
-            let mut tally = vec![Tally::default(); FREE.len()];
+        for fitter in &fitters {
+            let free = fitter.free();
+            let mut tally = vec![Tally::default(); free.len()];
             let mut seconds = 0.0;
             for t in &data {
                 let protocol = Protocol::matched(WINDOW_S.1 - WINDOW_S.0, None);
                 let m = compute_measures(&t.cop_ap_mm, t.rate_hz, &protocol).expect("measures");
                 let target = Target::from_measures(protocol, &m.measures);
-                let opts = FitOptions {
-                    method: Some(*method),
-                    // The measures method fits the 13 measures of the README's recovery
-                    // table; measures that come out non-positive are left out.
+                // Fixed parameters (K_I under whittle) at the truth. The measures
+                // method fits the 13 measures of the README's recovery table;
+                // measures that come out non-positive are left out.
+                let opts = fitter.options(FitOptions {
+                    start: ControlParams {
+                        ki: truth.ki,
+                        ..FitOptions::default().start
+                    },
                     ..FitOptions::default()
-                };
-                let target = match method {
+                });
+                let target = match fitter.method {
                     Method::Measures => positive_only(target),
                     Method::Spectral => target,
                 };
@@ -118,9 +137,12 @@ fn main() {
                 let started = std::time::Instant::now();
                 let report = run_fit(input, &opts, &|_| {}, &CancelToken::new());
                 seconds += started.elapsed().as_secs_f64();
-                for (k, name) in FREE.iter().enumerate() {
+                for (k, name) in free.iter().enumerate() {
                     match &report {
                         Ok(r) if r.params.get(*name) > 0.0 => {
+                            if r.at_bound.contains(name) {
+                                tally[k].at_bound += 1;
+                            }
                             let est = r.params.get(*name);
                             tally[k].log_errors.push((est / truth.get(*name)).ln());
                             if let Some(i) = r.confidence.as_ref().and_then(|c| c.params.get(name))
@@ -133,7 +155,7 @@ fn main() {
                     }
                 }
             }
-            for (name, t) in FREE.iter().zip(&tally) {
+            for (name, t) in free.iter().zip(&tally) {
                 let (bias, sd) = stats(&t.log_errors);
                 let off = t
                     .log_errors
@@ -151,11 +173,12 @@ fn main() {
                     )
                 };
                 println!(
-                    "| {set} | {} | {name} | {:+.1} % | {:.1} % | {:.0} % | {coverage} | {:.1} ms{} |",
-                    method.as_str(),
+                    "| {set} | {} | {name} | {:+.1} % | {:.1} % | {:.0} % | {coverage} | {} | {:.1} ms{} |",
+                    fitter.label,
                     100.0 * bias,
                     100.0 * sd,
                     100.0 * off,
+                    t.at_bound,
                     1000.0 * seconds / data.len() as f64,
                     if t.failed > 0 {
                         format!(" ({} failed)", t.failed)

@@ -143,8 +143,10 @@ fn argument_principle_agrees_with_simulated_falls() {
 
 mod whittle {
     use swayfit::fit::{
-        CancelToken, FitInput, FitOptions, FitReport, Method, Target, Trial, Verdict, run_fit,
+        CancelToken, FitInput, FitOptions, FitReport, Method, SpectralLikelihood, Target, Trial,
+        Verdict, run_fit,
     };
+    use swayfit::measures::MeasureName;
     use swayfit::measures::{Protocol, compute_measures};
     use swayfit::model::{Body, ControlParams, ParamName, SimConfig, simulate};
     use swayfit::recording::{ReadOptions, Units, read_recording};
@@ -168,10 +170,13 @@ mod whittle {
         }
     }
 
+    /// The fit of `t` by `method` (spectral: under `likelihood`, with that
+    /// likelihood's default band and free parameters).
     fn fit(
         t: &Trial,
         method: Method,
-        measures: Option<&[swayfit::measures::MeasureName]>,
+        measures: Option<&[MeasureName]>,
+        likelihood: SpectralLikelihood,
     ) -> FitReport {
         let protocol = Protocol::matched(t.cop_ap_mm.len() as f64 / t.rate_hz, None);
         let m = compute_measures(&t.cop_ap_mm, t.rate_hz, &protocol).unwrap();
@@ -181,6 +186,9 @@ mod whittle {
         }
         let opts = FitOptions {
             method: Some(method),
+            likelihood,
+            band_hz: likelihood.default_band_hz(),
+            free: FitOptions::default_free(method, likelihood),
             ..FitOptions::default()
         };
         let input = FitInput::Recording {
@@ -190,7 +198,18 @@ mod whittle {
         run_fit(input, &opts, &|_| {}, &CancelToken::new()).unwrap()
     }
 
-    /// Spec §11: on the real files K_P 15–21, K_D 5–7.3, τ_d 0.12–0.17 s, I/S variance 1.05–1.7.
+    fn ratio(r: &FitReport, m: MeasureName) -> f64 {
+        r.residuals
+            .iter()
+            .find(|x| x.measure == m)
+            .and_then(|x| x.ratio)
+            .unwrap()
+    }
+
+    /// Spec §11: on the real files K_P 15–21, K_D 5–7.3, τ_d 0.12–0.17 s,
+    /// I/S variance 1.05–1.7; spec §13: with the debiased likelihood the same
+    /// gains within a few per cent, K_I 1.8–7.5, and the model's RMS the
+    /// recording's (the plain fit's is 1.5–1.8×).
     #[test]
     fn real_recordings_fit_within_the_published_ranges() {
         for name in [
@@ -200,26 +219,47 @@ mod whittle {
             "BDS00037.txt",
             "PDS13OR1grf.txt",
         ] {
-            let r = fit(&real_trial(name), Method::Spectral, None);
-            let p = r.params;
-            let g = r.goodness_of_fit.unwrap();
-            eprintln!(
-                "{name}: kp {:.2} kd {:.2} delay {:.3} kn {:.0}, I/S variance {:.2}, KS {:.3}, {:?}",
-                p.kp, p.kd, p.delay, p.kn, g.whitened_variance, g.ks_distance, g.verdict
-            );
-            assert!(r.converged, "{name}");
-            assert!((13.0..24.0).contains(&p.kp), "{name}: kp {}", p.kp);
-            assert!((4.0..8.5).contains(&p.kd), "{name}: kd {}", p.kd);
-            assert!((0.10..0.20).contains(&p.delay), "{name}: delay {}", p.delay);
-            assert!(g.whitened_variance < 2.0, "{name}: {g:?}");
-            assert_ne!(g.verdict, Verdict::Poor, "{name}");
-            assert!(
-                r.confidence
-                    .unwrap()
-                    .params
-                    .values()
-                    .all(|i| !i.poorly_determined)
-            );
+            for likelihood in [SpectralLikelihood::Whittle, SpectralLikelihood::Debiased] {
+                let r = fit(&real_trial(name), Method::Spectral, None, likelihood);
+                let p = r.params;
+                let g = r.goodness_of_fit.unwrap();
+                let rms = ratio(&r, MeasureName::RMS);
+                eprintln!(
+                    "{name} {likelihood}: kp {:.2} kd {:.2} delay {:.3} ki {:.2} kn {:.0}, I/E variance {:.2}, KS {:.3}, {:?}; model/recording RMS {rms:.2}, lab filter {:?}",
+                    p.kp,
+                    p.kd,
+                    p.delay,
+                    p.ki,
+                    p.kn,
+                    g.whitened_variance,
+                    g.ks_distance,
+                    g.verdict,
+                    r.lab_filter.map(|f| f.lowpass_hz)
+                );
+                assert!(r.converged, "{name}");
+                assert!((13.0..24.0).contains(&p.kp), "{name}: kp {}", p.kp);
+                assert!((4.0..8.5).contains(&p.kd), "{name}: kd {}", p.kd);
+                assert!((0.10..0.20).contains(&p.delay), "{name}: delay {}", p.delay);
+                assert!(g.whitened_variance < 2.0, "{name}: {g:?}");
+                assert_ne!(g.verdict, Verdict::Poor, "{name}");
+                let conf = r.confidence.unwrap();
+                assert!(
+                    conf.params
+                        .iter()
+                        .filter(|(p, _)| **p != ParamName::Ki)
+                        .all(|(_, i)| !i.poorly_determined)
+                );
+                match likelihood {
+                    SpectralLikelihood::Whittle => {
+                        assert!(rms > 1.2, "{name}: the plain fit's RMS ratio {rms}")
+                    }
+                    SpectralLikelihood::Debiased => {
+                        assert!((1.0..10.0).contains(&p.ki), "{name}: ki {}", p.ki);
+                        assert!((0.65..1.3).contains(&rms), "{name}: RMS ratio {rms}");
+                        assert!(r.ki_comparison.is_some());
+                    }
+                }
+            }
         }
     }
 
@@ -227,15 +267,16 @@ mod whittle {
     /// so the spectral K_N exceeds the measures fit's (spec §11: 2–4×).
     #[test]
     fn the_spectral_kn_of_a_real_file_exceeds_the_measures_fit_s() {
-        use swayfit::measures::MeasureName::*;
+        use MeasureName::*;
         let t = real_trial("BDS00001.txt");
-        let spectral = fit(&t, Method::Spectral, None);
+        let spectral = fit(&t, Method::Spectral, None, SpectralLikelihood::Whittle);
         let measures = fit(
             &t,
             Method::Measures,
             Some(&[
                 MD, RMS, MAXD, MV, RMSV, MFREQ, POWER, P95, CFREQ, FREQD, DS, TC, XC,
             ]),
+            SpectralLikelihood::Whittle,
         );
         let ratio = spectral.params.kn / measures.params.kn;
         eprintln!(
@@ -260,10 +301,11 @@ mod whittle {
         }
     }
 
-    /// Spec §11 on a small Monte Carlo (README: `cargo test --release --test
-    /// spectral -- --ignored`): 3 sets × 50 one-minute trials, SD of log
-    /// estimates K_P ≤ 6 %, K_D ≤ 8 %, τ_d ≤ 9 %, K_N ≤ 5 %, |bias| ≤ 3 %,
-    /// coverage of the 95 % intervals 85–100 %.
+    /// Spec §11, §13 on a small Monte Carlo (README: `cargo test --release
+    /// --test spectral -- --ignored`): 3 sets × 50 one-minute trials under
+    /// each likelihood (debiased: K_I free too), SD of log estimates K_P ≤ 6 %,
+    /// K_D ≤ 8 %, τ_d ≤ 9 %, K_N ≤ 5 %, |bias| ≤ 3 %, coverage of the 95 %
+    /// intervals 85–100 %.
     #[test]
     #[ignore]
     fn monte_carlo_precision_and_coverage() {
@@ -284,9 +326,12 @@ mod whittle {
                 ..ControlParams::center_normal()
             },
         ];
-        for truth in sets {
+        let runs = sets.iter().flat_map(|t| {
+            [SpectralLikelihood::Whittle, SpectralLikelihood::Debiased].map(|l| (*t, l))
+        });
+        for (truth, likelihood) in runs {
             let reports: Vec<FitReport> = (0..50)
-                .map(|i| fit(&trial(&truth, 2000 + i), Method::Spectral, None))
+                .map(|i| fit(&trial(&truth, 2000 + i), Method::Spectral, None, likelihood))
                 .collect();
             for (name, max_sd) in limits {
                 let errors: Vec<f64> = reports
@@ -305,7 +350,7 @@ mod whittle {
                     })
                     .count() as f64
                     / n;
-                eprintln!("{name}: bias {bias:+.3} sd {sd:.3} coverage {covered:.2}");
+                eprintln!("{likelihood} {name}: bias {bias:+.3} sd {sd:.3} coverage {covered:.2}");
                 assert!(bias.abs() <= 0.03, "{name}: bias {bias}");
                 assert!(sd <= max_sd, "{name}: sd {sd}");
                 assert!(

@@ -255,11 +255,11 @@ fn trial_fit(
 /// condition, debiased fit (README, "Repeatability on real trials":
 /// `cargo run --release --example real_repeatability`).
 pub const REPEAT_SD_LOG: [(ParamName, f64); 5] = [
-    (ParamName::Kp, 0.066),
-    (ParamName::Kd, 0.076),
-    (ParamName::Delay, 0.062),
-    (ParamName::Ki, 0.40),
-    (ParamName::Kn, 0.13),
+    (ParamName::Kp, 0.067),
+    (ParamName::Kd, 0.069),
+    (ParamName::Delay, 0.065),
+    (ParamName::Ki, 1.23),
+    (ParamName::Kn, 0.127),
 ];
 
 fn repeat_spread(free: &[ParamName]) -> RepeatSpread {

@@ -1095,6 +1095,42 @@ mod tests {
     use super::*;
 
     #[test]
+    fn a_lab_low_pass_lowers_the_velocity_measures_not_the_slow_sway() {
+        let cfg = SimConfig {
+            duration_s: 60.0,
+            ..SimConfig::default()
+        };
+        let engine = ExpectedEngine::new(&Protocol::full_record(), &Body::default(), &cfg).unwrap();
+        let p = ControlParams::center_normal();
+        let plain = engine.measures(&p).unwrap();
+        // A 4th-order 2-Hz Butterworth: most of the velocity's power is above it.
+        let gain = |f: f64| 1.0 / (1.0 + (f / 2.0).powi(8));
+        let filtered = engine
+            .clone()
+            .with_output_filter(gain)
+            .measures(&p)
+            .unwrap();
+        let rel = |m: MeasureName| filtered.get(m) / plain.get(m);
+        assert!(
+            rel(MeasureName::RMSV) < 0.9,
+            "RMSV ×{}",
+            rel(MeasureName::RMSV)
+        );
+        assert!(
+            (rel(MeasureName::RMS) - 1.0).abs() < 0.01,
+            "RMS ×{}",
+            rel(MeasureName::RMS)
+        );
+        // No filter (gain 1) changes nothing.
+        let same = engine
+            .clone()
+            .with_output_filter(|_| 1.0)
+            .measures(&p)
+            .unwrap();
+        assert_eq!(same, plain);
+    }
+
+    #[test]
     fn no_noise_is_no_sway_not_nan() {
         let e = ExpectedEngine::new(
             &Protocol::full_record(),

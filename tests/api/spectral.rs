@@ -56,7 +56,7 @@ async fn a_recording_is_fitted_by_its_spectrum_with_intervals() {
         .find(|x| x["measure"] == "RMS")
         .unwrap();
     assert!((rms["ratio"].as_f64().unwrap() - 1.0).abs() < 0.1, "{rms}");
-    assert_eq!(r["repeat_spread"]["sd_log"]["kp"], 0.066);
+    assert_eq!(r["repeat_spread"]["sd_log"]["kp"], 0.067);
 
     // The plain Whittle fit stays reachable, unchanged.
     let done = fit_csv(&app, "?likelihood=whittle", real_recording("BDS00001.txt")).await;
