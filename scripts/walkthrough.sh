@@ -10,9 +10,9 @@ echo "== 1. the 15 measures of a recording"
 curl -sf -X POST -H 'Content-Type: text/csv' --data-binary @examples/data/center-normal-60s.csv \
   "$BASE/v1/measures" | json 'd["measures"]'
 
-echo "== 2. queue a fit of the recording (spectral by default; K_P, K_D, tau_d, K_N free)"
+echo "== 2. queue a fit of the recording (spectral, debiased likelihood by default; K_P, K_D, tau_d, K_I, K_N free)"
 FIT=$(curl -sf -X POST -H 'Content-Type: text/csv' --data-binary @examples/data/center-normal-60s.csv \
-  "$BASE/v1/fits?free=kp,kd,delay,kn" | json 'd["id"]')
+  "$BASE/v1/fits" | json 'd["id"]')
 echo "fit $FIT"
 
 echo "== 3. poll it until it has finished"
