@@ -1,16 +1,14 @@
 //! swayfit: fits a model of human postural control (Maurer & Peterka 2005)
 //! to centre-of-pressure sway.
 //!
-//! The scientific core — [`model`], [`measures`], [`recording`], [`fit`] — is
-//! plain synchronous Rust, usable as a library; [`report`] renders a fit as a
-//! self-contained HTML page. The service layers sit on top.
+//! The scientific core — [`model`], [`spectral`], [`measures`],
+//! [`recording`], [`fit`], [`report`] — is the `swayfit-core` crate
+//! (`crates/swayfit-core`), re-exported here under the same paths; it
+//! depends on no HTTP, async, database or CLI crate. This crate adds the
+//! service: the durable job queue ([`jobs`]) and the HTTP API (`api`).
 
 #[cfg(feature = "openapi")]
 pub mod api;
-pub mod fit;
 pub mod jobs;
-pub mod measures;
-pub mod model;
-pub mod recording;
-pub mod report;
-pub mod spectral;
+
+pub use swayfit_core::{fit, measures, model, recording, report, spectral};

@@ -15,7 +15,7 @@ use swayfit::fit::{
 use swayfit::measures::{
     LabFilter, MeasureName, Protocol, ProtocolKind, compute_measures, compute_measures_trials,
 };
-use swayfit::model::{Body, ParamName, ParamOverrides, SimConfig, simulate};
+use swayfit::model::{Body, ParamName, ParamOverrides, Preset, SimConfig, simulate};
 use swayfit::recording::{
     ReadOptions, Recording, TimeUnits, Units, read_recording_bytes, recording_protocol,
 };
@@ -163,7 +163,7 @@ pub struct FitArgs {
     pub free: Option<Vec<ParamName>>,
     /// Start point (and values of the fixed parameters).
     #[command(flatten)]
-    pub start: ParamOverrides,
+    pub start: ParamFlags,
     /// Noise seed shared by every evaluation.
     #[arg(long, default_value_t = FitOptions::default().seed)]
     pub seed: u64,
@@ -260,12 +260,57 @@ impl SubjectArgs {
     }
 }
 
+/// `--preset --kp …`: a preset plus the parameters that differ from it,
+/// the command line's spelling of the core's [`ParamOverrides`].
+#[derive(Debug, Clone, Default, Args)]
+pub struct ParamFlags {
+    /// Preset the unset parameters come from (default center-normal).
+    #[arg(long)]
+    pub preset: Option<Preset>,
+    /// K_P, Nm/deg.
+    #[arg(long)]
+    pub kp: Option<f64>,
+    /// K_D, Nm s/deg.
+    #[arg(long)]
+    pub kd: Option<f64>,
+    /// K_I, Nm/(s deg).
+    #[arg(long)]
+    pub ki: Option<f64>,
+    /// Time delay τ_d, s.
+    #[arg(long)]
+    pub delay: Option<f64>,
+    /// Noise gain K_N, Nm.
+    #[arg(long)]
+    pub kn: Option<f64>,
+    /// Passive stiffness K_pas, Nm/deg.
+    #[arg(long)]
+    pub kpas: Option<f64>,
+    /// Passive damping B_pas, Nm s/deg.
+    #[arg(long)]
+    pub bpas: Option<f64>,
+}
+
+impl ParamFlags {
+    pub fn overrides(&self) -> ParamOverrides {
+        ParamOverrides {
+            preset: self.preset,
+            kp: self.kp,
+            kd: self.kd,
+            ki: self.ki,
+            delay: self.delay,
+            kn: self.kn,
+            kpas: self.kpas,
+            bpas: self.bpas,
+        }
+    }
+}
+
 /// A parameter set, a body, a record length and a protocol: what expected
 /// measures are computed for.
 #[derive(Debug, Args)]
 pub struct ExpectedArgs {
     #[command(flatten)]
-    pub params: ParamOverrides,
+    pub params: ParamFlags,
     #[command(flatten)]
     pub subject: SubjectArgs,
     /// Record length, s.
@@ -304,7 +349,7 @@ pub struct SensitivityArgs {
 #[derive(Debug, Args)]
 pub struct SimulateArgs {
     #[command(flatten)]
-    pub params: ParamOverrides,
+    pub params: ParamFlags,
     /// Duration, s.
     #[arg(long, default_value_t = SimConfig::default().duration_s)]
     pub duration: f64,
@@ -421,7 +466,7 @@ pub fn run(cli: Cli) -> Result<()> {
 }
 
 fn run_simulate(a: SimulateArgs) -> Result<()> {
-    let params = a.params.resolve();
+    let params = a.params.overrides().resolve();
     let cfg = SimConfig {
         duration_s: a.duration,
         seed: a.seed,
@@ -460,7 +505,7 @@ fn print_measures(report: &swayfit::measures::MeasureReport) -> Result<()> {
 
 fn run_expected(a: ExpectedArgs) -> Result<()> {
     print_measures(&expected_measures(
-        &a.params.resolve(),
+        &a.params.overrides().resolve(),
         &a.subject.body()?,
         &a.protocol(),
         a.duration,
@@ -469,7 +514,7 @@ fn run_expected(a: ExpectedArgs) -> Result<()> {
 
 fn run_sensitivity(a: SensitivityArgs) -> Result<()> {
     let s = sensitivity_at(
-        &a.point.params.resolve(),
+        &a.point.params.overrides().resolve(),
         &a.point.subject.body()?,
         &a.point.protocol(),
         a.point.duration,
@@ -481,10 +526,11 @@ fn run_sensitivity(a: SensitivityArgs) -> Result<()> {
 fn run_fit_command(a: FitArgs) -> Result<()> {
     let body = a.subject.body()?;
     // Without explicit gains, the preset's are scaled to the subject's body.
-    let start = if a.start == ParamOverrides::default() {
-        a.start.resolve().scaled_to(&body)
+    let start = a.start.overrides();
+    let start = if start == ParamOverrides::default() {
+        start.resolve().scaled_to(&body)
     } else {
-        a.start.resolve()
+        start.resolve()
     };
     let method = a.method.unwrap_or(if a.target.is_some() {
         Method::Measures

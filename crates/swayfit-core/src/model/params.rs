@@ -459,41 +459,33 @@ impl FromStr for Preset {
 
 /// Parameters as a preset plus any that differ from it (the CLI's
 /// `--preset --kp …` flags, the API's `start` and `params`).
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize, clap::Args)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
 #[cfg_attr(feature = "openapi", schema(as = ParamsInput, example = json!({"preset": "center-normal", "kp": 18.0})))]
 pub struct ParamOverrides {
     /// Preset the unset parameters come from (default center-normal).
-    #[arg(long)]
     pub preset: Option<Preset>,
     /// K_P, Nm/deg.
     #[cfg_attr(feature = "openapi", schema(minimum = 0.0, maximum = 1000.0))]
-    #[arg(long)]
     pub kp: Option<f64>,
     /// K_D, Nm s/deg.
     #[cfg_attr(feature = "openapi", schema(minimum = 0.0, maximum = 500.0))]
-    #[arg(long)]
     pub kd: Option<f64>,
     /// K_I, Nm/(s deg).
     #[cfg_attr(feature = "openapi", schema(minimum = 0.0, maximum = 100.0))]
-    #[arg(long)]
     pub ki: Option<f64>,
     /// Time delay τ_d, s.
     #[cfg_attr(feature = "openapi", schema(minimum = 0.02, maximum = 2.0))]
-    #[arg(long)]
     pub delay: Option<f64>,
     /// Noise gain K_N, Nm.
     #[cfg_attr(feature = "openapi", schema(minimum = 0.0, maximum = 100000.0))]
-    #[arg(long)]
     pub kn: Option<f64>,
     /// Passive stiffness K_pas, Nm/deg.
     #[cfg_attr(feature = "openapi", schema(minimum = 0.0, maximum = 1000.0))]
-    #[arg(long)]
     pub kpas: Option<f64>,
     /// Passive damping B_pas, Nm s/deg.
     #[cfg_attr(feature = "openapi", schema(minimum = 0.0, maximum = 500.0))]
-    #[arg(long)]
     pub bpas: Option<f64>,
 }
 
