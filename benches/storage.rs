@@ -5,7 +5,7 @@
 //!
 //! `cargo bench --bench storage` runs the release binary; `SWAYFIT_BIN=PATH
 //! cargo bench --bench storage` measures another build (an earlier release,
-//! for the before/after table in the README).
+//! for the before/after table in docs/performance.md).
 
 use std::process::Stdio;
 use std::time::{Duration, Instant};

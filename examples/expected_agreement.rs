@@ -1,5 +1,5 @@
 //! Expected measures (spec §12) against the mean of long simulations, for
-//! three parameter sets and the three protocols: the README's agreement table.
+//! three parameter sets and the three protocols: the agreement table in docs/methods.md.
 //!
 //! `cargo run --release --example expected_agreement [-- SIMULATIONS]` (default 40 × 800 s)
 

@@ -117,7 +117,7 @@ fn main() {
                 let m = compute_measures(&t.cop_ap_mm, t.rate_hz, &protocol).expect("measures");
                 let target = Target::from_measures(protocol, &m.measures);
                 // Fixed parameters (K_I under whittle) at the truth. The measures
-                // method fits the 13 measures of the README's recovery table;
+                // method fits the 13 measures of the recovery table in docs/methods.md;
                 // measures that come out non-positive are left out.
                 let opts = fitter.options(FitOptions {
                     start: ControlParams {
@@ -191,7 +191,7 @@ fn main() {
     }
 }
 
-/// The target without DL and P50 (CV ≈ 0.2, README) and any non-positive measure.
+/// The target without DL and P50 (CV ≈ 0.2, docs/methods.md) and any non-positive measure.
 fn positive_only(mut t: Target) -> Target {
     use swayfit::measures::MeasureName;
     t.measures

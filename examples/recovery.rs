@@ -14,7 +14,7 @@ use swayfit::measures::MeasureName::{self, *};
 use swayfit::measures::{Protocol, compute_measures};
 use swayfit::model::{Body, ControlParams, ParamName, SimConfig, simulate};
 
-/// All but DL and full-record P50, whose seed-to-seed CV is ~0.2 (README's CV table).
+/// All but DL and full-record P50, whose seed-to-seed CV is ~0.2 (the CV table in docs/methods.md).
 const RELIABLE: [MeasureName; 13] = [
     MD, RMS, MAXD, MV, RMSV, MFREQ, POWER, P95, CFREQ, FREQD, DS, TC, XC,
 ];

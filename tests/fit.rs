@@ -98,7 +98,7 @@ fn other_seed_errors(engine: Engine) -> [f64; 4] {
     let mut err = [0.0; 4];
     for (i, f) in truths.iter().enumerate() {
         let truth = scaled(*f);
-        // Without DL and full-record P50, whose seed-to-seed CV is ~0.2 (README):
+        // Without DL and full-record P50, whose seed-to-seed CV is ~0.2 (docs/methods.md):
         // in a target that is itself one noisy draw they mostly add noise.
         use MeasureName::*;
         let target = target_of(&truth, 900 + i as u64, 800.0).restricted_to(&[

@@ -301,7 +301,7 @@ mod whittle {
         }
     }
 
-    /// Spec §11, §13 on a small Monte Carlo (README: `cargo test --release
+    /// Spec §11, §13 on a small Monte Carlo (docs/methods.md: `cargo test --release
     /// --test spectral -- --ignored`): 3 sets × 50 one-minute trials under
     /// each likelihood (debiased: K_I free too), SD of log estimates K_P ≤ 6 %,
     /// K_D ≤ 8 %, τ_d ≤ 9 %, K_N ≤ 5 %, |bias| ≤ 3 %, coverage of the 95 %

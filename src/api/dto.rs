@@ -329,7 +329,7 @@ pub struct ExpectedResponse {
     pub params: ControlParams,
     /// The expected measures of the linearised model (spec §12).
     pub measures: SwayMeasures,
-    /// Measures whose expectation is an approximation (README's agreement table).
+    /// Measures whose expectation is an approximation (the agreement table in docs/methods.md).
     pub approximate: Vec<MeasureName>,
 }
 

@@ -37,7 +37,7 @@ pub struct Problem {
     /// Seconds to wait before retrying (503).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub retry_after_s: Option<u64>,
-    /// The service limit the request broke (a field of the README's limits table).
+    /// The service limit the request broke (a field of the limits table in docs/service.md).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub limit: Option<String>,
 }

@@ -170,7 +170,7 @@ pub struct FitReport {
     #[serde(default)]
     pub lab_filter: Option<LabFilter>,
     /// Spectral: how much estimates of one person move between repeated
-    /// trials (the README's repeat study on the public database), to read
+    /// trials (the repeat study on the public database, docs/methods.md), to read
     /// beside `confidence`, whose intervals are within-trial.
     #[serde(default)]
     pub repeat_spread: Option<RepeatSpread>,
@@ -212,7 +212,7 @@ pub struct KiComparison {
 /// Between-trial spread of the estimates of one person in one condition.
 #[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
-#[cfg_attr(feature = "openapi", schema(example = json!({"sd_log": {"kp": 0.066, "kd": 0.076}, "source": "README, repeat study"})))]
+#[cfg_attr(feature = "openapi", schema(example = json!({"sd_log": {"kp": 0.066, "kd": 0.076}, "source": "docs/methods.md, repeat study"})))]
 pub struct RepeatSpread {
     /// Within-subject SD of the log estimates over repeats.
     #[cfg_attr(feature = "openapi", schema(value_type = BTreeMap<String, f64>))]

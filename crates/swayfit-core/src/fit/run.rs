@@ -635,7 +635,7 @@ fn engine_notes(engine: Engine, target: &Target) -> Vec<String> {
             ];
             if !approximate.is_empty() {
                 notes.push(format!(
-                    "{} have approximate expectations (within 10 % of the mean of long simulations): see the README's agreement table",
+                    "{} have approximate expectations (within 10 % of the mean of long simulations): see the agreement table in docs/methods.md",
                     approximate.join(", ")
                 ));
             }

@@ -252,7 +252,7 @@ fn trial_fit(
 }
 
 /// The within-subject SD of log estimates over repeats of one person in one
-/// condition, debiased fit (README, "Repeatability on real trials":
+/// condition, debiased fit (docs/methods.md, "Repeatability on real recordings":
 /// `cargo run --release --example real_repeatability`).
 pub const REPEAT_SD_LOG: [(ParamName, f64); 5] = [
     (ParamName::Kp, 0.067),
@@ -269,7 +269,7 @@ fn repeat_spread(free: &[ParamName]) -> RepeatSpread {
             .filter(|(p, _)| free.contains(p))
             .copied()
             .collect(),
-        source: "within-subject SD of repeated trials (14 young adults × 4 conditions × 3 repeats of the public BDS database; README, repeat study)".into(),
+        source: "within-subject SD of repeated trials (14 young adults × 4 conditions × 3 repeats of the public BDS database; docs/methods.md, repeat study)".into(),
     }
 }
 

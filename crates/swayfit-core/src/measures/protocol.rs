@@ -1,7 +1,7 @@
 //! The measurement pipelines of spec §7: which segments, which filter, which
 //! band, and how segments are combined.
 //!
-//! Short-record rules (documented in the README):
+//! Short-record rules (documented in docs/recordings.md):
 //! - a segment shorter than [`MIN_SEGMENT_S`] (10 s) is rejected;
 //! - the SDF runs to min(long-region end, half the segment): with a segment
 //!   under 20 s the long region [2, 10] s ends at half the segment;

@@ -1,7 +1,7 @@
 //! Reading a recording: the stages in order (layout → columns → rows →
 //! source rate → units and plausibility → analysis rate).
 //!
-//! Auto-detection, in order (documented in the README):
+//! Auto-detection, in order (documented in docs/recordings.md):
 //! - delimiter: from the first data-bearing line — tab, else `;`, else `,`,
 //!   else runs of white space; lines starting with `#` are comments;
 //! - header: the first line is a header when any of its cells is not a number;

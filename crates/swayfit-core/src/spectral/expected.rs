@@ -27,7 +27,7 @@
 //! P50, P95 (the mean line where noisy cumulative power crosses its share,
 //! with Gaussian sums of exponential lines), TC, XC (the intersection
 //! of the expected lines) and MAXD (Rice's formula for the extreme of a
-//! Gaussian process) are approximations. The README's agreement table says
+//! Gaussian process) are approximations. The agreement table in docs/methods.md says
 //! how close each is to the mean of long simulations.
 
 use super::spectrum::{SampledSpectrum, SpectrumError};
@@ -56,7 +56,7 @@ const FINE_MARGIN: usize = 10;
 /// counts, Hz. Above it the COP holds the torque noise's direct, nearly white
 /// part (spec §10), whose many small crossings cluster around the body's slow
 /// ones and do not raise the maximum; calibrated against simulations (see the
-/// README's agreement table).
+/// the agreement table in docs/methods.md).
 pub const MAXD_CROSSING_BAND_HZ: f64 = 1.0;
 
 /// Why expected measures cannot be computed.
