@@ -3,39 +3,11 @@
 use crate::fit::{Engine, FitReport, Method, Objective, SpectralLikelihood, Target};
 use crate::measures::{MeasureName, Protocol, ProtocolKind, SwayMeasures};
 use crate::model::{Body, ControlParams, ParamName};
-use crate::recording::{TimeUnits, Units, UnitsSource};
+use crate::recording::{TimeUnits, Units};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
 use super::problem::Problem;
-
-/// How to read an uploaded recording (query parameters of a `text/csv`
-/// upload, or the `options` part of a multipart upload).
-#[derive(
-    Debug, Clone, Default, PartialEq, Serialize, Deserialize, utoipa::ToSchema, utoipa::IntoParams,
-)]
-#[serde(deny_unknown_fields)]
-#[schema(example = json!({"column": "COPx[cm]", "protocol": "full-record"}))]
-#[into_params(parameter_in = Query)]
-pub struct RecordingOptions {
-    /// AP column: header name or number from 1 (default: auto-detected).
-    pub column: Option<String>,
-    /// Units of the AP column when the header does not say.
-    pub units: Option<Units>,
-    /// Units of the time column when its name does not say (`s`, `ms`, `us`).
-    pub time_units: Option<TimeUnits>,
-    /// Sampling rate, Hz, when there is no time column.
-    pub rate: Option<f64>,
-    /// Interpolate gaps of up to 0.1 s (skipped samples, blank or NaN
-    /// cells), said in the warnings; without it a gap is refused with where it is.
-    pub fill_gaps: Option<bool>,
-    /// Measurement protocol (default `full-record` for measures, `matched` for fits).
-    pub protocol: Option<ProtocolKind>,
-    /// `matched` segment length, s (default the recording's length).
-    pub segment_s: Option<f64>,
-    /// `matched` first-order low-pass, Hz.
-    pub lowpass_hz: Option<f64>,
-}
 
 /// A multipart upload of recordings (for the OpenAPI document; the handler reads the parts).
 #[derive(Debug, Clone, utoipa::ToSchema)]
@@ -47,31 +19,6 @@ pub struct RecordingUpload {
     /// JSON options: for measures a RecordingOptions object; for fits the fit
     /// options plus a `recording` object of reading options.
     pub options: Option<String>,
-}
-
-/// What was read from the uploaded recording(s).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
-#[schema(example = json!({"trials": 1, "samples": 6000, "source_rate_hz": 100.0, "rate_hz": 100.0,
-    "duration_s": 60.0, "column": "COPx[cm]", "units": "cm", "units_source": "header",
-    "time_column": "Time[s]", "warnings": []}))]
-pub struct RecordingSummary {
-    /// Number of recordings (trials of one condition).
-    pub trials: usize,
-    /// Data rows read, all trials.
-    pub samples: usize,
-    /// Rate of the file(s), Hz.
-    pub source_rate_hz: f64,
-    /// Analysis rate, Hz.
-    pub rate_hz: f64,
-    /// Duration of all trials, s.
-    pub duration_s: f64,
-    /// AP column used.
-    pub column: String,
-    pub units: Units,
-    pub units_source: UnitsSource,
-    pub time_column: Option<String>,
-    /// Things to know (assumed units, resampling…), prefixed by the trial when several.
-    pub warnings: Vec<String>,
 }
 
 /// Response of `POST /v1/measures`.
@@ -108,83 +55,9 @@ pub struct TrialMeasures {
 /// Start point or simulated parameters: a preset, then any parameters given here.
 pub use crate::model::ParamOverrides as ParamsInput;
 
-/// A subject's height and mass.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
-#[serde(deny_unknown_fields)]
-#[schema(example = json!({"height_m": 1.575, "mass_kg": 54.2}))]
-pub struct Subject {
-    /// Height, m (1.0–2.5).
-    #[schema(minimum = 1.0, maximum = 2.5)]
-    pub height_m: f64,
-    /// Mass, kg (20–250).
-    #[schema(minimum = 20.0, maximum = 250.0)]
-    pub mass_kg: f64,
-}
-
-/// Fit options, mirroring `swayfit fit`'s flags.
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
-#[serde(deny_unknown_fields)]
-#[schema(example = json!({"free": ["kp", "kd", "delay", "kn"], "fixed": {"ki": 0.6}, "seed": 1,
-    "duration_s": 800.0, "replicates": 1, "objective": "logratio"}))]
-pub struct FitOptionsInput {
-    /// Parameters to estimate (default kp, kd, delay, kn; and ki for a
-    /// recording fitted by the debiased spectral likelihood).
-    pub free: Option<Vec<ParamName>>,
-    /// Values of fixed parameters (overrides `start`; must not be free).
-    pub fixed: Option<BTreeMap<ParamName, f64>>,
-    /// Start point (default center-normal).
-    pub start: Option<ParamsInput>,
-    /// Noise seed shared by every evaluation (default 1).
-    pub seed: Option<u64>,
-    /// Simulated duration per evaluation, s (default 800, at most 3600).
-    #[schema(minimum = 1.0, maximum = 3600.0)]
-    pub duration_s: Option<f64>,
-    /// Refits with independent seeds for uncertainty (default 1, at most 64).
-    #[schema(minimum = 1, maximum = 64)]
-    pub replicates: Option<usize>,
-    /// logratio (default), relative or zscore.
-    pub objective: Option<Objective>,
-    /// Body parameters (default the paper's adult male); or give `subject`.
-    pub body: Option<Body>,
-    /// The subject's height and mass: the body is derived from anthropometric
-    /// tables (Winter 2009). Not together with `body`.
-    pub subject: Option<Subject>,
-    /// Free text kept with the fit and shown in lists (at most 200 characters).
-    pub label: Option<String>,
-    /// Solve K_N in closed form (default true; logratio only).
-    pub profile_kn: Option<bool>,
-    /// Recording uploads: which measures to fit (default all 15).
-    pub measures: Option<Vec<MeasureName>>,
-    /// Evaluation budget (default 200 × free parameters, at most 20000).
-    #[schema(minimum = 1, maximum = 20000)]
-    pub max_evaluations: Option<usize>,
-    /// `spectral` (default for recordings: Whittle fit of the periodogram,
-    /// Fisher 95 % intervals) or `measures` (match the 15 measures with
-    /// simulations; the only method for reported measures).
-    pub method: Option<Method>,
-    /// Measures method: `analytic` (expected measures from the spectrum: no
-    /// seed, deterministic, milliseconds; the default unless replicates > 1)
-    /// or `simulation` (one simulation per evaluation with `seed`).
-    pub engine: Option<Engine>,
-    /// Spectral method: `debiased` (default: the exact expected periodogram
-    /// on every line from 1/T, ki estimated) or `whittle` (S(f) on
-    /// 0.05–5 Hz, ki held).
-    pub likelihood: Option<SpectralLikelihood>,
-    /// Band of the spectral fit, Hz, `[low, high]` (default [0, 5]: every
-    /// line from 1/T for `debiased`; [0.05, 5] for `whittle`).
-    pub band_hz: Option<[f64; 2]>,
-    /// The low-pass the lab's software ran over the recording, Hz (the
-    /// model's measures pass through it too; detected when not given).
-    #[schema(minimum = 0.0, maximum = 10000.0)]
-    pub lab_lowpass_hz: Option<f64>,
-    /// Butterworth order of `lab_lowpass_hz` (default 4; twice it for a
-    /// forward–backward filter).
-    #[schema(minimum = 1, maximum = 8)]
-    pub lab_lowpass_order: Option<u32>,
-    /// Let the spectral fit free kpas or bpas (and ki with `whittle`),
-    /// which spontaneous sway does not determine (default false: refused with 422).
-    pub allow_unidentifiable: Option<bool>,
-}
+/// Reading options, what was read, the subject and the fit options: the
+/// core's request types (`FitOverrides` is the `FitOptionsInput` schema).
+pub use crate::fit::{FitOverrides, RecordingOptions, RecordingSummary, Subject};
 
 /// Query parameters of a `text/csv` fit upload: how to read it and the fit options.
 #[derive(Debug, Clone, Default, PartialEq, Deserialize, utoipa::IntoParams)]
@@ -353,7 +226,7 @@ pub struct FitRequest {
     #[schema(value_type = TargetInput)]
     pub target: Target,
     #[serde(default)]
-    pub options: FitOptionsInput,
+    pub options: FitOverrides,
 }
 
 /// Progress of a running fit.
@@ -407,7 +280,6 @@ pub struct ListQuery {
     #[param(value_type = Option<FitStatus>)]
     pub status: Option<String>,
     /// Fits per page, 1–100 (default 20).
-    #[param(minimum = 1, maximum = 100)]
     pub page_size: Option<i64>,
     /// `next_page_token` of the previous page.
     pub page_token: Option<String>,

@@ -58,13 +58,13 @@ fn point(
     limits: &Limits,
 ) -> Result<Point, Problem> {
     let duration_s = duration_s.unwrap_or(PAPER_DURATION_S);
-    if !(duration_s.is_finite() && duration_s > 0.0 && duration_s <= limits.max_duration_s) {
+    if !(duration_s.is_finite() && duration_s > 0.0 && duration_s <= limits.fit.max_duration_s) {
         return Err(Problem::unprocessable(
             "invalid-parameters",
             "Invalid record length",
             format!(
                 "duration_s {duration_s} s must be positive and at most {} s",
-                limits.max_duration_s
+                limits.fit.max_duration_s
             ),
         )
         .with_field("duration_s"));

@@ -6,6 +6,7 @@ use super::input::ProblemQuery;
 use super::problem::Problem;
 use super::submission::{FitSubmission, IdempotencyKey};
 use super::{AppState, blocking};
+use crate::fit::FitSummary;
 use crate::jobs::{
     DeleteOutcome, FitRecord, FitStatus, InsertOutcome, NewFit, QueueBounds, QueueScope,
 };
@@ -90,7 +91,8 @@ pub async fn create_fit(
         id: uuid::Uuid::new_v4().to_string(),
         lab: caller.owner(),
         spec: serde_json::to_string(&acc.spec).map_err(|e| Problem::internal(e.to_string()))?,
-        summary: acc.summary,
+        summary: serde_json::to_value(&acc.summary)
+            .map_err(|e| Problem::internal(e.to_string()))?,
         idempotency_key: key,
         request_hash: acc.fingerprint,
     };
@@ -309,28 +311,20 @@ fn results_table(rows: &[FitRecord]) -> Result<String, Problem> {
     let parsed: Vec<Parsed> = rows
         .iter()
         .map(|r| {
-            let names: Vec<&str> = r
-                .summary
-                .get("trials")
-                .and_then(|t| t.as_array())
-                .map(|t| t.iter().filter_map(|n| n.as_str()).collect())
-                .unwrap_or_default();
-            let recording = r.summary.get("recording");
-            let per_trial = |key: &str| recording.and_then(|rec| rec.get(key)?.as_f64());
-            let trials = per_trial("trials").filter(|n| *n >= 1.0);
+            let summary = FitSummary::from_stored(&r.summary);
+            let trial = summary
+                .recording
+                .as_ref()
+                .filter(|rec| rec.trials >= 1)
+                .map(|rec| (rec.duration_s / rec.trials as f64, rec.rate_hz));
             Parsed {
-                file: if names.is_empty() {
+                file: if summary.trials.is_empty() {
                     r.id.clone()
                 } else {
-                    names.join(" + ")
+                    summary.trials.join(" + ")
                 },
-                label: r
-                    .summary
-                    .get("label")
-                    .and_then(|l| l.as_str())
-                    .map(String::from),
-                trial: trials
-                    .and_then(|n| Some((per_trial("duration_s")? / n, per_trial("rate_hz")?))),
+                label: summary.label,
+                trial,
                 report: r
                     .result
                     .clone()
@@ -551,6 +545,7 @@ pub async fn fit_report(
         .await
         .map_err(|e| state.storage_failed(e))?
         .ok_or_else(|| Problem::not_found("fit", &id))?;
+    let summary = FitSummary::from_stored(&rec.summary);
     let html = blocking(move || {
         let report: crate::fit::FitReport = serde_json::from_value(result)
             .map_err(|e| Problem::internal(format!("stored result unreadable: {e}")))?;
@@ -559,12 +554,9 @@ pub async fn fit_report(
         crate::report::render(crate::report::ReportInput {
             report: &report,
             trials: &spec.trials,
-            label: rec.summary.get("label").and_then(|l| l.as_str()),
+            label: summary.label.as_deref(),
             created_at: Some(&rec.created_at),
-            subject: rec
-                .summary
-                .get("subject")
-                .and_then(|s| Some((s.get("height_m")?.as_f64()?, s.get("mass_kg")?.as_f64()?))),
+            subject: summary.subject.map(|s| (s.height_m, s.mass_kg)),
         })
         .map_err(|e| Problem::internal(e.to_string()))
     })

@@ -4,6 +4,7 @@ use super::dto::{MeasuresResponse, RecordingOptions, RecordingUpload, TrialMeasu
 use super::input::{self, BodyKind};
 use super::problem::Problem;
 use super::{AppState, blocking};
+use crate::fit::{TrialUpload, read_trials};
 use crate::measures::{ProtocolKind, compute_measures_trials};
 use axum::Json;
 use axum::extract::{Request, State};
@@ -31,7 +32,13 @@ pub async fn post_measures(
         BodyKind::Csv => {
             let opts: RecordingOptions = input::query(req.uri().query())?;
             let body = input::bytes(req, &state).await?;
-            (vec![("recording".to_string(), body.to_vec())], opts)
+            (
+                vec![TrialUpload {
+                    name: "recording".to_string(),
+                    bytes: body.to_vec(),
+                }],
+                opts,
+            )
         }
         BodyKind::Multipart => {
             input::no_query_with(
@@ -57,16 +64,16 @@ pub async fn post_measures(
     };
     let limits = state.limits;
     let out = blocking(move || -> Result<MeasuresResponse, Problem> {
-        let (recs, summary) = input::read_trials(&trials, &opts, &limits)?;
-        let protocol = input::recording_protocol(&opts, ProtocolKind::FullRecord, &recs);
+        let (recs, summary) = read_trials(&trials, &opts, &limits.fit)?;
+        let protocol = opts.protocol(ProtocolKind::FullRecord, &recs);
         let slices: Vec<&[f64]> = recs.iter().map(|r| r.cop_ap_mm.as_slice()).collect();
         let m = compute_measures_trials(&slices, recs[0].rate_hz, &protocol)?;
         let per_trial = trials
             .iter()
             .zip(&slices)
-            .map(|((name, _), x)| {
+            .map(|(upload, x)| {
                 compute_measures_trials(&[x], recs[0].rate_hz, &protocol).map(|t| TrialMeasures {
-                    trial: name.clone(),
+                    trial: upload.name.clone(),
                     measures: t.measures,
                 })
             })

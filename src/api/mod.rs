@@ -48,23 +48,14 @@ pub struct Limits {
     pub max_json_body_bytes: usize,
     /// Largest `options` part of a multipart upload, bytes.
     pub max_options_part_bytes: usize,
-    /// Each recording's budget: lines, source rate, duration (checked
-    /// before rows are split or the record is resampled).
-    pub recording: crate::recording::RecordingLimits,
-    /// Most recordings (trials) in one request.
-    pub max_trials: usize,
-    /// Longest sum of the trials' durations in one request, s.
-    pub max_total_duration_s: f64,
+    /// A fit request's budget (the core's): each recording's lines, rate
+    /// and duration, trials per request and their total duration, the
+    /// simulated duration, replicates and evaluations a fit may ask for.
+    pub fit: crate::fit::FitLimits,
     /// Most uploads (CSV or multipart bodies) read and parsed at once; the
     /// others wait their turn before a byte of their body is read, so the
     /// memory uploads take is bounded by this many times one upload's.
     pub max_concurrent_uploads: usize,
-    /// Longest simulated duration a request may ask for, s.
-    pub max_duration_s: f64,
-    /// Most replicates per fit.
-    pub max_replicates: usize,
-    /// Largest evaluation budget per fit.
-    pub max_evaluations: usize,
     /// `GET /v1/fits` page size when none is asked for, and the largest.
     pub default_page_size: i64,
     pub max_page_size: i64,
@@ -93,13 +84,8 @@ impl Default for Limits {
             max_body_bytes: 50_000_000,
             max_json_body_bytes: 1_000_000,
             max_options_part_bytes: 64_000,
-            recording: crate::recording::RecordingLimits::default(),
-            max_trials: 32,
-            max_total_duration_s: 7200.0,
+            fit: crate::fit::FitLimits::default(),
             max_concurrent_uploads: 4,
-            max_duration_s: 3600.0,
-            max_replicates: 64,
-            max_evaluations: 20_000,
             default_page_size: 20,
             max_page_size: 100,
             max_queue: 1000,

@@ -20,7 +20,133 @@ pub struct ApiDoc;
 /// The whole document: the info and tags above, and the paths of the routes
 /// as [`super::routes`] registers them.
 pub fn openapi() -> utoipa::openapi::OpenApi {
-    with_api_keys(super::routes().split_for_parts().1)
+    with_code_bounds(with_api_keys(super::routes().split_for_parts().1))
+}
+
+/// A bound of the document: a schema's property (or an operation's query
+/// parameter), its inclusive range and whether it is an integer.
+pub(crate) struct Bound {
+    pub schema: &'static str,
+    pub property: String,
+    pub range: [f64; 2],
+    pub integer: bool,
+}
+
+/// Every bound the document states, from the code that enforces it: the
+/// parameters' ranges, the body's, the subject's, the lab filter's and the
+/// service's limits. Nothing in the schema derives states a bound of its own.
+pub(crate) fn code_bounds() -> Vec<Bound> {
+    use crate::measures::{MAX_LAB_FILTER_ORDER, MAX_LAB_LOWPASS_HZ};
+    use crate::model::{
+        Body, MIN_DURATION_S, ParamName, SUBJECT_HEIGHT_RANGE_M, SUBJECT_MASS_RANGE_KG,
+    };
+    let bound = |schema, property: &str, range: [f64; 2], integer| Bound {
+        schema,
+        property: property.to_string(),
+        range,
+        integer,
+    };
+    let mut out = Vec::new();
+    for schema in ["ParamsInput", "ControlParams"] {
+        for p in ParamName::ALL {
+            out.push(bound(schema, p.as_str(), p.range(), false));
+        }
+    }
+    for (field, lo, hi) in Body::RANGES {
+        let property = field.trim_start_matches("body.");
+        out.push(bound("Body", property, [lo, hi], false));
+    }
+    out.push(bound("Subject", "height_m", SUBJECT_HEIGHT_RANGE_M, false));
+    out.push(bound("Subject", "mass_kg", SUBJECT_MASS_RANGE_KG, false));
+    let fit = super::Limits::default().fit;
+    let options = "FitOptionsInput";
+    out.push(bound(
+        options,
+        "duration_s",
+        [MIN_DURATION_S, fit.max_duration_s],
+        false,
+    ));
+    out.push(bound(
+        options,
+        "replicates",
+        [1.0, fit.max_replicates as f64],
+        true,
+    ));
+    out.push(bound(
+        options,
+        "max_evaluations",
+        [1.0, fit.max_evaluations as f64],
+        true,
+    ));
+    out.push(bound(
+        options,
+        "lab_lowpass_hz",
+        [0.0, MAX_LAB_LOWPASS_HZ],
+        false,
+    ));
+    out.push(bound(
+        options,
+        "lab_lowpass_order",
+        [1.0, f64::from(MAX_LAB_FILTER_ORDER)],
+        true,
+    ));
+    let limits = super::Limits::default();
+    out.push(bound(
+        "GET /v1/fits",
+        "page_size",
+        [1.0, limits.max_page_size as f64],
+        true,
+    ));
+    out
+}
+
+/// The document with [`code_bounds`] set on its schemas and parameters.
+fn with_code_bounds(mut doc: utoipa::openapi::OpenApi) -> utoipa::openapi::OpenApi {
+    use utoipa::Number;
+    use utoipa::openapi::{RefOr, Schema};
+    let number = |v: f64, integer: bool| {
+        if integer {
+            Number::UInt(v as usize)
+        } else {
+            Number::Float(v)
+        }
+    };
+    let set = |schema: &mut RefOr<Schema>, b: &Bound| {
+        if let RefOr::T(Schema::Object(o)) = schema {
+            o.minimum = Some(number(b.range[0], b.integer));
+            o.maximum = Some(number(b.range[1], b.integer));
+        }
+    };
+    let bounds = code_bounds();
+    if let Some(components) = doc.components.as_mut() {
+        for b in &bounds {
+            if let Some(RefOr::T(Schema::Object(o))) = components.schemas.get_mut(b.schema)
+                && let Some(property) = o.properties.get_mut(&b.property)
+            {
+                set(property, b);
+            }
+        }
+    }
+    for b in &bounds {
+        let Some(path) = b.schema.strip_prefix("GET ") else {
+            continue;
+        };
+        let parameters = doc
+            .paths
+            .paths
+            .get_mut(path)
+            .and_then(|item| item.get.as_mut())
+            .and_then(|op| op.parameters.as_mut());
+        for p in parameters.into_iter().flatten() {
+            let RefOr::T(p) = p else { continue };
+            if p.name == b.property
+                && let Some(schema) = p.schema.as_mut()
+            {
+                set(schema, b);
+            }
+        }
+    }
+    doc
 }
 
 /// Name of the bearer scheme in the document.
@@ -83,4 +209,59 @@ pub(crate) fn with_api_keys(mut doc: utoipa::openapi::OpenApi) -> utoipa::openap
 /// The document as pretty JSON (what `swayfit openapi` prints).
 pub fn openapi_json() -> String {
     openapi().to_pretty_json().unwrap_or_default()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Each bound the document states is the code's, and the code's are all
+    /// there: a range changed in the code changes the document.
+    #[test]
+    fn the_documents_bounds_are_the_codes() {
+        let doc: serde_json::Value = serde_json::from_str(&openapi_json()).unwrap();
+        let mut stated = Vec::new();
+        collect_bounds(&doc, "", &mut stated);
+        let expected: Vec<(String, f64, f64)> = code_bounds()
+            .into_iter()
+            .map(|b| (b.property, b.range[0], b.range[1]))
+            .collect();
+        for e in &expected {
+            assert!(stated.contains(e), "{e:?} is not in the document");
+        }
+        for s in &stated {
+            assert!(
+                expected.contains(s),
+                "{s:?} in the document has no home in the code"
+            );
+        }
+        assert_eq!(stated.len(), expected.len(), "{stated:?}");
+    }
+
+    /// (property or parameter name, minimum, maximum) of every bounded
+    /// schema under `v`, which sits under the name `key`.
+    fn collect_bounds(v: &serde_json::Value, key: &str, out: &mut Vec<(String, f64, f64)>) {
+        match v {
+            serde_json::Value::Object(m) => {
+                if let (Some(lo), Some(hi)) = (m.get("minimum"), m.get("maximum")) {
+                    out.push((key.to_string(), lo.as_f64().unwrap(), hi.as_f64().unwrap()));
+                }
+                // A parameter: its schema is bounded under its name.
+                let parameter = m.get("name").and_then(|n| n.as_str());
+                for (k, child) in m {
+                    let under = match (parameter, k.as_str()) {
+                        (Some(name), "schema") => name,
+                        _ => k.as_str(),
+                    };
+                    collect_bounds(child, under, out);
+                }
+            }
+            serde_json::Value::Array(a) => {
+                for child in a {
+                    collect_bounds(child, key, out);
+                }
+            }
+            _ => {}
+        }
+    }
 }

@@ -2,7 +2,7 @@
 //! `type`, a `detail` that says what was wrong and what to do, and the
 //! location (line, column, field) where there is one.
 
-use crate::fit::{FitError, TargetError};
+use crate::fit::{FitError, PlanError, TargetError};
 use crate::measures::MeasureError;
 use crate::model::ModelError;
 use crate::recording::RecordingError;
@@ -230,6 +230,50 @@ impl From<ModelError> for Problem {
                 "Invalid model parameters",
                 e.to_string(),
             )
+        }
+    }
+}
+
+impl From<PlanError> for Problem {
+    fn from(e: PlanError) -> Self {
+        let limit = e.limit();
+        let p = match e {
+            PlanError::Reading { trial, error } => {
+                let mut p = Problem::from(error);
+                if let Some(t) = trial {
+                    p.detail = format!("{t}: {}", p.detail);
+                }
+                return p;
+            }
+            PlanError::NoTrials => Problem::bad_request(
+                "missing-recording",
+                "No recording",
+                "the request has no recording; add one per trial",
+            ),
+            PlanError::TooManyTrials { .. } => Problem::new(
+                StatusCode::PAYLOAD_TOO_LARGE,
+                "too-many-trials",
+                "Too large",
+                e.to_string(),
+            ),
+            PlanError::DuplicateTrials { .. } => Problem::unprocessable(
+                "duplicate-trials",
+                "The same recording twice",
+                e.to_string(),
+            ),
+            PlanError::TooLong { .. } => {
+                Problem::unprocessable("recordings-too-long", "Recordings too long", e.to_string())
+            }
+            PlanError::Option { field, detail } => {
+                Problem::unprocessable("invalid-options", "Invalid fit options", detail)
+                    .with_field(format!("options.{field}"))
+            }
+            PlanError::Measures(m) => Problem::from(m),
+            PlanError::Fit(f) => Problem::from(f),
+        };
+        match limit {
+            Some(l) => p.with_limit(l),
+            None => p,
         }
     }
 }

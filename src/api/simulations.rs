@@ -1,10 +1,10 @@
 //! `POST /v1/simulations`: simulate given parameters.
 
+use super::AppState;
 use super::blocking;
 use super::dto::{SimulationRequest, SimulationResponse};
 use super::input;
 use super::problem::Problem;
-use super::{AppState, Limits};
 use crate::measures::{MIN_SEGMENT_S, Protocol, compute_measures};
 use crate::model::{SimConfig, simulate};
 use axum::Json;
@@ -31,7 +31,7 @@ pub async fn post_simulation(
     headers: HeaderMap,
     body: Bytes,
 ) -> Result<Response, Problem> {
-    let Limits { max_duration_s, .. } = state.limits;
+    let max_duration_s = state.limits.fit.max_duration_s;
     match input::body_kind(&headers, "application/json")? {
         input::BodyKind::Json => {}
         _ => {

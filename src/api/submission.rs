@@ -1,15 +1,15 @@
 //! Extractors of `POST /v1/fits`: the fit request in any accepted body
 //! (JSON measures, a CSV recording with options in the query, or multipart
-//! trials with an options part), validated into a job, and the
-//! `Idempotency-Key` header. Their rejections are problems.
+//! trials with an options part) as the core's `FitRequest`, checked by the
+//! core's front door into a plan, and the `Idempotency-Key` header. Their
+//! rejections are problems.
 
-use super::dto::{FitOptionsInput, FitQuery, FitRequest, RecordingOptions};
+use super::dto::{FitOverrides, FitQuery, FitRequest, RecordingOptions};
 use super::input::{self, BodyKind};
 use super::problem::Problem;
-use super::{AppState, Limits, blocking};
-use crate::fit::{Method, Target, Trial, parse_band_hz};
+use super::{AppState, blocking};
+use crate::fit::{FitSource, FitSummary, PlannedFit, TrialUpload, parse_band_hz};
 use crate::jobs::JobSpec;
-use crate::measures::{ProtocolKind, compute_measures_trials};
 use axum::extract::{FromRequest, FromRequestParts, Request};
 use axum::http::request::Parts;
 
@@ -17,8 +17,27 @@ use axum::http::request::Parts;
 /// fingerprint that Idempotency-Key compares.
 pub struct FitSubmission {
     pub spec: JobSpec,
-    pub summary: serde_json::Value,
+    pub summary: FitSummary,
     pub fingerprint: String,
+}
+
+impl FitSubmission {
+    /// Checks `request` on the blocking pool (validation simulates the start
+    /// point) against the service's limits.
+    async fn planned(
+        request: crate::fit::FitRequest,
+        state: &AppState,
+        fingerprint: String,
+    ) -> Result<FitSubmission, Problem> {
+        let limits = state.limits.fit;
+        let PlannedFit { plan, summary } =
+            blocking(move || request.plan(&limits).map_err(Problem::from)).await?;
+        Ok(FitSubmission {
+            spec: plan,
+            summary,
+            fingerprint,
+        })
+    }
 }
 
 impl FromRequest<AppState> for FitSubmission {
@@ -71,38 +90,17 @@ async fn measures_submission(
     let body = input::bytes(req, state).await?;
     let fingerprint = input::fingerprint("json", raw_query, &body);
     let r: FitRequest = input::json(&body, "the request body")?;
-    let target = r.target;
-    target
-        .validate()
-        .map_err(|e| Problem::from(crate::fit::FitError::Target(e)))?;
-    if r.options.measures.is_some() {
-        return Err(Problem::unprocessable(
-            "invalid-options",
-            "Invalid fit options",
-            "options.measures selects measures of an uploaded recording; with reported measures, list them in target.measures",
-        )
-        .with_field("options.measures"));
-    }
-    // Validation simulates the start point: off the async threads.
-    let options = r.options;
-    let options_label = options.label.clone();
-    let subject = options.subject;
-    let limits = state.limits;
-    let spec = blocking(move || input::job_spec(target, Vec::new(), &options, &limits)).await?;
-    let mut summary = summary(&spec, "measures", options_label.as_deref(), None);
-    if let Some(obj) = summary.as_object_mut() {
-        obj.insert("subject".into(), serde_json::json!(subject));
-    }
-    Ok(FitSubmission {
-        spec,
-        summary,
-        fingerprint,
-    })
+    let request = crate::fit::FitRequest {
+        source: FitSource::Measures(r.target),
+        reading: RecordingOptions::default(),
+        overrides: r.options,
+    };
+    FitSubmission::planned(request, state, fingerprint).await
 }
 
 impl FitQuery {
     /// The reading options and the fit options a CSV upload's query carries.
-    fn split(self) -> Result<(RecordingOptions, FitOptionsInput), Problem> {
+    fn split(self) -> Result<(RecordingOptions, FitOverrides), Problem> {
         let band_hz = self
             .band_hz
             .as_deref()
@@ -113,7 +111,7 @@ impl FitQuery {
                 })
             })
             .transpose()?;
-        let fit = FitOptionsInput {
+        let fit = FitOverrides {
             free: self
                 .free
                 .as_deref()
@@ -139,7 +137,7 @@ impl FitQuery {
             allow_unidentifiable: self.allow_unidentifiable,
             label: self.label,
             subject: match (self.height_m, self.mass_kg) {
-                (Some(height_m), Some(mass_kg)) => Some(super::dto::Subject { height_m, mass_kg }),
+                (Some(height_m), Some(mass_kg)) => Some(crate::fit::Subject { height_m, mass_kg }),
                 (None, None) => None,
                 _ => {
                     return Err(Problem::bad_request(
@@ -150,7 +148,7 @@ impl FitQuery {
                     .with_field("height_m"));
                 }
             },
-            ..FitOptionsInput::default()
+            ..FitOverrides::default()
         };
         let reading = RecordingOptions {
             column: self.column,
@@ -175,15 +173,16 @@ async fn csv_submission(
     let q: FitQuery = input::query(Some(raw_query))?;
     let body = input::bytes(req, state).await?;
     let fingerprint = input::fingerprint("csv", raw_query, &body);
-    let (reading, fit) = q.split()?;
-    let limits = state.limits;
-    let uploads = vec![("recording".to_string(), body.to_vec())];
-    let (spec, summary) = blocking(move || recording_job(uploads, reading, fit, limits)).await?;
-    Ok(FitSubmission {
-        spec,
-        summary,
-        fingerprint,
-    })
+    let (reading, overrides) = q.split()?;
+    let request = crate::fit::FitRequest {
+        source: FitSource::Recordings(vec![TrialUpload {
+            name: "recording".to_string(),
+            bytes: body.to_vec(),
+        }]),
+        reading,
+        overrides,
+    };
+    FitSubmission::planned(request, state, fingerprint).await
 }
 
 /// Options of a multipart upload: the fit options with a `recording` object.
@@ -193,7 +192,7 @@ struct MultipartOptions {
     #[serde(default)]
     recording: RecordingOptions,
     #[serde(flatten)]
-    fit: FitOptionsInput,
+    fit: FitOverrides,
 }
 
 /// A problem with the options part that came from putting reading options
@@ -230,8 +229,8 @@ async fn multipart_submission(
     input::no_query_with(raw_query, "a multipart body", "its part 'options'")?;
     let up = input::multipart(req, state).await?;
     let mut canonical: Vec<u8> = Vec::new();
-    for (_, t) in &up.recordings {
-        canonical.extend_from_slice(t);
+    for t in &up.recordings {
+        canonical.extend_from_slice(&t.bytes);
         canonical.push(0);
     }
     if let Some(o) = &up.options {
@@ -242,87 +241,79 @@ async fn multipart_submission(
         Some(b) => input::json(b, "part 'options'").map_err(|p| reading_options_hint(p, b))?,
         None => MultipartOptions::default(),
     };
-    let limits = state.limits;
-    let (spec, summary) =
-        blocking(move || recording_job(up.recordings, o.recording, o.fit, limits)).await?;
-    Ok(FitSubmission {
-        spec,
-        summary,
-        fingerprint,
-    })
+    let request = crate::fit::FitRequest {
+        source: FitSource::Recordings(up.recordings),
+        reading: o.recording,
+        overrides: o.fit,
+    };
+    FitSubmission::planned(request, state, fingerprint).await
 }
 
-/// Reads the trials, takes their measures under the protocol (the measures
-/// method's target and the spectral report's comparison) and builds the job.
-fn recording_job(
-    uploads: Vec<(String, Vec<u8>)>,
-    ro: RecordingOptions,
-    opts: FitOptionsInput,
-    limits: Limits,
-) -> Result<(JobSpec, serde_json::Value), Problem> {
-    let (recs, rsum) = input::read_trials(&uploads, &ro, &limits)?;
-    let protocol = input::recording_protocol(&ro, ProtocolKind::Matched, &recs);
-    let slices: Vec<&[f64]> = recs.iter().map(|r| r.cop_ap_mm.as_slice()).collect();
-    let m = compute_measures_trials(&slices, recs[0].rate_hz, &protocol)?;
-    let (target, left_out) = Target::for_recording(
-        protocol,
-        &m.measures,
-        opts.measures.as_deref(),
-        opts.method.unwrap_or(Method::Spectral),
-    );
-    let trials = uploads
-        .iter()
-        .zip(recs)
-        .map(|((name, _), r)| Trial {
-            name: name.clone(),
-            rate_hz: r.rate_hz,
-            cop_ap_mm: r.cop_ap_mm,
-        })
-        .collect();
-    let spec = input::job_spec(target, trials, &opts, &limits)?;
-    let mut sum = summary(
-        &spec,
-        "recording",
-        opts.label.as_deref(),
-        serde_json::to_value(rsum).ok(),
-    );
-    if let Some(obj) = sum.as_object_mut() {
-        obj.insert("warnings".into(), serde_json::json!(left_out));
-        obj.insert("subject".into(), serde_json::json!(opts.subject));
-    }
-    Ok((spec, sum))
-}
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use utoipa::IntoParams;
 
-/// What the API shows of a request: source, method, protocol, measures,
-/// free parameters, seed, duration, replicates, objective, engine, band, trials.
-fn summary(
-    spec: &JobSpec,
-    source: &str,
-    label: Option<&str>,
-    recording: Option<serde_json::Value>,
-) -> serde_json::Value {
-    let o = &spec.options;
-    let method = spec.input().method(o);
-    let mut s = serde_json::json!({
-        "source": source,
-        "method": method,
-        "protocol": spec.target.protocol.name,
-        "measures": spec.target.measures.keys().collect::<Vec<_>>(),
-        "free": o.free,
-        "seed": o.seed,
-        "duration_s": o.duration_s,
-        "replicates": o.replicates,
-        "objective": o.objective,
-        "engine": (method == Method::Measures).then(|| o.resolved_engine()),
-        "band_hz": (method == Method::Spectral).then_some(o.band_hz),
-        "likelihood": (method == Method::Spectral).then_some(o.likelihood),
-        "lab_filter": o.lab_filter,
-        "trials": spec.trials.iter().map(|t| t.name.as_str()).collect::<Vec<_>>(),
-        "body": o.body,
-        "label": label,
-    });
-    if let (Some(r), Some(obj)) = (recording, s.as_object_mut()) {
-        obj.insert("recording".into(), r);
+    fn keys<T: serde::Serialize + Default>() -> Vec<String> {
+        match serde_json::to_value(T::default()) {
+            Ok(serde_json::Value::Object(m)) => m.keys().cloned().collect(),
+            other => panic!("not an object: {other:?}"),
+        }
     }
-    s
+
+    /// The query string is the one body whose spelling is its own (flat,
+    /// comma-separated lists): every fit option that fits in a query has a
+    /// query parameter, and every query parameter is a fit or reading option.
+    #[test]
+    fn the_query_spells_every_scalar_fit_option() {
+        let query: Vec<String> = FitQuery::into_params(|| None)
+            .into_iter()
+            .map(|p| p.name)
+            .collect();
+        let objects = ["fixed", "start", "body", "subject"];
+        for k in keys::<FitOverrides>() {
+            if !objects.contains(&k.as_str()) {
+                assert!(query.contains(&k), "fit option {k} has no query parameter");
+            }
+        }
+        let fit = keys::<FitOverrides>();
+        let reading = keys::<RecordingOptions>();
+        for q in &query {
+            let known = fit.contains(q)
+                || reading.contains(q)
+                || ["height_m", "mass_kg"].contains(&q.as_str());
+            assert!(
+                known,
+                "query parameter {q} is neither a fit nor a reading option"
+            );
+        }
+    }
+
+    /// Every query parameter reaches the options it names.
+    #[test]
+    fn a_query_with_every_parameter_sets_every_option() {
+        let raw = "column=COPx&units=cm&time_units=ms&rate=100&fill_gaps=true&protocol=matched&segment_s=20\
+            &lowpass_hz=5&free=kp,kn&measures=RMS,MV&seed=3&duration_s=100&replicates=2&objective=relative\
+            &profile_kn=false&max_evaluations=50&method=measures&engine=simulation&likelihood=whittle\
+            &band_hz=0.1,4&lab_lowpass_hz=10&lab_lowpass_order=2&allow_unidentifiable=true&label=x\
+            &height_m=1.7&mass_kg=70";
+        let q: FitQuery = input::query(Some(raw)).unwrap();
+        let (reading, fit) = q.split().unwrap();
+        let unset = |v: serde_json::Value| -> Vec<String> {
+            v.as_object()
+                .unwrap()
+                .iter()
+                .filter(|(_, v)| v.is_null())
+                .map(|(k, _)| k.clone())
+                .collect()
+        };
+        assert_eq!(
+            unset(serde_json::to_value(&reading).unwrap()),
+            Vec::<String>::new()
+        );
+        assert_eq!(
+            unset(serde_json::to_value(&fit).unwrap()),
+            ["fixed", "start", "body"].map(String::from).to_vec()
+        );
+    }
 }

@@ -2,14 +2,14 @@
 //! table (and optionally one report per file). A file that cannot be read
 //! or fitted gets its error in the table; the batch goes on.
 
-use super::{RecordingArgs, file_name, trials_and_target};
+use super::{RecordingArgs, file_name, plan, uploads};
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
-use swayfit::fit::{CancelToken, FitInput, FitOptions, FitReport, Method, Trial, run_fit};
+use swayfit::fit::{CancelToken, FitOverrides, FitReport, FitRequest, FitSource, Method, Trial};
 use swayfit::measures::ProtocolKind;
 use swayfit::report::{ReportInput, ResultRow, render, to_csv};
 
@@ -72,29 +72,22 @@ struct Outcome {
 fn fit_one(path: &Path, a: &BatchArgs) -> Outcome {
     let file = file_name(path);
     let fitted = (|| -> Result<(Trial, FitReport)> {
-        let (trials, target) = trials_and_target(
-            std::slice::from_ref(&path.to_path_buf()),
-            &a.recording,
-            ProtocolKind::Matched,
-            None,
-            None,
-            None,
-            a.method,
-        )?;
-        let opts = a.spectral.apply(
-            FitOptions {
+        let request = FitRequest {
+            source: FitSource::Recordings(uploads(std::slice::from_ref(&path.to_path_buf()))?),
+            reading: a.recording.options(ProtocolKind::Matched, None, None),
+            overrides: FitOverrides {
                 method: a.method,
-                ..FitOptions::default()
+                ..a.spectral.overrides()
             },
-            a.method.unwrap_or(Method::Spectral),
-            None,
-        )?;
-        let input = FitInput::Recording {
-            trials: &trials,
-            measures: &target,
         };
-        let report = run_fit(input, &opts, &|_| {}, &CancelToken::new())?;
-        let trial = trials.into_iter().next().context("no trial read")?;
+        let planned = plan(request)?;
+        let report = planned.plan.run(1, &|_| {}, &CancelToken::new())?;
+        let trial = planned
+            .plan
+            .trials
+            .into_iter()
+            .next()
+            .context("no trial read")?;
         Ok((trial, report))
     })();
     match fitted {

@@ -9,12 +9,11 @@ use std::io::{BufWriter, Write};
 use std::path::PathBuf;
 use std::sync::Arc;
 use swayfit::fit::{
-    CancelToken, Engine, FitInput, FitOptions, Method, Objective, Progress, SpectralLikelihood,
-    Target, Trial, parse_band_hz, run_fit,
+    CancelToken, Engine, FitLimits, FitOptions, FitOverrides, FitRequest, FitSource, Method,
+    Objective, PlanError, PlannedFit, Progress, RecordingOptions, SpectralLikelihood, Subject,
+    Target, TrialUpload, parse_band_hz,
 };
-use swayfit::measures::{
-    LabFilter, MeasureName, Protocol, ProtocolKind, compute_measures, compute_measures_trials,
-};
+use swayfit::measures::{MeasureName, Protocol, ProtocolKind, compute_measures};
 use swayfit::model::{Body, ParamName, ParamOverrides, Preset, SimConfig, simulate};
 use swayfit::recording::{
     ReadOptions, Recording, TimeUnits, Units, read_recording_bytes, recording_protocol,
@@ -182,6 +181,9 @@ pub struct FitArgs {
     /// Search K_N like the others instead of solving it in closed form.
     #[arg(long)]
     pub no_kn_profile: bool,
+    /// Evaluation budget (default 200 × free parameters).
+    #[arg(long)]
+    pub max_evaluations: Option<usize>,
     /// Also write the report as a self-contained HTML page here.
     #[arg(long)]
     pub report: Option<PathBuf>,
@@ -211,31 +213,15 @@ pub struct SpectralArgs {
 }
 
 impl SpectralArgs {
-    /// `opts` with these settings, and the free parameters `free` or the
-    /// default for `method`.
-    pub fn apply(
-        &self,
-        opts: FitOptions,
-        method: Method,
-        free: Option<&[ParamName]>,
-    ) -> Result<FitOptions> {
-        let lab_filter = self
-            .lab_lowpass_hz
-            .map(|hz| LabFilter::declared(hz, self.lab_lowpass_order))
-            .transpose()
-            .map_err(anyhow::Error::msg)?;
-        Ok(FitOptions {
-            free: free.map_or_else(
-                || FitOptions::default_free(method, self.likelihood),
-                <[ParamName]>::to_vec,
-            ),
-            likelihood: self.likelihood,
-            band_hz: self
-                .band
-                .unwrap_or_else(|| self.likelihood.default_band_hz()),
-            lab_filter,
-            ..opts
-        })
+    /// These flags as fit overrides (the order only with a frequency).
+    pub fn overrides(&self) -> FitOverrides {
+        FitOverrides {
+            likelihood: Some(self.likelihood),
+            band_hz: self.band,
+            lab_lowpass_hz: self.lab_lowpass_hz,
+            lab_lowpass_order: self.lab_lowpass_hz.map(|_| self.lab_lowpass_order),
+            ..FitOverrides::default()
+        }
     }
 }
 
@@ -257,6 +243,13 @@ impl SubjectArgs {
             (Some(h), Some(m)) => Body::from_height_mass(h, m)?,
             _ => Body::default(),
         })
+    }
+
+    /// The subject, when both height and mass are given.
+    pub fn subject(&self) -> Option<Subject> {
+        self.height
+            .zip(self.mass)
+            .map(|(height_m, mass_kg)| Subject { height_m, mass_kg })
     }
 }
 
@@ -409,6 +402,25 @@ pub fn in_flag_words(message: &str) -> String {
 }
 
 impl RecordingArgs {
+    /// These flags, and the protocol's, as the core's reading options.
+    pub fn options(
+        &self,
+        protocol: ProtocolKind,
+        segment_s: Option<f64>,
+        lowpass_hz: Option<f64>,
+    ) -> RecordingOptions {
+        RecordingOptions {
+            column: self.column.clone(),
+            units: self.units,
+            time_units: self.time_units,
+            rate: self.rate,
+            fill_gaps: Some(self.fill_gaps),
+            protocol: Some(protocol),
+            segment_s,
+            lowpass_hz,
+        }
+    }
+
     pub fn read(&self, path: &PathBuf) -> Result<Recording> {
         let bytes =
             std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
@@ -523,62 +535,67 @@ fn run_sensitivity(a: SensitivityArgs) -> Result<()> {
     print_json(&s)
 }
 
+impl FitArgs {
+    /// The flags as the core's fit overrides.
+    fn overrides(&self) -> FitOverrides {
+        let start = self.start.overrides();
+        FitOverrides {
+            free: self.free.clone(),
+            start: (start != ParamOverrides::default()).then_some(start),
+            seed: Some(self.seed),
+            duration_s: Some(self.duration),
+            replicates: Some(self.replicates),
+            objective: Some(self.objective),
+            subject: self.subject.subject(),
+            label: self.label.clone(),
+            profile_kn: Some(!self.no_kn_profile),
+            max_evaluations: self.max_evaluations,
+            measures: self.measures.clone(),
+            method: self.method,
+            engine: self.engine,
+            allow_unidentifiable: Some(self.allow_unidentifiable),
+            ..self.spectral.overrides()
+        }
+    }
+
+    /// The fit asked for: the target file's measures or the recordings.
+    fn request(&self) -> Result<FitRequest> {
+        let source = match &self.target {
+            Some(path) => {
+                let text = std::fs::read_to_string(path)
+                    .with_context(|| format!("cannot read {}", path.display()))?;
+                FitSource::Measures(
+                    Target::from_json(&text).with_context(|| format!("{}", path.display()))?,
+                )
+            }
+            None => FitSource::Recordings(uploads(&self.recording)?),
+        };
+        Ok(FitRequest {
+            source,
+            reading: self
+                .recording_args
+                .options(self.protocol, self.segment_s, self.lowpass_hz),
+            overrides: self.overrides(),
+        })
+    }
+}
+
 fn run_fit_command(a: FitArgs) -> Result<()> {
-    let body = a.subject.body()?;
-    // Without explicit gains, the preset's are scaled to the subject's body.
-    let start = a.start.overrides();
-    let start = if start == ParamOverrides::default() {
-        start.resolve().scaled_to(&body)
-    } else {
-        start.resolve()
-    };
-    let method = a.method.unwrap_or(if a.target.is_some() {
-        Method::Measures
-    } else {
-        Method::Spectral
-    });
-    let opts = FitOptions {
-        body,
-        start,
-        duration_s: a.duration,
-        seed: a.seed,
-        objective: a.objective,
-        profile_kn: !a.no_kn_profile,
-        replicates: a.replicates,
-        threads: a
-            .threads
-            .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())),
-        method: a.method,
-        engine: a.engine,
-        allow_unidentifiable: a.allow_unidentifiable,
-        ..FitOptions::default()
-    };
-    let opts = a.spectral.apply(opts, method, a.free.as_deref())?;
+    let planned = plan(a.request()?)?;
+    let threads = a
+        .threads
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
     let progress = |p: Progress| {
         eprintln!(
             "replicate {} iteration {} evaluations {} best {:.6}",
             p.replicate, p.iteration, p.evaluations, p.best_objective
         );
     };
-    let cancel = CancelToken::new();
-    let (report, trials) = if let Some(path) = &a.target {
-        let text = std::fs::read_to_string(path)
-            .with_context(|| format!("cannot read {}", path.display()))?;
-        let target = Target::from_json(&text).with_context(|| format!("{}", path.display()))?;
-        let report = run_fit(FitInput::Measures(&target), &opts, &progress, &cancel)?;
-        (report, Vec::new())
-    } else {
-        let (trials, target) = recording_trials(&a)?;
-        let input = FitInput::Recording {
-            trials: &trials,
-            measures: &target,
-        };
-        (run_fit(input, &opts, &progress, &cancel)?, trials)
-    };
+    let report = planned.plan.run(threads, &progress, &CancelToken::new())?;
     if let Some(path) = &a.report {
         let html = swayfit::report::render(swayfit::report::ReportInput {
             report: &report,
-            trials: &trials,
+            trials: &planned.plan.trials,
             label: a.label.as_deref(),
             created_at: None,
             subject: a.subject.height.zip(a.subject.mass),
@@ -589,65 +606,40 @@ fn run_fit_command(a: FitArgs) -> Result<()> {
     print_json(&report)
 }
 
-/// The `--recording` files as trials, and their measures under the protocol
-/// (the measures method's target, and the comparison a spectral report shows).
-fn recording_trials(a: &FitArgs) -> Result<(Vec<Trial>, Target)> {
-    trials_and_target(
-        &a.recording,
-        &a.recording_args,
-        a.protocol,
-        a.segment_s,
-        a.lowpass_hz,
-        a.measures.as_deref(),
-        a.method,
-    )
+/// Recording files as uploads named by their file names.
+pub(crate) fn uploads(paths: &[PathBuf]) -> Result<Vec<TrialUpload>> {
+    paths
+        .iter()
+        .map(|p| {
+            Ok(TrialUpload {
+                name: file_name(p),
+                bytes: std::fs::read(p).with_context(|| format!("cannot read {}", p.display()))?,
+            })
+        })
+        .collect()
 }
 
-/// Recording files as trials of one condition, and their measures under the
-/// protocol (non-positive ones left out with a warning).
-pub(crate) fn trials_and_target(
-    paths: &[PathBuf],
-    reading: &RecordingArgs,
-    protocol: ProtocolKind,
-    segment_s: Option<f64>,
-    lowpass_hz: Option<f64>,
-    measures: Option<&[MeasureName]>,
-    method: Option<swayfit::fit::Method>,
-) -> Result<(Vec<Trial>, Target)> {
-    let recordings = paths
-        .iter()
-        .map(|p| reading.read(p))
-        .collect::<Result<Vec<_>>>()?;
-    let protocol = recording_protocol(protocol, segment_s, lowpass_hz, &recordings);
-    let slices: Vec<&[f64]> = recordings.iter().map(|r| r.cop_ap_mm.as_slice()).collect();
-    if let Some((i, j)) = swayfit::recording::first_duplicate(&slices) {
-        bail!(
-            "{} holds the same samples as {}: a trial given twice would count its information twice and narrow every interval by √2; give each trial once",
-            paths[j].display(),
-            paths[i].display()
-        );
+/// A request checked by the core's front door, on this machine's budget
+/// (the reader's limits only); the reading warnings go to stderr. A file
+/// that cannot be read is named even when it is the only one.
+pub(crate) fn plan(request: FitRequest) -> Result<PlannedFit> {
+    let only = match &request.source {
+        FitSource::Recordings(u) if u.len() == 1 => Some(u[0].name.clone()),
+        _ => None,
+    };
+    let planned = request.plan(&FitLimits::unbounded()).map_err(|e| match e {
+        PlanError::Reading { trial, error } => anyhow::anyhow!(
+            "{}: {}",
+            trial.or(only).unwrap_or_default(),
+            in_flag_words(&error.to_string())
+        ),
+        other => anyhow::Error::new(other),
+    })?;
+    let read = planned.summary.recording.iter().flat_map(|r| &r.warnings);
+    for w in read.chain(planned.summary.warnings.iter().flatten()) {
+        eprintln!("warning: {}", in_flag_words(w));
     }
-    let rate = recordings.first().map_or(100.0, |r| r.rate_hz);
-    let m = compute_measures_trials(&slices, rate, &protocol)?;
-    let (target, left_out) = Target::for_recording(
-        protocol,
-        &m.measures,
-        measures,
-        method.unwrap_or(swayfit::fit::Method::Spectral),
-    );
-    for w in left_out {
-        eprintln!("warning: {w}");
-    }
-    let trials = paths
-        .iter()
-        .zip(recordings)
-        .map(|(path, r)| Trial {
-            name: file_name(path),
-            rate_hz: r.rate_hz,
-            cop_ap_mm: r.cop_ap_mm,
-        })
-        .collect();
-    Ok((trials, target))
+    Ok(planned)
 }
 
 /// A path's file name (or the whole path when it has none).
@@ -829,7 +821,70 @@ async fn shutdown_signal() {
 
 #[cfg(test)]
 mod tests {
-    use super::in_flag_words;
+    use super::{Cli, Command, in_flag_words};
+    use clap::Parser;
+
+    /// Every fit option has a flag: a `fit` with every flag leaves only the
+    /// options the flags spell otherwise (the start's and fixed values are
+    /// `--kp …`, the body is `--height --mass`).
+    #[test]
+    fn every_fit_option_has_a_flag() {
+        let cli = Cli::try_parse_from([
+            "swayfit",
+            "fit",
+            "--recording",
+            "a.csv",
+            "--method",
+            "measures",
+            "--engine",
+            "simulation",
+            "--likelihood",
+            "whittle",
+            "--band",
+            "0.1,4",
+            "--lab-lowpass-hz",
+            "10",
+            "--lab-lowpass-order",
+            "2",
+            "--allow-unidentifiable",
+            "--height",
+            "1.7",
+            "--mass",
+            "70",
+            "--measures",
+            "RMS,MV",
+            "--free",
+            "kp,kn",
+            "--kp",
+            "15",
+            "--seed",
+            "3",
+            "--duration",
+            "100",
+            "--replicates",
+            "2",
+            "--objective",
+            "relative",
+            "--no-kn-profile",
+            "--max-evaluations",
+            "50",
+            "--label",
+            "x",
+        ])
+        .unwrap();
+        let Command::Fit(a) = cli.command else {
+            panic!("not a fit")
+        };
+        let unset: Vec<String> = serde_json::to_value(a.overrides())
+            .unwrap()
+            .as_object()
+            .unwrap()
+            .iter()
+            .filter(|(_, v)| v.is_null())
+            .map(|(k, _)| k.clone())
+            .collect();
+        assert_eq!(unset, ["fixed", "body"]);
+    }
 
     #[test]
     fn messages_name_the_flags() {

@@ -7,7 +7,7 @@
 use super::record::{FitFailure, FitProgress};
 use super::spec::JobSpec;
 use super::store::{FitRecord, FitStatus, FitStore};
-use crate::fit::{CancelToken, FitReport, Progress, StopReason, run_fit};
+use crate::fit::{CancelToken, FitReport, Progress, StopReason};
 use std::collections::HashMap;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
@@ -257,13 +257,12 @@ impl WorkerPool {
             let latest = Arc::clone(&latest);
             let token = token.clone();
             tokio::task::spawn_blocking(move || {
-                let opts = spec.options(threads);
                 let on_progress = |p: Progress| {
                     if let Ok(mut l) = latest.lock() {
                         *l = Some(p);
                     }
                 };
-                run_fit(spec.input(), &opts, &on_progress, &token)
+                spec.run(threads, &on_progress, &token)
             })
         };
         let snapshot = || {

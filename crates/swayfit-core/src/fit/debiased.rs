@@ -396,7 +396,7 @@ fn ramp_coefficients(n: usize, lines: std::ops::Range<usize>) -> Vec<f64> {
 mod tests {
     use super::*;
     use crate::fit::periodogram::tapered_periodogram;
-    use crate::model::SimConfig;
+    use crate::model::NOISE_TAU_S;
 
     const RATE: f64 = 100.0;
 
@@ -405,7 +405,7 @@ mod tests {
     }
 
     fn tau() -> f64 {
-        SimConfig::default().noise_tau_s
+        NOISE_TAU_S
     }
 
     /// The integral gain real trials give (spec §13: 1.8–7.5 on the BDS files).

@@ -5,12 +5,15 @@
 //! out in closed form, and refits over seeds for uncertainty).
 
 mod debiased;
+mod entry;
 mod lab_filter;
+mod measures_fit;
 mod nelder_mead;
 mod objective;
+mod options;
 mod periodogram;
 mod report;
-mod run;
+mod request;
 mod spectral;
 mod target;
 mod whittle;
@@ -19,18 +22,25 @@ pub use debiased::{
     DebiasedLines, EXACT_BELOW_HZ, KERNEL_REACH_HZ, MAX_EXACT_LINES, MIN_EXACT_LINES,
     exact_line_count,
 };
+pub use entry::{FitInput, run_fit, validate_fit};
 pub use lab_filter::detect_lab_filter;
+pub use measures_fit::{fit, fit_with_hooks};
 pub use nelder_mead::{NelderMead, NmOutcome, NmSettings, StopReason};
 pub use objective::Objective;
+pub use options::{CancelToken, FitError, FitOptions, Progress, Trial};
 pub use periodogram::{
     Periodogram, TAPER_SHARE_PER_END, detrend_linear, tapered_periodogram, tukey_window,
 };
 pub use report::{
     Confidence, Correlation, Engine, FitReport, FittedLines, GoodnessOfFit, Interval, KiComparison,
-    Method, ParamStats, RepeatSpread, Residual, TrialFit, TrialSpectrum, Uncertainty, Verdict,
+    Method, ModelSdf, ParamStats, RepeatSpread, Residual, SDF_MAX_LAG_S, TrialFit, TrialSpectrum,
+    Uncertainty, Verdict,
 };
-pub use run::{CancelToken, FitError, FitOptions, Progress, fit, fit_with_hooks};
-pub use spectral::{FitInput, REPEAT_SD_LOG, Trial, run_fit, validate_fit, validate_spectral};
+pub use request::{
+    FitLimits, FitOverrides, FitPlan, FitRequest, FitSource, FitSummary, MAX_LABEL_CHARS,
+    PlanError, PlannedFit, RecordingOptions, RecordingSummary, Subject, TrialUpload, read_trials,
+};
+pub use spectral::{REPEAT_SD_LOG, validate_spectral};
 pub use target::{Target, TargetError, TargetMeasure};
 pub use whittle::{
     CONFIDENCE_LEVEL, DEBIASED_BAND_HZ, DEFAULT_BAND_HZ, Likelihood, LineModel, MIN_BAND_LINES,

@@ -100,6 +100,59 @@ impl NelderMead {
         v
     }
 
+    /// Minimises `f` from `x0` and restarts from each result while it keeps
+    /// improving (by more than `tol_fun`), at most `max_restarts` times: the
+    /// one restart executor of both fits. An objective with plateaus (P50 and
+    /// P95 move in whole spectral lines) can collapse a simplex early; a
+    /// fresh one at the result either confirms it or moves on. `simplex`
+    /// builds each start's simplex; `on_iteration` sees the iterations and
+    /// evaluations summed over the restarts.
+    pub fn minimize_restarted(
+        &self,
+        x0: &[f64],
+        simplex: impl Fn(&[f64]) -> Vec<Vec<f64>>,
+        max_restarts: usize,
+        mut f: impl FnMut(&[f64]) -> Option<f64>,
+        mut on_iteration: impl FnMut(usize, usize, f64),
+    ) -> NmOutcome {
+        let (mut iterations, mut evaluations) = (0, 0);
+        let mut start = x0.to_vec();
+        let mut best: Option<NmOutcome> = None;
+        for round in 0..=max_restarts {
+            let out = self.minimize_from(simplex(&start), &mut f, |it, ev, fb| {
+                on_iteration(iterations + it, evaluations + ev, fb)
+            });
+            iterations += out.iterations;
+            evaluations += out.evaluations;
+            let best_f = best.as_ref().map_or(f64::INFINITY, |b| b.f);
+            let improved = best_f - out.f > self.settings.tol_fun;
+            let stop = out.reason != StopReason::Tolerance || !improved || round == max_restarts;
+            let reason = out.reason;
+            // A restart starts at the best point, so it ends no worse; on a
+            // tie the later point is kept.
+            if out.f <= best_f || best.is_none() {
+                start.clone_from(&out.x);
+                best = Some(out);
+            }
+            if let Some(b) = best.as_mut() {
+                b.reason = reason;
+            }
+            if stop {
+                break;
+            }
+        }
+        let mut out = best.unwrap_or(NmOutcome {
+            x: start,
+            f: f64::INFINITY,
+            iterations: 0,
+            evaluations: 0,
+            reason: StopReason::Tolerance,
+        });
+        out.iterations = iterations;
+        out.evaluations = evaluations;
+        out
+    }
+
     /// Minimises `f` from the simplex `v` (n + 1 vertices of n coordinates).
     pub fn minimize_from(
         &self,

@@ -2,8 +2,9 @@
 
 use super::nelder_mead::StopReason;
 use super::objective::Objective;
+use super::target::Target;
 use super::whittle::SpectralLikelihood;
-use crate::measures::{LabFilter, MeasureName, Protocol};
+use crate::measures::{LabFilter, MeasureName, Protocol, SwayMeasures};
 use crate::model::{Body, ControlParams, ParamName};
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -176,6 +177,95 @@ pub struct FitReport {
     pub repeat_spread: Option<RepeatSpread>,
     /// What the fit does not determine and how to read it.
     pub notes: Vec<String>,
+    /// The fitted model's expected SDF for the (first) trial as processed:
+    /// what the report's diffusion figure draws beside the recording's.
+    #[serde(default)]
+    pub model_sdf: Option<ModelSdf>,
+}
+
+/// Longest lag of the SDF a report draws, s (spec §6: the long region ends at 10 s).
+pub const SDF_MAX_LAG_S: f64 = 10.0;
+
+/// The fitted model's expected stabilogram diffusion function (spec §12),
+/// E[D(lag)] at lags 0, `lag_step_s`, 2·`lag_step_s`, … up to 10 s (at most
+/// half the trial), for the trial's length and through the lab's filter.
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[cfg_attr(feature = "openapi", schema(example = json!({"lag_step_s": 0.01, "sdf_mm2": [0.0, 0.05, 0.18]})))]
+pub struct ModelSdf {
+    /// Spacing of the lags, s (one sample).
+    pub lag_step_s: f64,
+    /// E[D] at each lag, mm².
+    pub sdf_mm2: Vec<f64>,
+}
+
+/// What every fit reports, whichever method estimated it: the part
+/// [`FitReport::new`] builds a report from (each method then adds its own).
+pub(crate) struct FitCore {
+    pub params: ControlParams,
+    pub body: Body,
+    pub free: Vec<ParamName>,
+    pub method: Method,
+    pub objective: f64,
+    pub kn_profiled: bool,
+    pub iterations: usize,
+    pub evaluations: usize,
+    pub stop_reason: StopReason,
+    pub quality: Verdict,
+    /// When the fit started (for its wall-clock time).
+    pub started: std::time::Instant,
+    pub seed: u64,
+    pub duration_s: f64,
+    pub protocol: Protocol,
+    pub residuals: Vec<Residual>,
+    pub at_bound: Vec<ParamName>,
+    pub notes: Vec<String>,
+}
+
+impl FitReport {
+    /// The one constructor: the common part with the gains per m_B g d_B,
+    /// the units and the wall time; every method-specific part empty.
+    pub(crate) fn new(c: FitCore) -> FitReport {
+        let (kp_over_mgh, kd_over_mgh) = normalised_gains(&c.params, &c.body);
+        FitReport {
+            params: c.params,
+            body: c.body,
+            kp_over_mgh,
+            kd_over_mgh,
+            quality: c.quality,
+            units: ParamName::ALL.iter().map(|p| (*p, p.unit())).collect(),
+            free: c.free,
+            method: c.method,
+            engine: None,
+            objective: c.objective,
+            objective_kind: None,
+            kn_profiled: c.kn_profiled,
+            iterations: c.iterations,
+            evaluations: c.evaluations,
+            converged: c.stop_reason == StopReason::Tolerance,
+            stop_reason: c.stop_reason,
+            wall_time_s: c.started.elapsed().as_secs_f64(),
+            seed: c.seed,
+            duration_s: c.duration_s,
+            protocol: c.protocol,
+            residuals: c.residuals,
+            uncertainty: None,
+            band_hz: None,
+            confidence: None,
+            correlation: None,
+            goodness_of_fit: None,
+            spectra: Vec::new(),
+            trials: Vec::new(),
+            at_bound: c.at_bound,
+            likelihood: None,
+            lines: None,
+            ki_comparison: None,
+            lab_filter: None,
+            repeat_spread: None,
+            notes: c.notes,
+            model_sdf: None,
+        }
+    }
 }
 
 /// The periodogram lines a spectral fit used.
@@ -495,6 +585,39 @@ pub struct TrialFit {
     pub confidence: Option<Confidence>,
     pub goodness_of_fit: GoodnessOfFit,
     pub converged: bool,
+}
+
+/// Per measure: the target beside the model's value at the estimate, and
+/// (when an objective was fitted) each term's share of it.
+pub(crate) fn residual_rows(
+    target: &Target,
+    model: Option<&SwayMeasures>,
+    objective_kind: Option<Objective>,
+    objective: f64,
+) -> Vec<Residual> {
+    target
+        .measures
+        .iter()
+        .map(|(name, t)| {
+            let s = model.map(|m| m.get(*name)).filter(|v| v.is_finite());
+            let term = s
+                .zip(objective_kind)
+                .map(|(s, kind)| t.weight * kind.term(s, t.value, t.sd));
+            Residual {
+                measure: *name,
+                unit: name.unit(),
+                target: t.value,
+                simulated: s,
+                ratio: s.map(|s| s / t.value),
+                ln_ratio: s.filter(|s| *s > 0.0).map(|s| (s / t.value).ln()),
+                z: s.zip(t.sd).map(|(s, sd)| (s - t.value) / sd),
+                weight: t.weight,
+                share: term
+                    .filter(|_| objective > 0.0 && objective.is_finite())
+                    .map(|v| v / objective),
+            }
+        })
+        .collect()
 }
 
 #[cfg(test)]

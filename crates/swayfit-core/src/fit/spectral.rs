@@ -1,16 +1,15 @@
-//! Fitting recordings by their spectrum (spec §11) and the entry point that
-//! chooses between the spectral and the measures method.
+//! The spectral method (spec §11, §13): a recording's periodogram against
+//! the model's spectrum, several trials jointly and each on its own, and
+//! the report's comparison with the fitted model's expected measures.
 
 use super::debiased::exact_line_count;
 use super::lab_filter::detect_lab_filter;
 use super::nelder_mead::StopReason;
+use super::options::{CancelToken, FitError, FitOptions, Progress, Trial};
 use super::periodogram::{Periodogram, tapered_periodogram};
 use super::report::{
-    Engine, FitReport, FittedLines, KiComparison, Method, RepeatSpread, TrialFit, Verdict,
-    default_body_note, honest_verdict, normalised_gains, params_at_bound,
-};
-use super::run::{
-    CancelToken, FitError, FitOptions, Progress, check_determined, fit_with_hooks, residual_rows,
+    FitCore, FitReport, FittedLines, KiComparison, Method, RepeatSpread, TrialFit, Verdict,
+    default_body_note, honest_verdict, params_at_bound, residual_rows,
 };
 use super::target::Target;
 use super::whittle::{
@@ -18,148 +17,9 @@ use super::whittle::{
     whittle_fit, whittle_fit_on,
 };
 use crate::measures::{LabFilter, LabFilterSource, MeasureName, SwayMeasures};
-use crate::model::{Body, ControlParams, ParamName, SimConfig, simulate};
-use crate::spectral::{ExpectedEngine, ExpectedError, LinearLoop, stability};
-use serde::{Deserialize, Serialize};
-use std::collections::BTreeMap;
+use crate::model::{ANALYSIS_RATE_HZ, Body, ControlParams, NOISE_TAU_S, ParamName, SimConfig};
+use crate::spectral::{ExpectedEngine, LinearLoop, stability};
 use std::time::Instant;
-
-/// One recorded trial: anterior–posterior COP in mm at the model's 100 Hz
-/// (the reader resamples other rates, spec §7).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Trial {
-    /// Its name (file or upload part), as reports show it.
-    pub name: String,
-    /// Sampling rate of `cop_ap_mm`, Hz.
-    pub rate_hz: f64,
-    /// AP COP, mm.
-    pub cop_ap_mm: Vec<f64>,
-}
-
-/// What a fit is given.
-#[derive(Debug, Clone, Copy)]
-pub enum FitInput<'a> {
-    /// Reported measures only: the measures method (spec §8).
-    Measures(&'a Target),
-    /// Recorded trials of one condition and their measures (the comparison
-    /// a report shows, and the target of the measures method).
-    Recording {
-        trials: &'a [Trial],
-        measures: &'a Target,
-    },
-}
-
-impl FitInput<'_> {
-    /// The method `opts` asks for, or this input's default.
-    pub fn method(&self, opts: &FitOptions) -> Method {
-        match (self, opts.method) {
-            (_, Some(m)) => m,
-            (FitInput::Measures(_), None) => Method::Measures,
-            (FitInput::Recording { .. }, None) => Method::Spectral,
-        }
-    }
-
-    /// The measures the measures method would match.
-    pub fn measures(&self) -> &Target {
-        match self {
-            FitInput::Measures(t) | FitInput::Recording { measures: t, .. } => t,
-        }
-    }
-}
-
-/// Fits `input` with the method `opts` names (default: spectral for
-/// recordings, measures for measure sets).
-pub fn run_fit(
-    input: FitInput<'_>,
-    opts: &FitOptions,
-    progress: &(dyn Fn(Progress) + Sync),
-    cancel: &CancelToken,
-) -> Result<FitReport, FitError> {
-    // Everything, the start point included, is checked first: the CLI and
-    // the worker get the same errors the API answers at submission.
-    validate_fit(input, opts)?;
-    match (input.method(opts), input) {
-        (Method::Measures, FitInput::Measures(t)) => fit_with_hooks(t, opts, progress, cancel),
-        (Method::Measures, FitInput::Recording { measures, .. }) => {
-            fit_with_hooks(measures, opts, progress, cancel)
-        }
-        (Method::Spectral, FitInput::Measures(_)) => Err(FitError::Options {
-            field: "method",
-            reason: "the spectral method fits a recording; reported measures can only be fitted with method measures".into(),
-        }),
-        (Method::Spectral, FitInput::Recording { trials, measures }) => {
-            fit_spectral(trials, measures, opts, progress, cancel)
-        }
-    }
-}
-
-/// Everything a fit of `input` checks before it is queued or run, the start
-/// point included: for the measures method with simulations it must stand in
-/// a simulation of `duration_s` (spec §8); with the analytic engine and for
-/// the spectral method its linearised loop must be stable (spec §10).
-pub fn validate_fit(input: FitInput<'_>, opts: &FitOptions) -> Result<(), FitError> {
-    match (input.method(opts), input) {
-        // The spectral method checks the start by the argument principle.
-        (Method::Spectral, FitInput::Recording { trials, measures }) => {
-            return validate_spectral(trials, measures, opts);
-        }
-        (Method::Spectral, FitInput::Measures(_)) => {
-            return Err(FitError::Options {
-                field: "method",
-                reason: "the spectral method fits a recording; reported measures can only be fitted with method measures".into(),
-            });
-        }
-        (Method::Measures, FitInput::Measures(t) | FitInput::Recording { measures: t, .. }) => {
-            t.validate()?;
-            opts.validate(t)?;
-            check_determined(t, opts)?;
-        }
-    }
-    let cfg = SimConfig {
-        duration_s: opts.duration_s,
-        seed: opts.seed,
-        ..SimConfig::default()
-    };
-    if opts.resolved_engine() == Engine::Analytic {
-        return validate_analytic_start(input.measures(), opts, &cfg);
-    }
-    let sim = simulate(&opts.start, &opts.body, &cfg).map_err(|e| FitError::Options {
-        field: "start",
-        reason: e.to_string(),
-    })?;
-    match sim.fell_at_s {
-        Some(t) => Err(FitError::UnstableStart {
-            fell_at_s: t,
-            min_kp: opts.body.gravity_stiffness_nm_per_deg(),
-        }),
-        None => Ok(()),
-    }
-}
-
-/// The analytic engine's start check: the protocol fits the record length,
-/// and the start's loop is stable (it has expected measures, spec §10).
-fn validate_analytic_start(
-    target: &Target,
-    opts: &FitOptions,
-    cfg: &SimConfig,
-) -> Result<(), FitError> {
-    let engine =
-        ExpectedEngine::new(&target.protocol, &opts.body, cfg).map_err(|e| FitError::Options {
-            field: "duration_s",
-            reason: e.to_string(),
-        })?;
-    match engine.measures(&opts.start) {
-        Ok(_) => Ok(()),
-        Err(ExpectedError::Unstable { roots }) => Err(FitError::UnstableStartLoop {
-            roots,
-            min_kp: opts.body.gravity_stiffness_nm_per_deg(),
-        }),
-        Err(e) => Err(FitError::Options {
-            field: "start",
-            reason: e.to_string(),
-        }),
-    }
-}
 
 /// Everything the spectral method checks before it starts.
 pub fn validate_spectral(
@@ -183,7 +43,7 @@ pub fn validate_spectral(
         ));
     }
     let [lo, hi] = opts.band_hz;
-    let nyquist = 0.5 * SimConfig::default().output_rate_hz;
+    let nyquist = 0.5 * ANALYSIS_RATE_HZ;
     if !(lo.is_finite() && hi.is_finite() && lo >= 0.0 && lo < hi && hi < nyquist) {
         return Err(opt(
             "band_hz",
@@ -203,7 +63,7 @@ pub fn validate_spectral(
             trial: t.name.clone(),
             reason,
         };
-        if (t.rate_hz - SimConfig::default().output_rate_hz).abs() > 1e-9 {
+        if (t.rate_hz - ANALYSIS_RATE_HZ).abs() > 1e-9 {
             return Err(bad(format!(
                 "sampled at {} Hz; the spectral method needs the model's 100 Hz (the reader resamples)",
                 t.rate_hz
@@ -221,7 +81,7 @@ pub fn validate_spectral(
             )));
         }
     }
-    let start = LinearLoop::new(&opts.start, &opts.body, SimConfig::default().noise_tau_s);
+    let start = LinearLoop::new(&opts.start, &opts.body, NOISE_TAU_S);
     if !stability(&start).is_stable() {
         return Err(opt(
             "start",
@@ -337,7 +197,7 @@ fn fitted_lines(periodograms: &[Periodogram], opts: &FitOptions) -> Option<Fitte
 }
 
 /// The spectral fit of `trials` with the report's comparison measures.
-fn fit_spectral(
+pub(crate) fn fit_spectral(
     trials: &[Trial],
     measures: &Target,
     opts: &FitOptions,
@@ -406,46 +266,37 @@ fn fit_spectral(
         step_s,
         &mut notes,
     );
-    let (kp_over_mgh, kd_over_mgh) = normalised_gains(&joint.params, &opts.body);
     Ok(FitReport {
-        params: joint.params,
-        body: opts.body,
-        kp_over_mgh,
-        kd_over_mgh,
-        quality,
-        units: ParamName::ALL
-            .iter()
-            .map(|p| (*p, p.unit()))
-            .collect::<BTreeMap<_, _>>(),
-        free: opts.free.clone(),
-        method: Method::Spectral,
-        engine: None,
-        objective: joint.neg_log_likelihood,
-        objective_kind: None,
-        kn_profiled: opts.free.contains(&ParamName::Kn),
-        iterations: joint.iterations,
-        evaluations: joint.evaluations,
-        converged,
-        stop_reason: reason,
-        wall_time_s: started.elapsed().as_secs_f64(),
-        seed: opts.seed,
-        duration_s: recorded_duration_s(trials),
-        protocol: measures.protocol,
-        residuals: residual_rows(measures, model_measures.as_ref(), None, f64::NAN),
-        uncertainty: None,
         band_hz: Some(opts.band_hz),
         confidence: joint.confidence,
         correlation: joint.correlation,
         goodness_of_fit: Some(joint.goodness_of_fit),
         spectra: joint.spectra,
         trials: per_trial,
-        at_bound,
         likelihood: Some(opts.likelihood),
         lines: fitted_lines(&periodograms, opts),
         ki_comparison,
         lab_filter,
         repeat_spread: Some(repeat_spread(&opts.free)),
-        notes,
+        ..FitReport::new(FitCore {
+            params: joint.params,
+            body: opts.body,
+            free: opts.free.clone(),
+            method: Method::Spectral,
+            objective: joint.neg_log_likelihood,
+            kn_profiled: opts.free.contains(&ParamName::Kn),
+            iterations: joint.iterations,
+            evaluations: joint.evaluations,
+            stop_reason: reason,
+            quality,
+            started,
+            seed: opts.seed,
+            duration_s: recorded_duration_s(trials),
+            protocol: measures.protocol,
+            residuals: residual_rows(measures, model_measures.as_ref(), None, f64::NAN),
+            at_bound,
+            notes,
+        })
     })
 }
 

@@ -7,11 +7,11 @@
 
 use super::debiased::DebiasedLines;
 use super::nelder_mead::{NelderMead, NmSettings, StopReason};
+use super::options::{CancelToken, FitOptions, Progress};
 use super::periodogram::Periodogram;
 use super::report::{Confidence, Correlation, GoodnessOfFit, Interval, TrialSpectrum, Verdict};
-use super::run::{CancelToken, FitOptions, Progress};
 use crate::measures::LabFilter;
-use crate::model::{Body, ControlParams, ParamName, SimConfig};
+use crate::model::{ANALYSIS_RATE_HZ, Body, ControlParams, NOISE_TAU_S, ParamName, SimConfig};
 use crate::spectral::{LinearLoop, SampledSpectrum, SpectrumError, stability};
 use serde::{Deserialize, Serialize};
 use std::cell::RefCell;
@@ -199,7 +199,7 @@ impl WhittleLikelihood {
         body: &Body,
         filter: Option<LabFilter>,
     ) -> Result<Self, SpectrumError> {
-        let step_s = 1.0 / SimConfig::default().output_rate_hz;
+        let step_s = 1.0 / ANALYSIS_RATE_HZ;
         let mut trials = Vec::with_capacity(periodograms.len());
         let mut widest = 0;
         for p in periodograms {
@@ -224,7 +224,7 @@ impl WhittleLikelihood {
         if p.validate(self.step_s).is_err() {
             return None;
         }
-        let lp = LinearLoop::new(p, &self.body, SimConfig::default().noise_tau_s);
+        let lp = LinearLoop::new(p, &self.body, NOISE_TAU_S);
         if !stability(&lp).is_stable() {
             return None;
         }
@@ -652,30 +652,26 @@ pub(crate) fn whittle_fit_on(
         };
     }
     if n > 0 && !scored.as_ref().is_some_and(|sc| sc.converged) && !cancel.is_cancelled() {
-        // One restart from the result confirms the optimum (or moves on).
-        let mut best = f64::INFINITY;
-        for round in 0..=opts.restarts.min(2) {
-            let simplex = NelderMead::log_simplex(&x, 0.05);
-            let out = NelderMead { settings }.minimize_from(simplex, objective, |it, ev, f| {
+        // Restarts from the result confirm the optimum (or move on).
+        let (offset_it, offset_ev) = (iterations, evaluations);
+        let out = NelderMead { settings }.minimize_restarted(
+            &x,
+            |x| NelderMead::log_simplex(x, 0.05),
+            opts.restarts.min(2),
+            objective,
+            |it, ev, f| {
                 progress(Progress {
                     replicate: 0,
-                    iteration: iterations + it,
-                    evaluations: evaluations + ev,
+                    iteration: offset_it + it,
+                    evaluations: offset_ev + ev,
                     best_objective: f,
                 })
-            });
-            iterations += out.iterations;
-            evaluations += out.evaluations;
-            reason = out.reason;
-            let improved = best - out.f > opts.tol_fun;
-            if out.f < best {
-                best = out.f;
-                x = out.x;
-            }
-            if reason != StopReason::Tolerance || !improved || round == opts.restarts.min(2) {
-                break;
-            }
-        }
+            },
+        );
+        iterations += out.iterations;
+        evaluations += out.evaluations;
+        reason = out.reason;
+        x = out.x;
     } else if n == 0 {
         evaluations = 1;
     }

@@ -42,6 +42,9 @@ pub const DEFAULT_LAB_FILTER_ORDER: u32 = 4;
 /// already falls 48 dB per octave).
 pub const MAX_LAB_FILTER_ORDER: u32 = 8;
 
+/// Highest cut-off a declared lab filter may have, Hz (a plate samples at most some kHz).
+pub const MAX_LAB_LOWPASS_HZ: f64 = 10_000.0;
+
 /// The low-pass a lab's software ran over the COP before it was exported
 /// (spec §13: BDS ≈ 10 Hz). It is part of the recording: the model's
 /// measures set beside the recording's pass through the same filter.
@@ -75,7 +78,7 @@ pub enum LabFilterSource {
 impl LabFilter {
     /// A declared filter, checked: 0 < cut-off ≤ 10 kHz, order 1–8.
     pub fn declared(lowpass_hz: f64, order: u32) -> Result<Self, String> {
-        if !(lowpass_hz.is_finite() && lowpass_hz > 0.0 && lowpass_hz <= 10_000.0) {
+        if !(lowpass_hz.is_finite() && lowpass_hz > 0.0 && lowpass_hz <= MAX_LAB_LOWPASS_HZ) {
             return Err(format!(
                 "lab low-pass {lowpass_hz} Hz: give the cut-off in Hz, above 0 and at most 10000"
             ));

@@ -9,6 +9,8 @@ mod simulate;
 
 pub use noise::NoiseSequence;
 pub use params::{
-    Body, ControlParams, ModelError, PAPER_DURATION_S, ParamName, ParamOverrides, Preset, SimConfig,
+    ANALYSIS_RATE_HZ, Body, ControlParams, MIN_DURATION_S, ModelError, NOISE_TAU_S,
+    PAPER_DURATION_S, ParamName, ParamOverrides, Preset, STEP_S, SUBJECT_HEIGHT_RANGE_M,
+    SUBJECT_MASS_RANGE_KG, SimConfig,
 };
-pub use simulate::{Simulation, simulate, simulate_with_noise};
+pub use simulate::{Simulation, Simulator, simulate, simulate_with_noise};

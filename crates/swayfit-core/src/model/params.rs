@@ -52,6 +52,12 @@ fn check(name: &'static str, value: f64, positive: bool) -> Result<(), ModelErro
     Ok(())
 }
 
+/// Heights a body is derived from, m (adults, with a margin).
+pub const SUBJECT_HEIGHT_RANGE_M: [f64; 2] = [1.0, 2.5];
+
+/// Masses a body is derived from, kg.
+pub const SUBJECT_MASS_RANGE_KG: [f64; 2] = [20.0, 250.0];
+
 /// Anthropometry of the single-link body. Defaults: the paper's adult male.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
@@ -59,25 +65,18 @@ fn check(name: &'static str, value: f64, positive: bool) -> Result<(), ModelErro
 #[cfg_attr(feature = "openapi", schema(example = json!(Body::default())))]
 pub struct Body {
     /// J_B, moment of inertia about the ankle axis, kg·m².
-    #[cfg_attr(feature = "openapi", schema(minimum = 1.0, maximum = 500.0))]
     pub inertia_kg_m2: f64,
     /// m_B, body mass without the feet, kg.
-    #[cfg_attr(feature = "openapi", schema(minimum = 10.0, maximum = 300.0))]
     pub mass_kg: f64,
     /// m_F, mass of both feet, kg.
-    #[cfg_attr(feature = "openapi", schema(minimum = 0.0, maximum = 20.0))]
     pub feet_mass_kg: f64,
     /// d_B, height of the body's centre of mass above the ankle axis, m.
-    #[cfg_attr(feature = "openapi", schema(minimum = 0.2, maximum = 2.0))]
     pub com_height_m: f64,
     /// h_F, height of the ankle axis above the ground, m.
-    #[cfg_attr(feature = "openapi", schema(minimum = 0.0, maximum = 0.3))]
     pub ankle_height_m: f64,
     /// d_F, forward distance from the ankle axis to the feet's centre of mass, m.
-    #[cfg_attr(feature = "openapi", schema(minimum = -0.3, maximum = 0.3))]
     pub feet_com_forward_m: f64,
     /// g, gravitational acceleration, m/s².
-    #[cfg_attr(feature = "openapi", schema(minimum = 1.0, maximum = 30.0))]
     pub gravity_m_s2: f64,
 }
 
@@ -120,10 +119,12 @@ impl Body {
             value,
             reason: format!("must be within {range}"),
         };
-        if !(height_m.is_finite() && (1.0..=2.5).contains(&height_m)) {
+        let [h_lo, h_hi] = SUBJECT_HEIGHT_RANGE_M;
+        if !(height_m.is_finite() && (h_lo..=h_hi).contains(&height_m)) {
             return Err(bad("subject.height_m", height_m, "1.0–2.5 m"));
         }
-        if !(mass_kg.is_finite() && (20.0..=250.0).contains(&mass_kg)) {
+        let [m_lo, m_hi] = SUBJECT_MASS_RANGE_KG;
+        if !(mass_kg.is_finite() && (m_lo..=m_hi).contains(&mass_kg)) {
             return Err(bad("subject.mass_kg", mass_kg, "20–250 kg"));
         }
         let feet = 2.0 * 0.0145 * mass_kg;
@@ -143,21 +144,32 @@ impl Body {
     /// Valid ranges, far around any standing adult's (the same in the
     /// OpenAPI schema): (name, value, low, high).
     fn ranges(&self) -> [(&'static str, f64, f64, f64); 7] {
-        [
-            ("body.inertia_kg_m2", self.inertia_kg_m2, 1.0, 500.0),
-            ("body.mass_kg", self.mass_kg, 10.0, 300.0),
-            ("body.feet_mass_kg", self.feet_mass_kg, 0.0, 20.0),
-            ("body.com_height_m", self.com_height_m, 0.2, 2.0),
-            ("body.ankle_height_m", self.ankle_height_m, 0.0, 0.3),
-            (
-                "body.feet_com_forward_m",
-                self.feet_com_forward_m,
-                -0.3,
-                0.3,
-            ),
-            ("body.gravity_m_s2", self.gravity_m_s2, 1.0, 30.0),
-        ]
+        let values = [
+            self.inertia_kg_m2,
+            self.mass_kg,
+            self.feet_mass_kg,
+            self.com_height_m,
+            self.ankle_height_m,
+            self.feet_com_forward_m,
+            self.gravity_m_s2,
+        ];
+        std::array::from_fn(|i| {
+            let (name, lo, hi) = Body::RANGES[i];
+            (name, values[i], lo, hi)
+        })
     }
+
+    /// Each field's valid range, far around any standing adult's (the
+    /// OpenAPI schema's bounds come from here): (field, low, high).
+    pub const RANGES: [(&'static str, f64, f64); 7] = [
+        ("body.inertia_kg_m2", 1.0, 500.0),
+        ("body.mass_kg", 10.0, 300.0),
+        ("body.feet_mass_kg", 0.0, 20.0),
+        ("body.com_height_m", 0.2, 2.0),
+        ("body.ankle_height_m", 0.0, 0.3),
+        ("body.feet_com_forward_m", -0.3, 0.3),
+        ("body.gravity_m_s2", 1.0, 30.0),
+    ];
 
     /// Checks that every quantity is physical and within its range.
     pub fn validate(&self) -> Result<(), ModelError> {
@@ -181,27 +193,20 @@ impl Body {
 #[cfg_attr(feature = "openapi", schema(example = json!(ControlParams::center_normal())))]
 pub struct ControlParams {
     /// K_P, proportional gain, Nm/deg.
-    #[cfg_attr(feature = "openapi", schema(minimum = 0.0, maximum = 1000.0))]
     pub kp: f64,
     /// K_D, derivative gain, Nm·s/deg.
-    #[cfg_attr(feature = "openapi", schema(minimum = 0.0, maximum = 500.0))]
     pub kd: f64,
     /// K_I, integral gain, Nm/(s·deg).
-    #[cfg_attr(feature = "openapi", schema(minimum = 0.0, maximum = 100.0))]
     pub ki: f64,
     /// τ_d, feedback time delay, s.
-    #[cfg_attr(feature = "openapi", schema(minimum = 0.02, maximum = 2.0))]
     pub delay: f64,
     /// K_N, noise-torque gain, Nm (Var(T_d) = K_N² Δt / 2τ_N).
-    #[cfg_attr(feature = "openapi", schema(minimum = 0.0, maximum = 100000.0))]
     pub kn: f64,
     /// K_pas, passive (undelayed) stiffness, Nm/deg.
     #[serde(default)]
-    #[cfg_attr(feature = "openapi", schema(minimum = 0.0, maximum = 1000.0))]
     pub kpas: f64,
     /// B_pas, passive (undelayed) damping, Nm·s/deg.
     #[serde(default)]
-    #[cfg_attr(feature = "openapi", schema(minimum = 0.0, maximum = 500.0))]
     pub bpas: f64,
 }
 
@@ -363,6 +368,11 @@ impl ParamName {
         }
     }
 
+    /// The valid range at the model's step (the OpenAPI schema's bounds).
+    pub fn range(self) -> [f64; 2] {
+        [self.lower_bound(STEP_S), self.max()]
+    }
+
     /// Smallest valid value at a simulation step of `step_s` s: the delay
     /// spans at least two steps (spec §5), the gains may reach zero.
     pub fn lower_bound(self, step_s: f64) -> f64 {
@@ -467,25 +477,18 @@ pub struct ParamOverrides {
     /// Preset the unset parameters come from (default center-normal).
     pub preset: Option<Preset>,
     /// K_P, Nm/deg.
-    #[cfg_attr(feature = "openapi", schema(minimum = 0.0, maximum = 1000.0))]
     pub kp: Option<f64>,
     /// K_D, Nm s/deg.
-    #[cfg_attr(feature = "openapi", schema(minimum = 0.0, maximum = 500.0))]
     pub kd: Option<f64>,
     /// K_I, Nm/(s deg).
-    #[cfg_attr(feature = "openapi", schema(minimum = 0.0, maximum = 100.0))]
     pub ki: Option<f64>,
     /// Time delay τ_d, s.
-    #[cfg_attr(feature = "openapi", schema(minimum = 0.02, maximum = 2.0))]
     pub delay: Option<f64>,
     /// Noise gain K_N, Nm.
-    #[cfg_attr(feature = "openapi", schema(minimum = 0.0, maximum = 100000.0))]
     pub kn: Option<f64>,
     /// Passive stiffness K_pas, Nm/deg.
-    #[cfg_attr(feature = "openapi", schema(minimum = 0.0, maximum = 1000.0))]
     pub kpas: Option<f64>,
     /// Passive damping B_pas, Nm s/deg.
-    #[cfg_attr(feature = "openapi", schema(minimum = 0.0, maximum = 500.0))]
     pub bpas: Option<f64>,
 }
 
@@ -513,6 +516,17 @@ impl ParamOverrides {
 /// Duration the paper simulates, s: the default of every simulation and fit.
 pub const PAPER_DURATION_S: f64 = 800.0;
 
+/// The rate the model's output and every analysis run at, Hz (spec §5, §7:
+/// the paper's 100 Hz; recordings at other rates are resampled to it).
+pub const ANALYSIS_RATE_HZ: f64 = 100.0;
+
+/// τ_N, the time constant of the disturbance's low-pass, s (spec §2).
+pub const NOISE_TAU_S: f64 = 100.0;
+
+/// Integration step and hold time of the band-limited white noise, s
+/// (spec §2, §5: Simulink's correlation time 0.01 s).
+pub const STEP_S: f64 = 0.01;
+
 /// Integration and output settings (spec §5).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
@@ -537,18 +551,18 @@ impl Default for SimConfig {
     fn default() -> Self {
         SimConfig {
             duration_s: PAPER_DURATION_S,
-            step_s: 0.01,
-            output_rate_hz: 100.0,
+            step_s: STEP_S,
+            output_rate_hz: ANALYSIS_RATE_HZ,
             seed: 1,
-            noise_hold_s: 0.01,
-            noise_tau_s: 100.0,
+            noise_hold_s: STEP_S,
+            noise_tau_s: NOISE_TAU_S,
             fall_angle_deg: 15.0,
         }
     }
 }
 
 /// Shortest simulation accepted, s: the SDF's long region alone spans 10 s.
-pub(crate) const MIN_DURATION_S: f64 = 1.0;
+pub const MIN_DURATION_S: f64 = 1.0;
 
 impl SimConfig {
     /// Integration steps per output sample.

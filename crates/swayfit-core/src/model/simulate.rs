@@ -10,6 +10,7 @@
 use super::noise::NoiseSequence;
 use super::params::{Body, ControlParams, ModelError, PER_DEG_TO_PER_RAD, SimConfig};
 use serde::Serialize;
+use std::borrow::Cow;
 
 /// A simulated trace: COP and COM in mm at the output rate.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -117,214 +118,267 @@ pub fn simulate_with_noise(
     config: &SimConfig,
     noise: &NoiseSequence,
 ) -> Result<Simulation, ModelError> {
-    config.validate()?;
-    body.validate()?;
-    params.validate(config.step_s)?;
-    let h = config.step_s;
-    let n_steps = config.steps();
-    let spo = config.steps_per_output()?;
-    let spn = config.steps_per_noise_value()?;
-    if noise.len() * spn < n_steps {
-        return Err(ModelError::InvalidParameter {
-            name: "noise",
-            value: noise.len() as f64,
-            reason: format!("covers fewer than the {n_steps} steps simulated"),
-        });
+    Simulator::new(*body, *config, Cow::Borrowed(noise))?.run(params)
+}
+
+/// A body, a configuration and a noise sequence, checked once, with what
+/// every run of them shares precomputed: a fit simulates thousands of
+/// parameter sets on one of these.
+#[derive(Debug, Clone)]
+pub struct Simulator<'a> {
+    body: Body,
+    config: SimConfig,
+    noise: Cow<'a, NoiseSequence>,
+    /// Integration steps of the record.
+    steps: usize,
+    /// Steps per output sample and per noise value.
+    steps_per_output: usize,
+    steps_per_noise: usize,
+    /// The noise filter's decay over half a step and a whole one.
+    decay_half: f64,
+    decay_full: f64,
+}
+
+impl<'a> Simulator<'a> {
+    /// Checks the body and configuration and that `noise` covers the record.
+    /// A fit keeps one with its own noise (`Cow::Owned`); a single run borrows it.
+    pub fn new(
+        body: Body,
+        config: SimConfig,
+        noise: Cow<'a, NoiseSequence>,
+    ) -> Result<Self, ModelError> {
+        config.validate()?;
+        body.validate()?;
+        let steps = config.steps();
+        let steps_per_output = config.steps_per_output()?;
+        let steps_per_noise = config.steps_per_noise_value()?;
+        if noise.len() * steps_per_noise < steps {
+            return Err(ModelError::InvalidParameter {
+                name: "noise",
+                value: noise.len() as f64,
+                reason: format!("covers fewer than the {steps} steps simulated"),
+            });
+        }
+        Ok(Simulator {
+            body,
+            config,
+            noise,
+            steps,
+            steps_per_output,
+            steps_per_noise,
+            decay_half: (-0.5 * config.step_s / config.noise_tau_s).exp(),
+            decay_full: (-config.step_s / config.noise_tau_s).exp(),
+        })
     }
 
-    // Gains per radian.
-    let kp = params.kp * PER_DEG_TO_PER_RAD;
-    let kd = params.kd * PER_DEG_TO_PER_RAD;
-    let ki = params.ki * PER_DEG_TO_PER_RAD;
-    let kpas = params.kpas * PER_DEG_TO_PER_RAD;
-    let bpas = params.bpas * PER_DEG_TO_PER_RAD;
-    let kn = params.kn;
-    let inv_j = 1.0 / body.inertia_kg_m2;
-    let grav = body.gravity_stiffness_nm_per_rad();
-
-    // Delay as whole steps m plus a fraction f of a step.
-    let d = params.delay / h;
-    let mut m = (d + 1e-9).floor() as usize;
-    let mut f = d - m as f64;
-    if f < 1e-9 {
-        f = 0.0;
+    /// The configuration runs use.
+    pub fn config(&self) -> &SimConfig {
+        &self.config
     }
-    if f > 1.0 - 1e-9 {
-        m += 1;
-        f = 0.0;
-    }
-    let taps = [
-        DelayTap::new(0.0, m, f, h),
-        DelayTap::new(0.5, m, f, h),
-        DelayTap::new(1.0, m, f, h),
-    ];
-    let pad = m + 2;
 
-    // Initial state: equilibrium for n(0) drawn from its stationary law (spec §5).
-    let n0 = noise.initial_z * (config.noise_hold_s / (2.0 * config.noise_tau_s)).sqrt();
-    let (theta0, integral0) = if ki > 0.0 {
-        (0.0, kn * n0 / ki)
-    } else {
-        let k_total = kp + kpas;
-        let mut th = 0.0;
-        if k_total > grav {
-            th = kn * n0 / (k_total - grav);
-            // Newton on (K θ − G sin θ) = K_N n0: the exact static lean.
-            for _ in 0..3 {
-                let g = k_total * th - grav * th.sin() - kn * n0;
-                let dg = k_total - grav * th.cos();
-                th -= g / dg;
+    /// Simulates `params` (the simulation kernel: RK4 with the delayed
+    /// history, spec §5).
+    pub fn run(&self, params: &ControlParams) -> Result<Simulation, ModelError> {
+        let (body, config, noise) = (&self.body, &self.config, self.noise.as_ref());
+        params.validate(config.step_s)?;
+        let h = config.step_s;
+        let n_steps = self.steps;
+        let spo = self.steps_per_output;
+        let spn = self.steps_per_noise;
+
+        // Gains per radian.
+        let kp = params.kp * PER_DEG_TO_PER_RAD;
+        let kd = params.kd * PER_DEG_TO_PER_RAD;
+        let ki = params.ki * PER_DEG_TO_PER_RAD;
+        let kpas = params.kpas * PER_DEG_TO_PER_RAD;
+        let bpas = params.bpas * PER_DEG_TO_PER_RAD;
+        let kn = params.kn;
+        let inv_j = 1.0 / body.inertia_kg_m2;
+        let grav = body.gravity_stiffness_nm_per_rad();
+
+        // Delay as whole steps m plus a fraction f of a step.
+        let d = params.delay / h;
+        let mut m = (d + 1e-9).floor() as usize;
+        let mut f = d - m as f64;
+        if f < 1e-9 {
+            f = 0.0;
+        }
+        if f > 1.0 - 1e-9 {
+            m += 1;
+            f = 0.0;
+        }
+        let taps = [
+            DelayTap::new(0.0, m, f, h),
+            DelayTap::new(0.5, m, f, h),
+            DelayTap::new(1.0, m, f, h),
+        ];
+        let pad = m + 2;
+
+        // Initial state: equilibrium for n(0) drawn from its stationary law (spec §5).
+        let n0 = noise.initial_z * (config.noise_hold_s / (2.0 * config.noise_tau_s)).sqrt();
+        let (theta0, integral0) = if ki > 0.0 {
+            (0.0, kn * n0 / ki)
+        } else {
+            let k_total = kp + kpas;
+            let mut th = 0.0;
+            if k_total > grav {
+                th = kn * n0 / (k_total - grav);
+                // Newton on (K θ − G sin θ) = K_N n0: the exact static lean.
+                for _ in 0..3 {
+                    let g = k_total * th - grav * th.sin() - kn * n0;
+                    let dg = k_total - grav * th.cos();
+                    th -= g / dg;
+                }
+            }
+            (th, 0.0)
+        };
+
+        // History of (θ, θ', θ'') at every grid point, t < 0 padded with the start.
+        let len = pad + n_steps + 1;
+        let mut hist = vec![[theta0, 0.0, 0.0]; len];
+
+        let n_out = n_steps.div_ceil(spo);
+        let mut cop = Vec::with_capacity(n_out);
+        let mut com = Vec::with_capacity(n_out);
+
+        let (e_half, e_full) = (self.decay_half, self.decay_full);
+        let fall_rad = config.fall_angle_deg.to_radians();
+
+        let (mb, mf, db) = (body.mass_kg, body.feet_mass_kg, body.com_height_m);
+        let (g, jb, hf, dfw) = (
+            body.gravity_m_s2,
+            body.inertia_kg_m2,
+            body.ankle_height_m,
+            body.feet_com_forward_m,
+        );
+        let rz0 = (mb + mf) * g;
+        let feet_moment = mf * g * dfw;
+
+        // Torques divided by J_B once, so each stage is a handful of fused ops.
+        let (gj, kpj, kdj, kij, kpasj, bpasj, knj) = (
+            grav * inv_j,
+            kp * inv_j,
+            kd * inv_j,
+            ki * inv_j,
+            kpas * inv_j,
+            bpas * inv_j,
+            kn * inv_j,
+        );
+
+        let mut theta = theta0;
+        let mut omega = 0.0;
+        let mut integ = integral0;
+        let mut n = n0;
+        let mut fell_at_s = None;
+        let (mut noise_idx, mut noise_left) = (0usize, spn);
+        let mut out_left = 0usize;
+        let half_h = 0.5 * h;
+        let h6 = h / 6.0;
+        let mut sc = sin_cos(theta);
+        let mut sync_left = 64usize;
+
+        for k in 0..n_steps {
+            let base = pad + k;
+            // Delayed θ, θ' at the three stage times (weights fixed per simulation).
+            let mut thd = [0.0; 3];
+            let mut omd = [0.0; 3];
+            for (i, tap) in taps.iter().enumerate() {
+                let j = (base as isize + tap.offset) as usize;
+                let (a, b) = (hist[j], hist[j + 1]);
+                let w = &tap.w;
+                thd[i] = w[0] * a[0] + w[1] * a[1] + w[2] * b[0] + w[3] * b[1];
+                omd[i] = w[0] * a[1] + w[1] * a[2] + w[2] * b[1] + w[3] * b[2];
+            }
+            let wk = noise.values[noise_idx];
+            noise_left -= 1;
+            if noise_left == 0 {
+                noise_left = spn;
+                noise_idx += 1;
+            }
+            let n_half = wk + (n - wk) * e_half;
+            let n_next = wk + (n - wk) * e_full;
+
+            // sin θ at the stage angles θ + δ from sin θ, cos θ of the step start:
+            // sin(θ+δ) = s(1 − δ²/2 + δ⁴/24) + c δ(1 − δ²/6), exact to O(δ⁵) with
+            // δ ≈ h θ' ≲ 1e-3. Keeps the polynomial off the step-to-step chain.
+            let (s0, c0) = (sc.0, sc.1);
+            let sin_at = |d: f64| -> f64 {
+                let d2 = d * d;
+                s0 * (1.0 - 0.5 * d2 + d2 * d2 * (1.0 / 24.0)) + c0 * d * (1.0 - d2 * (1.0 / 6.0))
+            };
+            // Terms of each stage that do not wait for the previous stage's result:
+            // delayed feedback, integral, noise, passive stiffness.
+            let pre1 =
+                knj * n - kpj * thd[0] - kdj * omd[0] - kij * integ - kpasj * theta - bpasj * omega;
+            let a1 = pre1 + gj * s0;
+            hist[base][2] = a1;
+            if out_left == 0 {
+                out_left = spo;
+                let w2 = omega * omega;
+                let rx = mb * db * (a1 * c0 - w2 * s0);
+                let rz = rz0 - mb * db * (a1 * s0 + w2 * c0);
+                cop.push(1000.0 * (grav * s0 + feet_moment - jb * a1 - hf * rx) / rz);
+                com.push(1000.0 * db * s0);
+            }
+            out_left -= 1;
+
+            // Stage 2: θ + hθ'/2 does not depend on a1.
+            let d2 = half_h * omega;
+            let i2 = integ + half_h * thd[0];
+            let pre2 = knj * n_half
+                - kpj * thd[1]
+                - kdj * omd[1]
+                - kij * i2
+                - kpasj * (theta + d2)
+                - bpasj * omega
+                + gj * sin_at(d2);
+            let a2 = pre2 - bpasj * half_h * a1;
+            // Stage 3: angle θ + (h/2)(θ' + (h/2) a1).
+            let d3 = d2 + half_h * half_h * a1;
+            let i3 = integ + half_h * thd[1];
+            let pre3 = knj * n_half - kpj * thd[1] - kdj * omd[1] - kij * i3 - bpasj * omega;
+            let a3 = pre3 - bpasj * half_h * a2 - kpasj * (theta + d3) + gj * sin_at(d3);
+            // Stage 4: angle θ + h(θ' + (h/2) a2).
+            let d4 = 2.0 * d2 + h * half_h * a2;
+            let i4 = integ + h * thd[1];
+            let pre4 = knj * n_next - kpj * thd[2] - kdj * omd[2] - kij * i4 - bpasj * omega;
+            let a4 = pre4 - bpasj * h * a3 - kpasj * (theta + d4) + gj * sin_at(d4);
+
+            // θ_{k+1} = θ + hθ' + h²/6 (a1 + a2 + a3); θ'_{k+1} = θ' + h/6 (a1 + 2a2 + 2a3 + a4).
+            let dtheta = 2.0 * d2 + h * h6 * (a1 + a2 + a3);
+            theta += dtheta;
+            omega += h6 * (a1 + 2.0 * (a2 + a3) + a4);
+            integ += h6 * (thd[0] + 4.0 * thd[1] + thd[2]);
+            n = n_next;
+            hist[base + 1][0] = theta;
+            hist[base + 1][1] = omega;
+            // Advance sin/cos by the same addition formula; recompute exactly every
+            // 64 steps so rounding cannot accumulate.
+            sync_left -= 1;
+            sc = if sync_left == 0 || dtheta.abs() > 1e-2 {
+                sync_left = 64;
+                sin_cos(theta)
+            } else {
+                let d2 = dtheta * dtheta;
+                let cd = 1.0 - 0.5 * d2 + d2 * d2 * (1.0 / 24.0);
+                let sd = dtheta * (1.0 - d2 * (1.0 / 6.0) + d2 * d2 * (1.0 / 120.0));
+                (s0 * cd + c0 * sd, c0 * cd - s0 * sd)
+            };
+
+            if theta.is_nan() || theta.abs() > fall_rad || !omega.is_finite() {
+                fell_at_s = Some((k + 1) as f64 * h);
+                break;
             }
         }
-        (th, 0.0)
-    };
 
-    // History of (θ, θ', θ'') at every grid point, t < 0 padded with the start.
-    let len = pad + n_steps + 1;
-    let mut hist = vec![[theta0, 0.0, 0.0]; len];
-
-    let n_out = n_steps.div_ceil(spo);
-    let mut cop = Vec::with_capacity(n_out);
-    let mut com = Vec::with_capacity(n_out);
-
-    let e_half = (-0.5 * h / config.noise_tau_s).exp();
-    let e_full = (-h / config.noise_tau_s).exp();
-    let fall_rad = config.fall_angle_deg.to_radians();
-
-    let (mb, mf, db) = (body.mass_kg, body.feet_mass_kg, body.com_height_m);
-    let (g, jb, hf, dfw) = (
-        body.gravity_m_s2,
-        body.inertia_kg_m2,
-        body.ankle_height_m,
-        body.feet_com_forward_m,
-    );
-    let rz0 = (mb + mf) * g;
-    let feet_moment = mf * g * dfw;
-
-    // Torques divided by J_B once, so each stage is a handful of fused ops.
-    let (gj, kpj, kdj, kij, kpasj, bpasj, knj) = (
-        grav * inv_j,
-        kp * inv_j,
-        kd * inv_j,
-        ki * inv_j,
-        kpas * inv_j,
-        bpas * inv_j,
-        kn * inv_j,
-    );
-
-    let mut theta = theta0;
-    let mut omega = 0.0;
-    let mut integ = integral0;
-    let mut n = n0;
-    let mut fell_at_s = None;
-    let (mut noise_idx, mut noise_left) = (0usize, spn);
-    let mut out_left = 0usize;
-    let half_h = 0.5 * h;
-    let h6 = h / 6.0;
-    let mut sc = sin_cos(theta);
-    let mut sync_left = 64usize;
-
-    for k in 0..n_steps {
-        let base = pad + k;
-        // Delayed θ, θ' at the three stage times (weights fixed per simulation).
-        let mut thd = [0.0; 3];
-        let mut omd = [0.0; 3];
-        for (i, tap) in taps.iter().enumerate() {
-            let j = (base as isize + tap.offset) as usize;
-            let (a, b) = (hist[j], hist[j + 1]);
-            let w = &tap.w;
-            thd[i] = w[0] * a[0] + w[1] * a[1] + w[2] * b[0] + w[3] * b[1];
-            omd[i] = w[0] * a[1] + w[1] * a[2] + w[2] * b[1] + w[3] * b[2];
-        }
-        let wk = noise.values[noise_idx];
-        noise_left -= 1;
-        if noise_left == 0 {
-            noise_left = spn;
-            noise_idx += 1;
-        }
-        let n_half = wk + (n - wk) * e_half;
-        let n_next = wk + (n - wk) * e_full;
-
-        // sin θ at the stage angles θ + δ from sin θ, cos θ of the step start:
-        // sin(θ+δ) = s(1 − δ²/2 + δ⁴/24) + c δ(1 − δ²/6), exact to O(δ⁵) with
-        // δ ≈ h θ' ≲ 1e-3. Keeps the polynomial off the step-to-step chain.
-        let (s0, c0) = (sc.0, sc.1);
-        let sin_at = |d: f64| -> f64 {
-            let d2 = d * d;
-            s0 * (1.0 - 0.5 * d2 + d2 * d2 * (1.0 / 24.0)) + c0 * d * (1.0 - d2 * (1.0 / 6.0))
-        };
-        // Terms of each stage that do not wait for the previous stage's result:
-        // delayed feedback, integral, noise, passive stiffness.
-        let pre1 =
-            knj * n - kpj * thd[0] - kdj * omd[0] - kij * integ - kpasj * theta - bpasj * omega;
-        let a1 = pre1 + gj * s0;
-        hist[base][2] = a1;
-        if out_left == 0 {
-            out_left = spo;
-            let w2 = omega * omega;
-            let rx = mb * db * (a1 * c0 - w2 * s0);
-            let rz = rz0 - mb * db * (a1 * s0 + w2 * c0);
-            cop.push(1000.0 * (grav * s0 + feet_moment - jb * a1 - hf * rx) / rz);
-            com.push(1000.0 * db * s0);
-        }
-        out_left -= 1;
-
-        // Stage 2: θ + hθ'/2 does not depend on a1.
-        let d2 = half_h * omega;
-        let i2 = integ + half_h * thd[0];
-        let pre2 = knj * n_half
-            - kpj * thd[1]
-            - kdj * omd[1]
-            - kij * i2
-            - kpasj * (theta + d2)
-            - bpasj * omega
-            + gj * sin_at(d2);
-        let a2 = pre2 - bpasj * half_h * a1;
-        // Stage 3: angle θ + (h/2)(θ' + (h/2) a1).
-        let d3 = d2 + half_h * half_h * a1;
-        let i3 = integ + half_h * thd[1];
-        let pre3 = knj * n_half - kpj * thd[1] - kdj * omd[1] - kij * i3 - bpasj * omega;
-        let a3 = pre3 - bpasj * half_h * a2 - kpasj * (theta + d3) + gj * sin_at(d3);
-        // Stage 4: angle θ + h(θ' + (h/2) a2).
-        let d4 = 2.0 * d2 + h * half_h * a2;
-        let i4 = integ + h * thd[1];
-        let pre4 = knj * n_next - kpj * thd[2] - kdj * omd[2] - kij * i4 - bpasj * omega;
-        let a4 = pre4 - bpasj * h * a3 - kpasj * (theta + d4) + gj * sin_at(d4);
-
-        // θ_{k+1} = θ + hθ' + h²/6 (a1 + a2 + a3); θ'_{k+1} = θ' + h/6 (a1 + 2a2 + 2a3 + a4).
-        let dtheta = 2.0 * d2 + h * h6 * (a1 + a2 + a3);
-        theta += dtheta;
-        omega += h6 * (a1 + 2.0 * (a2 + a3) + a4);
-        integ += h6 * (thd[0] + 4.0 * thd[1] + thd[2]);
-        n = n_next;
-        hist[base + 1][0] = theta;
-        hist[base + 1][1] = omega;
-        // Advance sin/cos by the same addition formula; recompute exactly every
-        // 64 steps so rounding cannot accumulate.
-        sync_left -= 1;
-        sc = if sync_left == 0 || dtheta.abs() > 1e-2 {
-            sync_left = 64;
-            sin_cos(theta)
-        } else {
-            let d2 = dtheta * dtheta;
-            let cd = 1.0 - 0.5 * d2 + d2 * d2 * (1.0 / 24.0);
-            let sd = dtheta * (1.0 - d2 * (1.0 / 6.0) + d2 * d2 * (1.0 / 120.0));
-            (s0 * cd + c0 * sd, c0 * cd - s0 * sd)
-        };
-
-        if theta.is_nan() || theta.abs() > fall_rad || !omega.is_finite() {
-            fell_at_s = Some((k + 1) as f64 * h);
-            break;
-        }
+        Ok(Simulation {
+            rate_hz: config.output_rate_hz,
+            cop_ap_mm: cop,
+            com_ap_mm: com,
+            fell_at_s,
+            seed: noise.seed,
+        })
     }
-
-    Ok(Simulation {
-        rate_hz: config.output_rate_hz,
-        cop_ap_mm: cop,
-        com_ap_mm: com,
-        fell_at_s,
-        seed: noise.seed,
-    })
 }
 
 #[cfg(test)]

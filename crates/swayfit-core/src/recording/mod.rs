@@ -29,5 +29,5 @@ pub fn first_duplicate(trials: &[&[f64]]) -> Option<(usize, usize)> {
     (0..trials.len()).find_map(|j| (0..j).find(|&i| trials[i] == trials[j]).map(|i| (i, j)))
 }
 
-/// The rate every analysis runs at, Hz (spec §7: simulations are output at 100 Hz).
-pub const ANALYSIS_RATE_HZ: f64 = 100.0;
+/// The rate every analysis runs at (the model's, spec §7).
+pub use crate::model::ANALYSIS_RATE_HZ;

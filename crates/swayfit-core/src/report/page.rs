@@ -2,10 +2,9 @@
 //! every string it inserts; the SVG figures are inserted as they are).
 
 use super::figures::{self, FigureError, ParamMark, SdfLine};
-use crate::fit::{FitReport, Method, SpectralLikelihood, Trial, Verdict};
+use crate::fit::{FitReport, Method, SDF_MAX_LAG_S, SpectralLikelihood, Trial, Verdict};
 use crate::measures::{LabFilterSource, LineWeights, Protocol, sdf_fast};
-use crate::model::{ControlParams, ParamName, SimConfig};
-use crate::spectral::ExpectedEngine;
+use crate::model::{ANALYSIS_RATE_HZ, ControlParams, ParamName};
 use maud::{DOCTYPE, Markup, PreEscaped, html};
 
 /// What a report shows beside the fit itself.
@@ -21,9 +20,6 @@ pub struct ReportInput<'a> {
     /// The subject's height (m) and mass (kg), when they were given.
     pub subject: Option<(f64, f64)>,
 }
-
-/// Longest SDF lag drawn, s.
-const SDF_MAX_LAG_S: f64 = 10.0;
 
 /// A4 page, figures kept whole, tables readable in print.
 const STYLE: &str = r#"
@@ -268,34 +264,26 @@ fn figure_list(input: ReportInput<'_>) -> Result<Vec<(&'static str, String, Stri
     Ok(out)
 }
 
-/// The SDF of the recording (if any) and the model's expected SDF.
+/// The SDF of the recording (if any) and the model's expected SDF, which
+/// the fit computed for the same trial (a result stored without it draws
+/// the recording's alone).
 fn diffusion_figure(r: &FitReport, trial: Option<&Trial>) -> Result<String, FigureError> {
-    let rate_hz = SimConfig::default().output_rate_hz;
+    let rate_hz = ANALYSIS_RATE_HZ;
     let n = trial.map_or(usize::MAX, |t| t.cop_ap_mm.len());
     let max_lag = ((SDF_MAX_LAG_S * rate_hz) as usize).min(n / 2);
+    let model = r
+        .model_sdf
+        .as_ref()
+        .map(|m| m.sdf_mm2.as_slice())
+        .filter(|m| !m.is_empty());
+    let max_lag = model.map_or(max_lag, |m| max_lag.min(m.len() - 1));
+    let model = model.map(|m| &m[..=max_lag]);
     let lag_s: Vec<f64> = (0..=max_lag).map(|m| m as f64 / rate_hz).collect();
     let data = trial.map(|t| {
         let mut x = t.cop_ap_mm.clone();
         crate::measures::remove_mean(&mut x);
         sdf_fast(&x, max_lag)
     });
-    let duration_s = trial
-        .map_or(r.duration_s, |t| t.cop_ap_mm.len() as f64 / t.rate_hz)
-        .max(20.0);
-    let model = ExpectedEngine::new(
-        &Protocol::full_record(),
-        &r.body,
-        &SimConfig {
-            duration_s,
-            ..SimConfig::default()
-        },
-    )
-    .map(|e| match r.lab_filter {
-        Some(f) => e.with_output_filter(move |hz| f.power_gain(hz)),
-        None => e,
-    })
-    .and_then(|e| e.sdf(&r.params, max_lag))
-    .ok();
     let lines = data.as_ref().map_or_else(Vec::new, |d| {
         let protocol = Protocol::full_record();
         let long_end = (max_lag as f64 / rate_hz).min(protocol.sdf_long_s[1]);
@@ -316,5 +304,5 @@ fn diffusion_figure(r: &FitReport, trial: Option<&Trial>) -> Result<String, Figu
         })
         .collect()
     });
-    figures::diffusion(&lag_s, data.as_deref(), model.as_deref(), &lines)
+    figures::diffusion(&lag_s, data.as_deref(), model, &lines)
 }

@@ -1,0 +1,168 @@
+//! The one entry point of a fit: what it is given, its checks, and the
+//! choice between the spectral and the measures method.
+
+use super::measures_fit::fit_with_hooks;
+use super::options::{CancelToken, FitError, FitOptions, Progress, Trial, check_determined};
+use super::report::{Engine, FitReport, Method, ModelSdf, SDF_MAX_LAG_S};
+use super::spectral::{fit_spectral, validate_spectral};
+use super::target::Target;
+use crate::measures::Protocol;
+use crate::model::{ANALYSIS_RATE_HZ, SimConfig, simulate};
+use crate::spectral::{ExpectedEngine, ExpectedError};
+
+/// What a fit is given.
+#[derive(Debug, Clone, Copy)]
+pub enum FitInput<'a> {
+    /// Reported measures only: the measures method (spec §8).
+    Measures(&'a Target),
+    /// Recorded trials of one condition and their measures (the comparison
+    /// a report shows, and the target of the measures method).
+    Recording {
+        trials: &'a [Trial],
+        measures: &'a Target,
+    },
+}
+
+impl FitInput<'_> {
+    /// The method `opts` asks for, or this input's default.
+    pub fn method(&self, opts: &FitOptions) -> Method {
+        match (self, opts.method) {
+            (_, Some(m)) => m,
+            (FitInput::Measures(_), None) => Method::Measures,
+            (FitInput::Recording { .. }, None) => Method::Spectral,
+        }
+    }
+
+    /// The measures the measures method would match.
+    pub fn measures(&self) -> &Target {
+        match self {
+            FitInput::Measures(t) | FitInput::Recording { measures: t, .. } => t,
+        }
+    }
+}
+
+/// Fits `input` with the method `opts` names (default: spectral for
+/// recordings, measures for measure sets).
+pub fn run_fit(
+    input: FitInput<'_>,
+    opts: &FitOptions,
+    progress: &(dyn Fn(Progress) + Sync),
+    cancel: &CancelToken,
+) -> Result<FitReport, FitError> {
+    // Everything, the start point included, is checked first: the CLI and
+    // the worker get the same errors the API answers at submission.
+    validate_fit(input, opts)?;
+    let mut report = match (input.method(opts), input) {
+        (Method::Measures, FitInput::Measures(t)) => fit_with_hooks(t, opts, progress, cancel),
+        (Method::Measures, FitInput::Recording { measures, .. }) => {
+            fit_with_hooks(measures, opts, progress, cancel)
+        }
+        (Method::Spectral, FitInput::Measures(_)) => Err(FitError::Options {
+            field: "method",
+            reason: "the spectral method fits a recording; reported measures can only be fitted with method measures".into(),
+        }),
+        (Method::Spectral, FitInput::Recording { trials, measures }) => {
+            fit_spectral(trials, measures, opts, progress, cancel)
+        }
+    }?;
+    let first = match input {
+        FitInput::Recording { trials, .. } => trials.first(),
+        FitInput::Measures(_) => None,
+    };
+    report.model_sdf = model_sdf(&report, first);
+    Ok(report)
+}
+
+/// The fitted model's expected SDF (spec §12) for the first trial's length
+/// (a measures fit without one: its simulated duration), at the analysis
+/// rate and through the lab's filter; none for a set without expectations.
+fn model_sdf(r: &FitReport, trial: Option<&Trial>) -> Option<ModelSdf> {
+    let rate_hz = ANALYSIS_RATE_HZ;
+    let n = trial.map_or(usize::MAX, |t| t.cop_ap_mm.len());
+    let max_lag = ((SDF_MAX_LAG_S * rate_hz) as usize).min(n / 2);
+    let duration_s = trial
+        .map_or(r.duration_s, |t| t.cop_ap_mm.len() as f64 / t.rate_hz)
+        .max(20.0);
+    let config = SimConfig {
+        duration_s,
+        ..SimConfig::default()
+    };
+    let engine = ExpectedEngine::new(&Protocol::full_record(), &r.body, &config).ok()?;
+    let engine = match r.lab_filter {
+        Some(f) => engine.with_output_filter(move |hz| f.power_gain(hz)),
+        None => engine,
+    };
+    let sdf_mm2 = engine.sdf(&r.params, max_lag).ok()?;
+    Some(ModelSdf {
+        lag_step_s: 1.0 / rate_hz,
+        sdf_mm2,
+    })
+}
+
+/// Everything a fit of `input` checks before it is queued or run, the start
+/// point included: for the measures method with simulations it must stand in
+/// a simulation of `duration_s` (spec §8); with the analytic engine and for
+/// the spectral method its linearised loop must be stable (spec §10).
+pub fn validate_fit(input: FitInput<'_>, opts: &FitOptions) -> Result<(), FitError> {
+    match (input.method(opts), input) {
+        // The spectral method checks the start by the argument principle.
+        (Method::Spectral, FitInput::Recording { trials, measures }) => {
+            return validate_spectral(trials, measures, opts);
+        }
+        (Method::Spectral, FitInput::Measures(_)) => {
+            return Err(FitError::Options {
+                field: "method",
+                reason: "the spectral method fits a recording; reported measures can only be fitted with method measures".into(),
+            });
+        }
+        (Method::Measures, FitInput::Measures(t) | FitInput::Recording { measures: t, .. }) => {
+            t.validate()?;
+            opts.validate(t)?;
+            check_determined(t, opts)?;
+        }
+    }
+    let cfg = SimConfig {
+        duration_s: opts.duration_s,
+        seed: opts.seed,
+        ..SimConfig::default()
+    };
+    if opts.resolved_engine() == Engine::Analytic {
+        return validate_analytic_start(input.measures(), opts, &cfg);
+    }
+    let sim = simulate(&opts.start, &opts.body, &cfg).map_err(|e| FitError::Options {
+        field: "start",
+        reason: e.to_string(),
+    })?;
+    match sim.fell_at_s {
+        Some(t) => Err(FitError::UnstableStart {
+            fell_at_s: t,
+            min_kp: opts.body.gravity_stiffness_nm_per_deg(),
+        }),
+        None => Ok(()),
+    }
+}
+
+/// The analytic engine's start check: the protocol fits the record length,
+/// and the start's loop is stable (it has expected measures, spec §10).
+fn validate_analytic_start(
+    target: &Target,
+    opts: &FitOptions,
+    cfg: &SimConfig,
+) -> Result<(), FitError> {
+    let engine =
+        ExpectedEngine::new(&target.protocol, &opts.body, cfg).map_err(|e| FitError::Options {
+            field: "duration_s",
+            reason: e.to_string(),
+        })?;
+    match engine.measures(&opts.start) {
+        Ok(_) => Ok(()),
+        Err(ExpectedError::Unstable { roots }) => Err(FitError::UnstableStartLoop {
+            roots,
+            min_kp: opts.body.gravity_stiffness_nm_per_deg(),
+        }),
+        Err(e) => Err(FitError::Options {
+            field: "start",
+            reason: e.to_string(),
+        }),
+    }
+}
