@@ -236,17 +236,9 @@ pub(crate) fn fit_spectral(
     } else {
         joint.reason
     };
-    let lab_filter = opts.lab_filter.or_else(|| {
-        let records: Vec<&[f64]> = trials.iter().map(|t| t.cop_ap_mm.as_slice()).collect();
-        let rate_hz = trials.first().map_or(100.0, |t| t.rate_hz);
-        detect_lab_filter(
-            &records,
-            rate_hz,
-            &joint.params,
-            &opts.body,
-            opts.band_hz[1],
-        )
-    });
+    let lab_filter = opts
+        .lab_filter
+        .or_else(|| detected_lab_filter(trials, &joint.params, opts));
     let model_measures = expected_measures(&joint.params, &opts.body, trials, measures, lab_filter);
     let mut notes = notes(&joint, opts, trials.len());
     notes.extend(ki_note(ki_comparison.as_ref(), &joint));
@@ -298,6 +290,18 @@ pub(crate) fn fit_spectral(
             notes,
         })
     })
+}
+
+/// The lab's filter as the recordings show it above the fitted band, at
+/// the fitted parameters (spec §13), when none was declared.
+fn detected_lab_filter(
+    trials: &[Trial],
+    p: &ControlParams,
+    opts: &FitOptions,
+) -> Option<LabFilter> {
+    let records: Vec<&[f64]> = trials.iter().map(|t| t.cop_ap_mm.as_slice()).collect();
+    let rate_hz = trials.first().map_or(ANALYSIS_RATE_HZ, |t| t.rate_hz);
+    detect_lab_filter(&records, rate_hz, p, &opts.body, opts.band_hz[1])
 }
 
 /// The trials' mean length, s (what the model's expected measures are for).

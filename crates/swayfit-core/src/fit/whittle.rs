@@ -250,6 +250,25 @@ impl WhittleLikelihood {
         })
     }
 
+    /// E₁_k, every trial's lines at unit noise (K_N = 1) concatenated, at a
+    /// valid, stable `p` where they are finite and positive: what Fisher
+    /// scoring differentiates (the lines computed once, not twice).
+    pub(crate) fn unit_lines(&self, p: &ControlParams) -> Option<Vec<f64>> {
+        if p.validate(self.step_s).is_err() {
+            return None;
+        }
+        if !stability(&LinearLoop::new(p, &self.body, NOISE_TAU_S)).is_stable() {
+            return None;
+        }
+        let mut out = vec![0.0; self.lines];
+        let mut at = 0;
+        for (spectrum, power) in &self.trials {
+            spectrum.unit_noise_into(p, &mut out[at..at + power.len()]);
+            at += power.len();
+        }
+        out.iter().all(|e| e.is_finite() && *e > 0.0).then_some(out)
+    }
+
     /// E_k at `p` per trial, mm²/Hz.
     pub fn model(&self, p: &ControlParams) -> Vec<Vec<f64>> {
         self.trials.iter().map(|(s, _)| s.evaluate(p)).collect()
@@ -432,6 +451,127 @@ const MAX_SCORING_ITERATIONS: usize = 40;
 /// quadratic model is not to be trusted further.
 const MAX_LOG_STEP: f64 = 1.0;
 
+/// The profiled likelihood as Fisher scoring sees it: the searched log
+/// parameters x around `start`, the pooled periodogram lines.
+struct Scoring<'a> {
+    w: &'a WhittleLikelihood,
+    start: &'a ControlParams,
+    searched: &'a [ParamName],
+    power: Vec<f64>,
+    lines: f64,
+}
+
+impl Scoring<'_> {
+    /// E₁ at x (None where infeasible).
+    fn unit(&self, x: &[f64]) -> Option<Vec<f64>> {
+        self.w.unit_lines(&params_at(self.start, self.searched, x))
+    }
+
+    /// K_N² profiled at E₁.
+    fn kn2(&self, e1: &[f64]) -> f64 {
+        self.power.iter().zip(e1).map(|(i, e)| i / e).sum::<f64>() / self.lines
+    }
+
+    /// The profiled negative log-likelihood at E₁.
+    fn value(&self, e1: &[f64]) -> f64 {
+        sum_of_logs(e1) + self.lines * self.kn2(e1).ln() + self.lines
+    }
+
+    /// d_kj = ∂ ln E₁_k/∂x_j by forward differences (backward where the
+    /// forward step is infeasible); `evaluations` counts the E₁ computed.
+    fn log_derivatives(
+        &self,
+        x: &[f64],
+        e1: &[f64],
+        evaluations: &mut usize,
+    ) -> Option<Vec<Vec<f64>>> {
+        (0..x.len())
+            .map(|j| {
+                let mut xs = x.to_vec();
+                xs[j] += LOG_STEP;
+                *evaluations += 1;
+                let (e, sign) = match self.unit(&xs) {
+                    Some(e) => (e, 1.0),
+                    None => {
+                        xs[j] -= 2.0 * LOG_STEP;
+                        *evaluations += 1;
+                        (self.unit(&xs)?, -1.0)
+                    }
+                };
+                Some(
+                    e.iter()
+                        .zip(e1)
+                        .map(|(a, b)| sign * (a.ln() - b.ln()) / LOG_STEP)
+                        .collect(),
+                )
+            })
+            .collect()
+    }
+
+    /// The scoring step −F⁻¹g (its longest component at most
+    /// [`MAX_LOG_STEP`]) and the slope gᵀstep along it.
+    fn step(&self, d: &[Vec<f64>], e1: &[f64]) -> Option<(Vec<f64>, f64)> {
+        let np = d.len();
+        let kn2 = self.kn2(e1);
+        let r: Vec<f64> = self
+            .power
+            .iter()
+            .zip(e1)
+            .map(|(i, e)| 1.0 - i / (kn2 * e))
+            .collect();
+        let g: Vec<f64> = d
+            .iter()
+            .map(|dj| dj.iter().zip(&r).map(|(a, b)| a * b).sum())
+            .collect();
+        let sums: Vec<f64> = d.iter().map(|dj| dj.iter().sum()).collect();
+        let fisher: Vec<Vec<f64>> = (0..np)
+            .map(|a| {
+                (0..np)
+                    .map(|b| {
+                        d[a].iter().zip(&d[b]).map(|(x, y)| x * y).sum::<f64>()
+                            - sums[a] * sums[b] / self.lines
+                    })
+                    .collect()
+            })
+            .collect();
+        let inv = spd_inverse(&fisher)?;
+        let mut step: Vec<f64> = (0..np)
+            .map(|a| -(0..np).map(|b| inv[a][b] * g[b]).sum::<f64>())
+            .collect();
+        let longest = step.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        if longest > MAX_LOG_STEP {
+            step.iter_mut().for_each(|v| *v *= MAX_LOG_STEP / longest);
+        }
+        let slope = g.iter().zip(&step).map(|(a, b)| a * b).sum();
+        Some((step, slope))
+    }
+
+    /// Backtracking (Armijo) along `step` from x, where the value is `f`:
+    /// the accepted point, its E₁, value and step fraction.
+    fn line_search(
+        &self,
+        x: &[f64],
+        step: &[f64],
+        slope: f64,
+        f: f64,
+        evaluations: &mut usize,
+    ) -> Option<(Vec<f64>, Vec<f64>, f64, f64)> {
+        let mut t = 1.0;
+        for _ in 0..12 {
+            let trial: Vec<f64> = x.iter().zip(step).map(|(x, s)| x + t * s).collect();
+            *evaluations += 1;
+            if let Some(e) = self.unit(&trial) {
+                let ft = self.value(&e);
+                if ft <= f + 1e-4 * t * slope {
+                    return Some((trial, e, ft, t));
+                }
+            }
+            t /= 2.0;
+        }
+        None
+    }
+}
+
 /// Fisher scoring on the profiled likelihood in log parameters: with d_k =
 /// ∂ ln E₁_k/∂x (forward differences), r_k = 1 − I_k/(K_N² E₁_k), the
 /// gradient is g = Σ r_k d_k and the expected Hessian the centred
@@ -445,123 +585,58 @@ fn fisher_scoring(
     progress: &(dyn Fn(Progress) + Sync),
     cancel: &CancelToken,
 ) -> Scored {
-    let np = searched.len();
     let power: Vec<f64> = w
         .trials
         .iter()
         .flat_map(|(_, i)| i.iter().copied())
         .collect();
-    let lines = power.len() as f64;
-    let unit = |x: &[f64]| -> Option<Vec<f64>> {
-        let p = params_at(start, searched, x);
-        w.evaluate(&p, true)?;
-        Some(w.model(&ControlParams { kn: 1.0, ..p }).concat())
-    };
-    let value = |e1: &[f64]| -> f64 {
-        let kn2 = power.iter().zip(e1).map(|(i, e)| i / e).sum::<f64>() / lines;
-        sum_of_logs(e1) + lines * kn2.ln() + lines
+    let problem = Scoring {
+        w,
+        start,
+        searched,
+        lines: power.len() as f64,
+        power,
     };
     let mut out = Scored {
-        x: vec![0.0; np],
+        x: vec![0.0; searched.len()],
         iterations: 0,
         evaluations: 0,
         converged: false,
     };
-    let Some(mut e1) = unit(&out.x) else {
+    let Some(mut e1) = problem.unit(&out.x) else {
         return out;
     };
     out.evaluations += 1;
-    let mut f = value(&e1);
+    let mut f = problem.value(&e1);
     while out.iterations < MAX_SCORING_ITERATIONS && !cancel.is_cancelled() {
         out.iterations += 1;
-        // d_kj by forward differences (backward where the step is infeasible).
-        let mut d = vec![vec![0.0; e1.len()]; np];
-        for (j, dj) in d.iter_mut().enumerate() {
-            let mut xs = out.x.clone();
-            xs[j] += LOG_STEP;
-            out.evaluations += 1;
-            let (e, sign) = match unit(&xs) {
-                Some(e) => (e, 1.0),
-                None => {
-                    xs[j] -= 2.0 * LOG_STEP;
-                    out.evaluations += 1;
-                    match unit(&xs) {
-                        Some(e) => (e, -1.0),
-                        None => return out,
-                    }
-                }
-            };
-            for (k, slot) in dj.iter_mut().enumerate() {
-                *slot = sign * (e[k].ln() - e1[k].ln()) / LOG_STEP;
-            }
-        }
-        let kn2 = power.iter().zip(&e1).map(|(i, e)| i / e).sum::<f64>() / lines;
-        let r: Vec<f64> = power
-            .iter()
-            .zip(&e1)
-            .map(|(i, e)| 1.0 - i / (kn2 * e))
-            .collect();
-        let g: Vec<f64> = d
-            .iter()
-            .map(|dj| dj.iter().zip(&r).map(|(a, b)| a * b).sum())
-            .collect();
-        let sums: Vec<f64> = d.iter().map(|dj| dj.iter().sum()).collect();
-        let fisher: Vec<Vec<f64>> = (0..np)
-            .map(|a| {
-                (0..np)
-                    .map(|b| {
-                        d[a].iter().zip(&d[b]).map(|(x, y)| x * y).sum::<f64>()
-                            - sums[a] * sums[b] / lines
-                    })
-                    .collect()
-            })
-            .collect();
-        let Some(inv) = spd_inverse(&fisher) else {
+        let Some(d) = problem.log_derivatives(&out.x, &e1, &mut out.evaluations) else {
             return out;
         };
-        let mut step: Vec<f64> = (0..np)
-            .map(|a| -(0..np).map(|b| inv[a][b] * g[b]).sum::<f64>())
-            .collect();
-        let longest = step.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-        if longest > MAX_LOG_STEP {
-            step.iter_mut().for_each(|v| *v *= MAX_LOG_STEP / longest);
-        }
-        let slope: f64 = g.iter().zip(&step).map(|(a, b)| a * b).sum();
+        let Some((step, slope)) = problem.step(&d, &e1) else {
+            return out;
+        };
         // Predicted decrease below the tolerance: at the optimum.
         if -slope / 2.0 < 0.01 * opts.tol_fun {
             out.converged = true;
             return out;
         }
-        let mut t = 1.0;
-        let mut accepted = false;
-        for _ in 0..12 {
-            let trial: Vec<f64> = out.x.iter().zip(&step).map(|(x, s)| x + t * s).collect();
-            out.evaluations += 1;
-            if let Some(e) = unit(&trial) {
-                let ft = value(&e);
-                if ft <= f + 1e-4 * t * slope {
-                    let moved = step.iter().fold(0.0f64, |m, v| m.max((t * v).abs()));
-                    let gained = f - ft;
-                    out.x = trial;
-                    e1 = e;
-                    f = ft;
-                    accepted = true;
-                    progress(Progress {
-                        replicate: 0,
-                        iteration: out.iterations,
-                        evaluations: out.evaluations,
-                        best_objective: f,
-                    });
-                    if gained < 0.01 * opts.tol_fun && moved < opts.tol_x {
-                        out.converged = true;
-                        return out;
-                    }
-                    break;
-                }
-            }
-            t /= 2.0;
-        }
-        if !accepted {
+        let Some((x, e, ft, t)) =
+            problem.line_search(&out.x, &step, slope, f, &mut out.evaluations)
+        else {
+            return out;
+        };
+        let moved = step.iter().fold(0.0f64, |m, v| m.max((t * v).abs()));
+        let gained = f - ft;
+        (out.x, e1, f) = (x, e, ft);
+        progress(Progress {
+            replicate: 0,
+            iteration: out.iterations,
+            evaluations: out.evaluations,
+            best_objective: f,
+        });
+        if gained < 0.01 * opts.tol_fun && moved < opts.tol_x {
+            out.converged = true;
             return out;
         }
     }
@@ -602,6 +677,14 @@ pub(crate) fn whittle_fit(
     Ok(whittle_fit_on(&w, trials, opts, progress, cancel))
 }
 
+/// Where a search ended: its log coordinates and its counts.
+struct SearchEnd {
+    x: Vec<f64>,
+    iterations: usize,
+    evaluations: usize,
+    reason: StopReason,
+}
+
 /// Fits the trials with the likelihood `w` prepared for them (and `opts`'
 /// likelihood, body and filter): several searches share one preparation.
 pub(crate) fn whittle_fit_on(
@@ -611,7 +694,6 @@ pub(crate) fn whittle_fit_on(
     progress: &(dyn Fn(Progress) + Sync),
     cancel: &CancelToken,
 ) -> WhittleEstimate {
-    let periodograms: Vec<&Periodogram> = trials.iter().map(|(_, p)| *p).collect();
     let profile = opts.free.contains(&ParamName::Kn);
     let searched: Vec<ParamName> = opts
         .free
@@ -619,63 +701,95 @@ pub(crate) fn whittle_fit_on(
         .copied()
         .filter(|p| *p != ParamName::Kn)
         .collect();
+    let end = search(w, &searched, profile, opts, progress, cancel);
+    estimate_at(w, trials, &searched, profile, opts, end)
+}
+
+/// The search over the log parameters: Fisher scoring for the debiased
+/// likelihood (a handful of iterations), then, unless it converged,
+/// Nelder–Mead from where it stopped, restarted from its result.
+fn search(
+    w: &WhittleLikelihood,
+    searched: &[ParamName],
+    profile: bool,
+    opts: &FitOptions,
+    progress: &(dyn Fn(Progress) + Sync),
+    cancel: &CancelToken,
+) -> SearchEnd {
     let n = searched.len();
+    let mut end = SearchEnd {
+        x: vec![0.0; n],
+        iterations: 0,
+        evaluations: 0,
+        reason: StopReason::Tolerance,
+    };
+    if n == 0 {
+        end.evaluations = 1;
+        return end;
+    }
+    let scored = (opts.likelihood == SpectralLikelihood::Debiased && profile)
+        .then(|| fisher_scoring(w, &opts.start, searched, opts, progress, cancel));
+    if let Some(sc) = &scored {
+        end.x.clone_from(&sc.x);
+        end.iterations = sc.iterations;
+        end.evaluations = sc.evaluations;
+        if cancel.is_cancelled() {
+            end.reason = StopReason::Cancelled;
+        }
+    }
+    if scored.as_ref().is_some_and(|sc| sc.converged) || cancel.is_cancelled() {
+        return end;
+    }
     let settings = NmSettings {
         tol_fun: opts.tol_fun,
         tol_x: opts.tol_x,
-        max_iterations: opts.max_iterations.unwrap_or(200 * n.max(1)),
-        max_evaluations: opts.max_evaluations.unwrap_or(200 * n.max(1)),
+        max_iterations: opts.max_iterations.unwrap_or(200 * n),
+        max_evaluations: opts.max_evaluations.unwrap_or(200 * n),
     };
     let objective = |x: &[f64]| -> Option<f64> {
         if cancel.is_cancelled() {
             return None;
         }
         Some(
-            w.evaluate(&params_at(&opts.start, &searched, x), profile)
+            w.evaluate(&params_at(&opts.start, searched, x), profile)
                 .map_or(f64::INFINITY, |l| l.neg_log_likelihood),
         )
     };
-    let (mut x, mut iterations, mut evaluations, mut reason) =
-        (vec![0.0; n], 0, 0, StopReason::Tolerance);
-    // The debiased fit takes Fisher-scoring steps (a handful of iterations);
-    // if they do not converge, Nelder–Mead goes on from where they stopped.
-    let scored = (opts.likelihood == SpectralLikelihood::Debiased && profile && n > 0)
-        .then(|| fisher_scoring(w, &opts.start, &searched, opts, progress, cancel));
-    if let Some(sc) = &scored {
-        x.clone_from(&sc.x);
-        iterations = sc.iterations;
-        evaluations = sc.evaluations;
-        reason = if cancel.is_cancelled() {
-            StopReason::Cancelled
-        } else {
-            StopReason::Tolerance
-        };
+    let (offset_it, offset_ev) = (end.iterations, end.evaluations);
+    let out = NelderMead { settings }.minimize_restarted(
+        &end.x,
+        |x| NelderMead::log_simplex(x, 0.05),
+        opts.restarts.min(2),
+        objective,
+        |it, ev, f| {
+            progress(Progress {
+                replicate: 0,
+                iteration: offset_it + it,
+                evaluations: offset_ev + ev,
+                best_objective: f,
+            })
+        },
+    );
+    SearchEnd {
+        x: out.x,
+        iterations: offset_it + out.iterations,
+        evaluations: offset_ev + out.evaluations,
+        reason: out.reason,
     }
-    if n > 0 && !scored.as_ref().is_some_and(|sc| sc.converged) && !cancel.is_cancelled() {
-        // Restarts from the result confirm the optimum (or move on).
-        let (offset_it, offset_ev) = (iterations, evaluations);
-        let out = NelderMead { settings }.minimize_restarted(
-            &x,
-            |x| NelderMead::log_simplex(x, 0.05),
-            opts.restarts.min(2),
-            objective,
-            |it, ev, f| {
-                progress(Progress {
-                    replicate: 0,
-                    iteration: offset_it + it,
-                    evaluations: offset_ev + ev,
-                    best_objective: f,
-                })
-            },
-        );
-        iterations += out.iterations;
-        evaluations += out.evaluations;
-        reason = out.reason;
-        x = out.x;
-    } else if n == 0 {
-        evaluations = 1;
-    }
-    let mut params = params_at(&opts.start, &searched, &x);
+}
+
+/// The estimate where the search ended: K_N profiled there, the Fisher
+/// intervals, each trial's periodogram beside the model and the goodness of fit.
+fn estimate_at(
+    w: &WhittleLikelihood,
+    trials: &[(&str, &Periodogram)],
+    searched: &[ParamName],
+    profile: bool,
+    opts: &FitOptions,
+    end: SearchEnd,
+) -> WhittleEstimate {
+    let mut reason = end.reason;
+    let mut params = params_at(&opts.start, searched, &end.x);
     let at_estimate = w.evaluate(&params, profile);
     if at_estimate.is_none() && reason != StopReason::Cancelled {
         reason = StopReason::InfeasibleStart;
@@ -683,8 +797,8 @@ pub(crate) fn whittle_fit_on(
     if let (true, Some(l)) = (profile, at_estimate) {
         params.kn = l.kn;
     }
-    let inflation = periodograms.iter().map(|p| p.taper_inflation).sum::<f64>()
-        / periodograms.len().max(1) as f64;
+    let inflation =
+        trials.iter().map(|(_, p)| p.taper_inflation).sum::<f64>() / trials.len().max(1) as f64;
     let uncertainty =
         at_estimate.and_then(|_| fisher_uncertainty(w, &params, &opts.free, inflation));
     let model = w.model(&params);
@@ -698,24 +812,20 @@ pub(crate) fn whittle_fit_on(
             model_mm2_per_hz: s.clone(),
         })
         .collect();
-    let all_i: Vec<f64> = spectra
+    let all_i: Vec<f64> = trials
         .iter()
-        .flat_map(|s| s.periodogram_mm2_per_hz.iter().copied())
+        .flat_map(|(_, p)| p.power_mm2_per_hz.iter().copied())
         .collect();
-    let all_s: Vec<f64> = model.concat();
-    let (confidence, correlation) = match uncertainty {
-        Some((c, r)) => (Some(c), Some(r)),
-        None => (None, None),
-    };
+    let (confidence, correlation) = uncertainty.unzip();
     WhittleEstimate {
         params,
         neg_log_likelihood: at_estimate.map_or(f64::INFINITY, |l| l.neg_log_likelihood),
-        iterations,
-        evaluations,
+        iterations: end.iterations,
+        evaluations: end.evaluations,
         reason,
         confidence,
         correlation,
-        goodness_of_fit: goodness_of_fit(&all_i, &all_s),
+        goodness_of_fit: goodness_of_fit(&all_i, &model.concat()),
         spectra,
     }
 }

@@ -420,6 +420,85 @@ struct FrequencyPlan {
     averaged: usize,
 }
 
+impl FrequencyPlan {
+    /// The plan of a segment's in-band lines: E[G_k] exactly on `exact`,
+    /// the quadrature's nodes (with the gain) over `integral_hz` above them.
+    fn new(
+        quadrature: &Quadrature,
+        segment: Segment,
+        exact: std::ops::Range<usize>,
+        integral_hz: [f64; 2],
+        gain: impl Fn(f64) -> f64 + Copy,
+    ) -> Self {
+        FrequencyPlan {
+            line_set: 0,
+            df_hz: segment.df_hz(),
+            periodogram: ExpectedPeriodogram::new(quadrature, segment, exact, gain),
+            nodes: quadrature
+                .weights_for(integral_hz[0], integral_hz[1], gain)
+                .into_iter()
+                .zip(&quadrature.freqs_hz)
+                .enumerate()
+                .filter(|(_, (w, _))| *w != 0.0)
+                .map(|(j, (w, f))| (j, *f, w))
+                .collect(),
+            averaged: 1,
+        }
+    }
+}
+
+/// The protocol, body and configuration checked, and the configuration's
+/// output rate, which must be the noise's hold rate (spec §10), Hz.
+fn checked_rate_hz(
+    protocol: &Protocol,
+    body: &Body,
+    cfg: &SimConfig,
+) -> Result<f64, ExpectedError> {
+    protocol.validate()?;
+    body.validate()?;
+    cfg.validate()?;
+    let rate_hz = cfg.output_rate_hz;
+    if (1.0 / rate_hz - cfg.noise_hold_s).abs() > 1e-12 {
+        return Err(SpectrumError::Sampling {
+            rate_hz,
+            hold_s: cfg.noise_hold_s,
+        }
+        .into());
+    }
+    Ok(rate_hz)
+}
+
+/// One set of exact lines per segment length (full-record and matched
+/// share theirs): the sets, and which one the frequency and the time
+/// domain read. Each side is (segment, lines wanted).
+fn line_sets(
+    frequency: (Segment, usize),
+    time_domain: (Segment, usize),
+    spectrum: impl Fn(&[f64]) -> Result<SampledSpectrum, SpectrumError>,
+) -> Result<(Vec<LineSet>, usize, usize), SpectrumError> {
+    let (fseg, f_lines) = frequency;
+    let (td, td_lines) = time_domain;
+    let mut wanted = vec![(fseg.df_hz(), f_lines)];
+    let (f_set, td_set) = if td.samples == fseg.samples {
+        wanted[0].1 = f_lines.max(td_lines);
+        (0, 0)
+    } else {
+        wanted.push((td.df_hz(), td_lines));
+        (0, 1)
+    };
+    let sets = wanted
+        .into_iter()
+        .map(|(df_hz, count)| {
+            let freqs: Vec<f64> = (1..=count).map(|k| k as f64 * df_hz).collect();
+            Ok(LineSet {
+                count,
+                spectrum: spectrum(&freqs)?,
+            })
+        })
+        .collect::<Result<Vec<_>, SpectrumError>>()?;
+    Ok((sets, f_set, td_set))
+}
+
 /// Expected measures of one protocol, record length and body: prepared once,
 /// evaluated per parameter set (as inside a fit).
 #[derive(Debug, Clone)]
@@ -476,18 +555,8 @@ impl ExpectedEngine {
         cfg: &SimConfig,
         res: Resolution,
     ) -> Result<Self, ExpectedError> {
-        protocol.validate()?;
-        body.validate()?;
-        cfg.validate()?;
-        let rate_hz = cfg.output_rate_hz;
+        let rate_hz = checked_rate_hz(protocol, body, cfg)?;
         let step_s = 1.0 / rate_hz;
-        if (step_s - cfg.noise_hold_s).abs() > 1e-12 {
-            return Err(SpectrumError::Sampling {
-                rate_hz,
-                hold_s: cfg.noise_hold_s,
-            }
-            .into());
-        }
         let nyquist_hz = rate_hz / 2.0;
         let record = (cfg.duration_s * rate_hz).round() as usize;
         let shape = protocol.shape();
@@ -519,26 +588,11 @@ impl ExpectedEngine {
         };
         let quad = spectrum(&quadrature.freqs_hz)?;
 
-        // One set of lines per segment length (full-record and matched share theirs).
-        let f_count_lines = f_exact_end.saturating_sub(1);
-        let mut wanted = vec![(fseg.df_hz(), f_count_lines)];
-        let (f_set, td_set) = if td_len == f_len {
-            wanted[0].1 = f_count_lines.max(td_lines);
-            (0, 0)
-        } else {
-            wanted.push((td.df_hz(), td_lines));
-            (0, 1)
-        };
-        let line_sets = wanted
-            .into_iter()
-            .map(|(df_hz, count)| {
-                let freqs: Vec<f64> = (1..=count).map(|k| k as f64 * df_hz).collect();
-                Ok(LineSet {
-                    count,
-                    spectrum: spectrum(&freqs)?,
-                })
-            })
-            .collect::<Result<Vec<_>, SpectrumError>>()?;
+        let (line_sets, f_set, td_set) = line_sets(
+            (fseg, f_exact_end.saturating_sub(1)),
+            (td, td_lines),
+            spectrum,
+        )?;
 
         let time_domain = TimeDomainPlan::new(
             &quadrature,
@@ -553,25 +607,16 @@ impl ExpectedEngine {
             },
             gain_of(shape.time_domain, rate_hz),
         );
-        let f_gain = gain_of(shape.frequency, rate_hz);
         let frequency = FrequencyPlan {
             line_set: f_set,
-            df_hz: fseg.df_hz(),
-            periodogram: ExpectedPeriodogram::new(
+            averaged: if shape.average_spectra { f_count } else { 1 },
+            ..FrequencyPlan::new(
                 &quadrature,
                 fseg,
                 band.start..f_exact_end,
-                f_gain,
-            ),
-            nodes: quadrature
-                .weights_for(f_split, f_top, f_gain)
-                .into_iter()
-                .zip(&quadrature.freqs_hz)
-                .enumerate()
-                .filter(|(_, (w, _))| *w != 0.0)
-                .map(|(j, (w, f))| (j, *f, w))
-                .collect(),
-            averaged: if shape.average_spectra { f_count } else { 1 },
+                [f_split, f_top],
+                gain_of(shape.frequency, rate_hz),
+            )
         };
         Ok(ExpectedEngine {
             protocol: *protocol,
