@@ -8,8 +8,9 @@
 //! neither they nor a request's body reach the logs.
 
 use super::problem::Problem;
+use super::problem::kind;
 use axum::extract::{Request, State};
-use axum::http::{HeaderValue, StatusCode, header};
+use axum::http::{HeaderValue, header};
 use axum::middleware::Next;
 use axum::response::{IntoResponse, Response};
 use sha2::{Digest, Sha256};
@@ -295,11 +296,7 @@ fn decide(access: &AccessControl, path: &str, authorization: Option<&str>) -> De
     };
     if path == "/metrics" && !access.metrics_labs.iter().any(|l| l == lab) {
         return Decision::Refuse(
-            Problem::new(
-                StatusCode::FORBIDDEN,
-                "forbidden",
-                "Operators only",
-                "/metrics counts every lab's fits, so only the operator's labels (--metrics-lab) may read it",
+            Problem::of(kind::FORBIDDEN, "/metrics counts every lab's fits, so only the operator's labels (--metrics-lab) may read it",
             )
             .into_response(),
         );
@@ -355,13 +352,7 @@ impl<S: Send + Sync> axum::extract::FromRequestParts<S> for Caller {
 }
 
 fn unauthorized(detail: &str) -> Response {
-    let mut res = Problem::new(
-        StatusCode::UNAUTHORIZED,
-        "unauthorized",
-        "API key needed",
-        detail,
-    )
-    .into_response();
+    let mut res = Problem::of(kind::UNAUTHORIZED, detail).into_response();
     res.headers_mut().insert(
         header::WWW_AUTHENTICATE,
         HeaderValue::from_static("Bearer realm=\"swayfit\""),

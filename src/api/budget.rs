@@ -6,6 +6,7 @@
 
 use super::Limits;
 use super::input::too_large;
+use super::problem::kind;
 use axum::body::Body;
 use axum::extract::{Request, State};
 use axum::http::{Method, header};
@@ -95,7 +96,7 @@ pub async fn enforce(State(budget): State<Budget>, req: Request, next: Next) -> 
         };
         return closing(
             too_large(
-                "payload-too-large",
+                kind::PAYLOAD_TOO_LARGE,
                 format!(
                     "Content-Length {n} exceeds the {} limit of {what}; split the upload or send a shorter recording",
                     human_bytes(limit)

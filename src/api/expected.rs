@@ -5,6 +5,7 @@
 use super::dto::{ExpectedRequest, ExpectedResponse, SensitivityRequest};
 use super::input;
 use super::problem::Problem;
+use super::problem::kind;
 use super::{AppState, Limits, blocking};
 use crate::measures::{MeasureName, Protocol};
 use crate::model::{Body, ControlParams, PAPER_DURATION_S};
@@ -23,21 +24,15 @@ impl From<ExpectedError> for Problem {
                 p.field = p.field.map(|f| format!("params.{f}"));
                 p
             }
-            ExpectedError::Unstable { .. } => Problem::unprocessable(
-                "unstable-parameters",
-                "Unstable parameter set",
-                e.to_string(),
-            )
-            .with_field("params"),
-            ExpectedError::NoSway => {
-                Problem::unprocessable("no-sway", "No sway to expect", e.to_string())
-                    .with_field("params.kn")
+            ExpectedError::Unstable { .. } => {
+                Problem::of(kind::UNSTABLE_PARAMETERS, e.to_string()).with_field("params")
             }
-            ExpectedError::Spectrum(_) | ExpectedError::NotFinite { .. } => Problem::unprocessable(
-                "invalid-parameters",
-                "Invalid model parameters",
-                e.to_string(),
-            ),
+            ExpectedError::NoSway => {
+                Problem::of(kind::NO_SWAY, e.to_string()).with_field("params.kn")
+            }
+            ExpectedError::Spectrum(_) | ExpectedError::NotFinite { .. } => {
+                Problem::of(kind::INVALID_PARAMETERS, e.to_string())
+            }
         }
     }
 }
@@ -59,9 +54,8 @@ fn point(
 ) -> Result<Point, Problem> {
     let duration_s = duration_s.unwrap_or(PAPER_DURATION_S);
     if !(duration_s.is_finite() && duration_s > 0.0 && duration_s <= limits.fit.max_duration_s) {
-        return Err(Problem::unprocessable(
-            "invalid-parameters",
-            "Invalid record length",
+        return Err(Problem::of(
+            kind::INVALID_PARAMETERS,
             format!(
                 "duration_s {duration_s} s must be positive and at most {} s",
                 limits.fit.max_duration_s
@@ -122,10 +116,8 @@ fn read_point<R: PointRequest + Clone>(
 fn json_only(headers: &HeaderMap, what: &str) -> Result<(), Problem> {
     match input::body_kind(headers, "application/json")? {
         input::BodyKind::Json => Ok(()),
-        _ => Err(Problem::new(
-            axum::http::StatusCode::UNSUPPORTED_MEDIA_TYPE,
-            "unsupported-media-type",
-            "Unsupported media type",
+        _ => Err(Problem::of(
+            kind::UNSUPPORTED_MEDIA_TYPE,
             format!("send the {what} request as application/json"),
         )),
     }

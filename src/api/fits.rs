@@ -4,6 +4,7 @@ use super::auth::Caller;
 use super::dto::{FitList, FitQuery, FitRequest, FitResource, ListQuery, RecordingUpload};
 use super::input::ProblemQuery;
 use super::problem::Problem;
+use super::problem::kind;
 use super::submission::{FitSubmission, IdempotencyKey};
 use super::{AppState, blocking};
 use crate::fit::FitSummary;
@@ -33,9 +34,8 @@ impl<S: Send + Sync> axum::extract::FromRequestParts<S> for FitId {
             .await
             .map(|Path(id)| FitId(id))
             .map_err(|e| {
-                Problem::bad_request(
-                    "invalid-path",
-                    "Invalid path",
+                Problem::of(
+                    kind::INVALID_PATH,
                     format!("the fit id in the path cannot be read: {}", e.body_text()),
                 )
             })
@@ -114,9 +114,8 @@ pub async fn create_fit(
         }
         InsertOutcome::Replayed(r) => (StatusCode::OK, r),
         InsertOutcome::KeyConflict(r) => {
-            return Err(Problem::unprocessable(
-                "idempotency-key-reused",
-                "Idempotency-Key reused",
+            return Err(Problem::of(
+                kind::IDEMPOTENCY_KEY_REUSED,
                 format!(
                     "this Idempotency-Key was used for fit {} with a different request; use a new key for a new request",
                     r.id
@@ -127,11 +126,7 @@ pub async fn create_fit(
         InsertOutcome::QueueFull {
             scope: QueueScope::Lab,
         } => {
-            return Err(Problem::new(
-                StatusCode::SERVICE_UNAVAILABLE,
-                "queue-full",
-                "Queue full",
-                format!(
+            return Err(Problem::of(kind::QUEUE_FULL, format!(
                     "your lab has {} fits waiting, the most one lab may queue; retry when some have run",
                     state.limits.max_queue_per_lab
                 ),
@@ -142,14 +137,11 @@ pub async fn create_fit(
         InsertOutcome::QueueFull {
             scope: QueueScope::Service,
         } => {
-            return Err(Problem::new(
-                StatusCode::SERVICE_UNAVAILABLE,
-                "queue-full",
-                "Queue full",
-                "the service's queue is full; retry later",
-            )
-            .with_limit("max_queue")
-            .retry(30));
+            return Err(
+                Problem::of(kind::QUEUE_FULL, "the service's queue is full; retry later")
+                    .with_limit("max_queue")
+                    .retry(30),
+            );
         }
     };
     let mut res = (status, Json(resource(&rec, true))).into_response();
@@ -216,9 +208,8 @@ pub async fn list_fits(
         Some("csv") => true,
         Some("json") => false,
         Some(other) => {
-            return Err(Problem::bad_request(
-                "invalid-query",
-                "Invalid query parameters",
+            return Err(Problem::of(
+                kind::INVALID_QUERY,
                 format!("format '{other}': expected json or csv"),
             )
             .with_field("format"));
@@ -231,9 +222,8 @@ pub async fn list_fits(
     let status = match q.status.as_deref() {
         None => None,
         Some(s) => Some(FitStatus::parse(s).ok_or_else(|| {
-            Problem::bad_request(
-                "invalid-query",
-                "Invalid query parameters",
+            Problem::of(
+                kind::INVALID_QUERY,
                 format!("status '{s}': expected queued, running, succeeded, failed or cancelled"),
             )
             .with_field("status")
@@ -241,17 +231,14 @@ pub async fn list_fits(
     };
     let size = q.page_size.unwrap_or(state.limits.default_page_size);
     if !(1..=state.limits.max_page_size).contains(&size) {
-        return Err(Problem::bad_request(
-            "invalid-query",
-            "Invalid query parameters",
+        return Err(Problem::of(
+            kind::INVALID_QUERY,
             format!("page_size {size}: must be 1–{}", state.limits.max_page_size),
         )
         .with_field("page_size"));
     }
-    let invalid_token = |detail: &str| {
-        Problem::bad_request("invalid-page-token", "Invalid page token", detail)
-            .with_field("page_token")
-    };
+    let invalid_token =
+        |detail: &str| Problem::of(kind::INVALID_PAGE_TOKEN, detail).with_field("page_token");
     let after = match q.page_token.as_deref() {
         None => None,
         Some(t) => Some(decode_token(t).ok_or_else(|| {
@@ -400,10 +387,8 @@ pub async fn delete_fit(
     {
         DeleteOutcome::Deleted => Ok(StatusCode::NO_CONTENT),
         DeleteOutcome::NotFound => Err(Problem::not_found("fit", &id)),
-        DeleteOutcome::NotFinished(s) => Err(Problem::new(
-            StatusCode::CONFLICT,
-            "fit-not-finished",
-            "Fit not finished",
+        DeleteOutcome::NotFinished(s) => Err(Problem::of(
+            kind::FIT_NOT_FINISHED,
             format!(
                 "fit {id} is {}; cancel it (POST /v1/fits/{id}/cancel) before deleting",
                 s.as_str()
@@ -529,10 +514,8 @@ pub async fn fit_report(
         .map_err(|e| state.storage_failed(e))?
         .ok_or_else(|| Problem::not_found("fit", &id))?;
     let Some(result) = rec.result.clone() else {
-        return Err(Problem::new(
-            StatusCode::CONFLICT,
-            "no-result",
-            "The fit has no result",
+        return Err(Problem::of(
+            kind::NO_RESULT,
             format!(
                 "fit {id} is {}: a report exists once it has succeeded (or was cancelled with a best point); poll /v1/fits/{id}",
                 rec.status.as_str()

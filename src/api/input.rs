@@ -3,7 +3,7 @@
 //! the core's front door (`fit::FitRequest`).
 
 use super::dto::RecordingOptions;
-use super::problem::Problem;
+use super::problem::{Problem, ProblemKind, kind};
 use super::{AppState, Limits};
 use crate::fit::TrialUpload;
 use axum::body::Bytes;
@@ -36,16 +36,12 @@ pub fn body_kind(headers: &HeaderMap, accepted: &str) -> Result<BodyKind, Proble
             Ok(BodyKind::Csv)
         }
         Some("multipart/form-data") => Ok(BodyKind::Multipart),
-        Some(other) => Err(Problem::new(
-            StatusCode::UNSUPPORTED_MEDIA_TYPE,
-            "unsupported-media-type",
-            "Unsupported media type",
+        Some(other) => Err(Problem::of(
+            kind::UNSUPPORTED_MEDIA_TYPE,
             format!("Content-Type '{other}' is not accepted here; send {accepted}"),
         )),
-        None => Err(Problem::new(
-            StatusCode::UNSUPPORTED_MEDIA_TYPE,
-            "missing-content-type",
-            "Missing Content-Type",
+        None => Err(Problem::of(
+            kind::MISSING_CONTENT_TYPE,
             format!("the request has no Content-Type header; send {accepted}"),
         )),
     }
@@ -54,10 +50,8 @@ pub fn body_kind(headers: &HeaderMap, accepted: &str) -> Result<BodyKind, Proble
 /// Maps a body-reading failure (axum's length limit included) to a problem.
 pub fn body_error(status: StatusCode, text: String, limits: &Limits) -> Problem {
     if status == StatusCode::PAYLOAD_TOO_LARGE {
-        Problem::new(
-            status,
-            "payload-too-large",
-            "Payload too large",
+        Problem::of(
+            kind::PAYLOAD_TOO_LARGE,
             format!(
                 "the body exceeds the limit of its content type ({} for JSON, {} for uploads): {text}",
                 super::budget::human_bytes(limits.max_json_body_bytes),
@@ -65,7 +59,13 @@ pub fn body_error(status: StatusCode, text: String, limits: &Limits) -> Problem 
             ),
         )
     } else {
-        Problem::new(status, "unreadable-body", "Unreadable body", text)
+        Problem::of(
+            ProblemKind {
+                status,
+                ..kind::UNREADABLE_BODY
+            },
+            text,
+        )
     }
 }
 
@@ -74,9 +74,8 @@ pub fn query<T: serde::de::DeserializeOwned + Default>(raw: Option<&str>) -> Res
     match raw {
         None | Some("") => Ok(T::default()),
         Some(q) => serde_urlencoded::from_str(q).map_err(|e| {
-            Problem::bad_request(
-                "invalid-query",
-                "Invalid query parameters",
+            Problem::of(
+                kind::INVALID_QUERY,
                 format!("{e}; see /docs for the parameters"),
             )
         }),
@@ -110,10 +109,7 @@ pub fn no_query_with(raw_query: &str, body: &str, home: &str) -> Result<(), Prob
         .filter_map(|p| p.split('=').next())
         .filter(|n| !n.is_empty())
         .collect();
-    Err(Problem::bad_request(
-        "query-with-body-options",
-        "Query parameters with a body that has options",
-        format!(
+    Err(Problem::of(kind::QUERY_WITH_BODY_OPTIONS, format!(
             "query parameters ({}) are read only with a text/csv upload; with {body} put the options in {home}",
             names.join(", ")
         ),
@@ -176,7 +172,7 @@ pub async fn multipart(req: Request, state: &AppState) -> Result<Upload, Problem
             "recording" => {
                 if up.recordings.len() >= limits.fit.max_trials {
                     return Err(too_large(
-                        "too-many-trials",
+                        kind::TOO_MANY_TRIALS,
                         format!(
                             "more than {} parts 'recording': one request fits at most that many trials; send the others in another request",
                             limits.fit.max_trials
@@ -203,7 +199,7 @@ pub async fn multipart(req: Request, state: &AppState) -> Result<Upload, Problem
                 let data = part_bytes(field, limits.max_options_part_bytes, limits).await?;
                 if data.len() > limits.max_options_part_bytes {
                     return Err(too_large(
-                        "options-too-large",
+                        kind::OPTIONS_TOO_LARGE,
                         format!(
                             "part 'options' is over {} bytes; it holds a small JSON object of options",
                             limits.max_options_part_bytes
@@ -214,9 +210,8 @@ pub async fn multipart(req: Request, state: &AppState) -> Result<Upload, Problem
                 up.options = Some(Bytes::from(data));
             }
             other => {
-                return Err(Problem::bad_request(
-                    "unknown-part",
-                    "Unknown multipart part",
+                return Err(Problem::of(
+                    kind::UNKNOWN_PART,
                     format!(
                         "part '{other}' is not expected; send parts 'recording' (one per trial) and optionally 'options' (JSON)"
                     ),
@@ -225,9 +220,8 @@ pub async fn multipart(req: Request, state: &AppState) -> Result<Upload, Problem
         }
     }
     if up.recordings.is_empty() {
-        return Err(Problem::bad_request(
-            "missing-recording",
-            "No recording",
+        return Err(Problem::of(
+            kind::MISSING_RECORDING,
             "the multipart body has no part named 'recording'; add one per trial",
         ));
     }
@@ -235,8 +229,8 @@ pub async fn multipart(req: Request, state: &AppState) -> Result<Upload, Problem
 }
 
 /// A 413 that names the limit.
-pub fn too_large(code: &str, detail: String, limit: &str) -> Problem {
-    Problem::new(StatusCode::PAYLOAD_TOO_LARGE, code, "Too large", detail).with_limit(limit)
+pub fn too_large(kind: ProblemKind, detail: String, limit: &str) -> Problem {
+    Problem::of(kind, detail).with_limit(limit)
 }
 
 /// A multipart part's bytes, read chunk by chunk and stopped one byte past
@@ -271,12 +265,7 @@ pub fn comma_list<T: std::str::FromStr<Err = String>>(
         .filter(|x| !x.is_empty())
         .map(|x| {
             x.parse().map_err(|e: String| {
-                Problem::bad_request(
-                    "invalid-query",
-                    "Invalid query parameters",
-                    format!("{field}: {e}"),
-                )
-                .with_field(field)
+                Problem::of(kind::INVALID_QUERY, format!("{field}: {e}")).with_field(field)
             })
         })
         .collect()

@@ -3,6 +3,7 @@
 use super::dto::{MeasuresResponse, RecordingOptions, RecordingUpload, TrialMeasures};
 use super::input::{self, BodyKind};
 use super::problem::Problem;
+use super::problem::kind;
 use super::{AppState, blocking};
 use crate::fit::{TrialUpload, read_trials};
 use crate::measures::{ProtocolKind, compute_measures_trials};
@@ -54,10 +55,8 @@ pub async fn post_measures(
             (up.recordings, opts)
         }
         BodyKind::Json => {
-            return Err(Problem::new(
-                axum::http::StatusCode::UNSUPPORTED_MEDIA_TYPE,
-                "unsupported-media-type",
-                "Unsupported media type",
+            return Err(Problem::of(
+                kind::UNSUPPORTED_MEDIA_TYPE,
                 "application/json is not accepted here: upload the recording as text/csv or multipart/form-data",
             ));
         }

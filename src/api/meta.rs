@@ -2,12 +2,12 @@
 
 use super::AppState;
 use super::dto::{Health, Presets};
-use super::problem::Problem;
+use super::problem::{Problem, ProblemKind, kind};
 use crate::jobs::FitStatus;
 use crate::model::{Body, ParamName, Preset};
 use axum::Json;
 use axum::extract::State;
-use axum::http::header;
+use axum::http::{StatusCode, header};
 use axum::response::{IntoResponse, Response};
 
 /// Presets and the default body.
@@ -49,10 +49,13 @@ pub async fn readyz(State(state): State<AppState>) -> Result<Json<Health>, Probl
         .await
         .map_err(|e| state.storage_failed(e))?;
     if state.storage.recently_full() {
-        return Err(Problem::new(
-            axum::http::StatusCode::SERVICE_UNAVAILABLE,
-            "storage-full",
-            "Storage full",
+        // Not ready (503), for the reason a write would give (507).
+        let not_ready = ProblemKind {
+            status: StatusCode::SERVICE_UNAVAILABLE,
+            ..kind::STORAGE_FULL
+        };
+        return Err(Problem::of(
+            not_ready,
             "the fit store said it is out of space within the last 30 s; free disk space",
         ));
     }

@@ -29,9 +29,9 @@ pub use server::serve;
 use crate::jobs::{FitStore, RetentionPolicy, WorkerPool, WorkerSettings};
 use axum::Router;
 use axum::extract::DefaultBodyLimit;
-use axum::http::StatusCode;
 use axum::routing::get;
 use metrics_exporter_prometheus::{Matcher, PrometheusBuilder, PrometheusHandle};
+use problem::kind;
 use std::sync::{Arc, OnceLock};
 use utoipa::OpenApi;
 use utoipa_axum::{router::OpenApiRouter, routes};
@@ -205,19 +205,15 @@ fn describe_metrics() {
 }
 
 async fn not_found() -> Problem {
-    Problem::new(
-        StatusCode::NOT_FOUND,
-        "not-found",
-        "Not found",
+    Problem::of(
+        kind::NOT_FOUND,
         "no such endpoint; the API is described at /openapi.json and /docs",
     )
 }
 
 async fn method_not_allowed() -> Problem {
-    Problem::new(
-        StatusCode::METHOD_NOT_ALLOWED,
-        "method-not-allowed",
-        "Method not allowed",
+    Problem::of(
+        kind::METHOD_NOT_ALLOWED,
         "this endpoint does not take that method; see /openapi.json",
     )
 }

@@ -42,8 +42,78 @@ pub struct Problem {
     pub limit: Option<String>,
 }
 
+/// One kind of problem: the code of its `type` URN, its title and its status.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ProblemKind {
+    pub status: StatusCode,
+    pub code: &'static str,
+    pub title: &'static str,
+}
+
+impl ProblemKind {
+    pub const fn new(status: StatusCode, code: &'static str, title: &'static str) -> Self {
+        ProblemKind {
+            status,
+            code,
+            title,
+        }
+    }
+}
+
+/// The catalogue of the service's own problems (a recording's, a
+/// measure's and a model's carry their codes from the core's errors).
+/// Each code has one title and one status.
+#[rustfmt::skip]
+pub mod kind {
+    use super::{ProblemKind, StatusCode};
+
+    pub const DUPLICATE_TRIALS: ProblemKind = ProblemKind::new(StatusCode::UNPROCESSABLE_ENTITY, "duplicate-trials", "The same recording twice");
+    pub const FIT_NOT_FINISHED: ProblemKind = ProblemKind::new(StatusCode::CONFLICT, "fit-not-finished", "Fit not finished");
+    pub const FORBIDDEN: ProblemKind = ProblemKind::new(StatusCode::FORBIDDEN, "forbidden", "Operators only");
+    pub const IDEMPOTENCY_KEY_REUSED: ProblemKind = ProblemKind::new(StatusCode::UNPROCESSABLE_ENTITY, "idempotency-key-reused", "Idempotency-Key reused");
+    pub const INVALID_IDEMPOTENCY_KEY: ProblemKind = ProblemKind::new(StatusCode::BAD_REQUEST, "invalid-idempotency-key", "Invalid Idempotency-Key");
+    pub const INVALID_OPTIONS: ProblemKind = ProblemKind::new(StatusCode::UNPROCESSABLE_ENTITY, "invalid-options", "Invalid fit options");
+    pub const INVALID_PAGE_TOKEN: ProblemKind = ProblemKind::new(StatusCode::BAD_REQUEST, "invalid-page-token", "Invalid page token");
+    pub const INVALID_PARAMETERS: ProblemKind = ProblemKind::new(StatusCode::UNPROCESSABLE_ENTITY, "invalid-parameters", "Invalid model parameters");
+    pub const INVALID_PATH: ProblemKind = ProblemKind::new(StatusCode::BAD_REQUEST, "invalid-path", "Invalid path");
+    pub const INVALID_QUERY: ProblemKind = ProblemKind::new(StatusCode::BAD_REQUEST, "invalid-query", "Invalid query parameters");
+    pub const INVALID_RECORDING: ProblemKind = ProblemKind::new(StatusCode::UNPROCESSABLE_ENTITY, "invalid-recording", "Unusable recording");
+    pub const INVALID_REQUEST: ProblemKind = ProblemKind::new(StatusCode::UNPROCESSABLE_ENTITY, "invalid-request", "Invalid request");
+    pub const INVALID_TARGET: ProblemKind = ProblemKind::new(StatusCode::UNPROCESSABLE_ENTITY, "invalid-target", "Invalid target");
+    pub const MALFORMED_JSON: ProblemKind = ProblemKind::new(StatusCode::BAD_REQUEST, "malformed-json", "Malformed JSON");
+    pub const METHOD_NOT_ALLOWED: ProblemKind = ProblemKind::new(StatusCode::METHOD_NOT_ALLOWED, "method-not-allowed", "Method not allowed");
+    pub const MISSING_CONTENT_TYPE: ProblemKind = ProblemKind::new(StatusCode::UNSUPPORTED_MEDIA_TYPE, "missing-content-type", "Missing Content-Type");
+    pub const MISSING_RECORDING: ProblemKind = ProblemKind::new(StatusCode::BAD_REQUEST, "missing-recording", "No recording");
+    pub const NO_RESULT: ProblemKind = ProblemKind::new(StatusCode::CONFLICT, "no-result", "The fit has no result");
+    pub const NO_SWAY: ProblemKind = ProblemKind::new(StatusCode::UNPROCESSABLE_ENTITY, "no-sway", "No sway to expect");
+    pub const NOT_FOUND: ProblemKind = ProblemKind::new(StatusCode::NOT_FOUND, "not-found", "Not found");
+    pub const QUERY_WITH_BODY_OPTIONS: ProblemKind = ProblemKind::new(StatusCode::BAD_REQUEST, "query-with-body-options", "Query parameters with a body that has options");
+    pub const QUEUE_FULL: ProblemKind = ProblemKind::new(StatusCode::SERVICE_UNAVAILABLE, "queue-full", "Queue full");
+    pub const RECORDINGS_TOO_LONG: ProblemKind = ProblemKind::new(StatusCode::UNPROCESSABLE_ENTITY, "recordings-too-long", "Recordings too long");
+    pub const STORAGE_FULL: ProblemKind = ProblemKind::new(StatusCode::INSUFFICIENT_STORAGE, "storage-full", "Storage full");
+    pub const STORAGE_UNAVAILABLE: ProblemKind = ProblemKind::new(StatusCode::SERVICE_UNAVAILABLE, "storage-unavailable", "Storage unavailable");
+    pub const TOO_MANY_TRIALS: ProblemKind = ProblemKind::new(StatusCode::PAYLOAD_TOO_LARGE, "too-many-trials", "Too large");
+    pub const UNAUTHORIZED: ProblemKind = ProblemKind::new(StatusCode::UNAUTHORIZED, "unauthorized", "API key needed");
+    pub const UNKNOWN_PART: ProblemKind = ProblemKind::new(StatusCode::BAD_REQUEST, "unknown-part", "Unknown multipart part");
+    pub const UNSTABLE_PARAMETERS: ProblemKind = ProblemKind::new(StatusCode::UNPROCESSABLE_ENTITY, "unstable-parameters", "Unstable parameter set");
+    pub const UNSTABLE_START: ProblemKind = ProblemKind::new(StatusCode::UNPROCESSABLE_ENTITY, "unstable-start", "Unstable start point");
+    pub const UNSUPPORTED_MEDIA_TYPE: ProblemKind = ProblemKind::new(StatusCode::UNSUPPORTED_MEDIA_TYPE, "unsupported-media-type", "Unsupported media type");
+    pub const PAYLOAD_TOO_LARGE: ProblemKind = ProblemKind::new(StatusCode::PAYLOAD_TOO_LARGE, "payload-too-large", "Payload too large");
+    pub const OPTIONS_TOO_LARGE: ProblemKind = ProblemKind::new(StatusCode::PAYLOAD_TOO_LARGE, "options-too-large", "Too large");
+    /// A body that could not be read (its status is the reader's).
+    pub const UNREADABLE_BODY: ProblemKind = ProblemKind::new(StatusCode::BAD_REQUEST, "unreadable-body", "Unreadable body");
+    pub const INTERNAL: ProblemKind = ProblemKind::new(StatusCode::INTERNAL_SERVER_ERROR, "internal", "Internal error");
+}
+
 impl Problem {
-    pub fn new(status: StatusCode, code: &str, title: &str, detail: impl Into<String>) -> Self {
+    /// A problem of a catalogued kind.
+    pub fn of(kind: ProblemKind, detail: impl Into<String>) -> Self {
+        Self::new(kind.status, kind.code, kind.title, detail)
+    }
+
+    /// A problem of a kind outside the catalogue: the core errors' own
+    /// codes and a failed fit's stored title.
+    fn new(status: StatusCode, code: &str, title: &str, detail: impl Into<String>) -> Self {
         Problem {
             kind: format!("urn:swayfit:problem:{code}"),
             title: title.to_string(),
@@ -67,30 +137,23 @@ impl Problem {
         )
     }
 
-    pub fn bad_request(code: &str, title: &str, detail: impl Into<String>) -> Self {
+    fn bad_request(code: &str, title: &str, detail: impl Into<String>) -> Self {
         Self::new(StatusCode::BAD_REQUEST, code, title, detail)
     }
 
-    pub fn unprocessable(code: &str, title: &str, detail: impl Into<String>) -> Self {
+    fn unprocessable(code: &str, title: &str, detail: impl Into<String>) -> Self {
         Self::new(StatusCode::UNPROCESSABLE_ENTITY, code, title, detail)
     }
 
     pub fn not_found(what: &str, id: &str) -> Self {
-        Self::new(
-            StatusCode::NOT_FOUND,
-            "not-found",
-            "Not found",
+        Self::of(
+            kind::NOT_FOUND,
             format!("no {what} with id '{id}'; list them with GET /v1/fits"),
         )
     }
 
     pub fn internal(detail: impl Into<String>) -> Self {
-        Self::new(
-            StatusCode::INTERNAL_SERVER_ERROR,
-            "internal",
-            "Internal error",
-            detail,
-        )
+        Self::of(kind::INTERNAL, detail)
     }
 
     /// Names the limit the request broke.
@@ -112,13 +175,12 @@ impl Problem {
             serde_json::error::Category::Syntax | serde_json::error::Category::Eof
         );
         let mut p = if syntax {
-            Problem::bad_request(
-                "malformed-json",
-                "Malformed JSON",
+            Problem::of(
+                kind::MALFORMED_JSON,
                 format!("{what} is not valid JSON: {e}"),
             )
         } else {
-            Problem::unprocessable("invalid-request", "Invalid request", format!("{what}: {e}"))
+            Problem::of(kind::INVALID_REQUEST, format!("{what}: {e}"))
         };
         if e.line() > 0 {
             p.line = Some(e.line());
@@ -133,16 +195,12 @@ impl Problem {
     pub fn storage(e: crate::jobs::StoreError) -> Self {
         tracing::error!(error = %e, "storage failure");
         match e.kind {
-            crate::jobs::StoreErrorKind::Full => Problem::new(
-                StatusCode::INSUFFICIENT_STORAGE,
-                "storage-full",
-                "Storage full",
+            crate::jobs::StoreErrorKind::Full => Problem::of(
+                kind::STORAGE_FULL,
                 "the fit store is out of space, so nothing new can be kept; the operator must free disk space (or delete finished fits) before fits are accepted again",
             ),
-            crate::jobs::StoreErrorKind::Unavailable => Problem::new(
-                StatusCode::SERVICE_UNAVAILABLE,
-                "storage-unavailable",
-                "Storage unavailable",
+            crate::jobs::StoreErrorKind::Unavailable => Problem::of(
+                kind::STORAGE_UNAVAILABLE,
                 "the fit store did not answer; retry in a few seconds",
             )
             .retry(5),
@@ -225,11 +283,7 @@ impl From<ModelError> for Problem {
         };
         Problem {
             field,
-            ..Problem::unprocessable(
-                "invalid-parameters",
-                "Invalid model parameters",
-                e.to_string(),
-            )
+            ..Problem::of(kind::INVALID_PARAMETERS, e.to_string())
         }
     }
 }
@@ -245,28 +299,15 @@ impl From<PlanError> for Problem {
                 }
                 return p;
             }
-            PlanError::NoTrials => Problem::bad_request(
-                "missing-recording",
-                "No recording",
+            PlanError::NoTrials => Problem::of(
+                kind::MISSING_RECORDING,
                 "the request has no recording; add one per trial",
             ),
-            PlanError::TooManyTrials { .. } => Problem::new(
-                StatusCode::PAYLOAD_TOO_LARGE,
-                "too-many-trials",
-                "Too large",
-                e.to_string(),
-            ),
-            PlanError::DuplicateTrials { .. } => Problem::unprocessable(
-                "duplicate-trials",
-                "The same recording twice",
-                e.to_string(),
-            ),
-            PlanError::TooLong { .. } => {
-                Problem::unprocessable("recordings-too-long", "Recordings too long", e.to_string())
-            }
+            PlanError::TooManyTrials { .. } => Problem::of(kind::TOO_MANY_TRIALS, e.to_string()),
+            PlanError::DuplicateTrials { .. } => Problem::of(kind::DUPLICATE_TRIALS, e.to_string()),
+            PlanError::TooLong { .. } => Problem::of(kind::RECORDINGS_TOO_LONG, e.to_string()),
             PlanError::Option { field, detail } => {
-                Problem::unprocessable("invalid-options", "Invalid fit options", detail)
-                    .with_field(format!("options.{field}"))
+                Problem::of(kind::INVALID_OPTIONS, detail).with_field(format!("options.{field}"))
             }
             PlanError::Measures(m) => Problem::from(m),
             PlanError::Fit(f) => Problem::from(f),
@@ -282,24 +323,19 @@ impl From<FitError> for Problem {
     fn from(e: FitError) -> Self {
         match &e {
             FitError::Target(TargetError::Measure { key, .. }) => {
-                Problem::unprocessable("invalid-target", "Invalid target", e.to_string())
+                Problem::of(kind::INVALID_TARGET, e.to_string())
                     .with_field(format!("target.measures.{key}"))
             }
             FitError::Target(_) => {
-                Problem::unprocessable("invalid-target", "Invalid target", e.to_string())
-                    .with_field("target")
+                Problem::of(kind::INVALID_TARGET, e.to_string()).with_field("target")
             }
-            FitError::Options { field, .. } => {
-                Problem::unprocessable("invalid-options", "Invalid fit options", e.to_string())
-                    .with_field(format!("options.{field}"))
-            }
+            FitError::Options { field, .. } => Problem::of(kind::INVALID_OPTIONS, e.to_string())
+                .with_field(format!("options.{field}")),
             FitError::UnstableStart { .. } | FitError::UnstableStartLoop { .. } => {
-                Problem::unprocessable("unstable-start", "Unstable start point", e.to_string())
-                    .with_field("options.start")
+                Problem::of(kind::UNSTABLE_START, e.to_string()).with_field("options.start")
             }
             FitError::Trial { .. } => {
-                Problem::unprocessable("invalid-recording", "Unusable recording", e.to_string())
-                    .with_field("recording")
+                Problem::of(kind::INVALID_RECORDING, e.to_string()).with_field("recording")
             }
         }
     }

@@ -5,6 +5,7 @@ use super::blocking;
 use super::dto::{SimulationRequest, SimulationResponse};
 use super::input;
 use super::problem::Problem;
+use super::problem::kind;
 use crate::measures::{MIN_SEGMENT_S, Protocol, compute_measures};
 use crate::model::{SimConfig, simulate};
 use axum::Json;
@@ -35,10 +36,8 @@ pub async fn post_simulation(
     match input::body_kind(&headers, "application/json")? {
         input::BodyKind::Json => {}
         _ => {
-            return Err(Problem::new(
-                axum::http::StatusCode::UNSUPPORTED_MEDIA_TYPE,
-                "unsupported-media-type",
-                "Unsupported media type",
+            return Err(Problem::of(
+                kind::UNSUPPORTED_MEDIA_TYPE,
                 "send the simulation request as application/json",
             ));
         }
@@ -46,9 +45,8 @@ pub async fn post_simulation(
     let req: SimulationRequest = input::json(&body, "the request body")?;
     let duration_s = req.duration_s.unwrap_or(60.0);
     if !(duration_s.is_finite() && duration_s <= max_duration_s) {
-        return Err(Problem::unprocessable(
-            "invalid-parameters",
-            "Invalid model parameters",
+        return Err(Problem::of(
+            kind::INVALID_PARAMETERS,
             format!("duration_s {duration_s} s is over the {max_duration_s} s limit"),
         )
         .with_field("duration_s"));

@@ -7,6 +7,7 @@
 use super::dto::{FitOverrides, FitQuery, FitRequest, RecordingOptions};
 use super::input::{self, BodyKind};
 use super::problem::Problem;
+use super::problem::kind;
 use super::{AppState, blocking};
 use crate::fit::{FitSource, FitSummary, PlannedFit, TrialUpload, parse_band_hz};
 use crate::jobs::JobSpec;
@@ -67,9 +68,7 @@ impl<S: Send + Sync> FromRequestParts<S> for IdempotencyKey {
         let Some(v) = parts.headers.get("idempotency-key") else {
             return Ok(IdempotencyKey(None));
         };
-        let bad = |detail: &str| {
-            Problem::bad_request("invalid-idempotency-key", "Invalid Idempotency-Key", detail)
-        };
+        let bad = |detail: &str| Problem::of(kind::INVALID_IDEMPOTENCY_KEY, detail);
         let k = v
             .to_str()
             .map_err(|_| bad("the Idempotency-Key header must be visible ASCII"))?;
@@ -105,10 +104,8 @@ impl FitQuery {
             .band_hz
             .as_deref()
             .map(|b| {
-                parse_band_hz(b).map_err(|e| {
-                    Problem::bad_request("invalid-query", "Invalid query parameters", e)
-                        .with_field("band_hz")
-                })
+                parse_band_hz(b)
+                    .map_err(|e| Problem::of(kind::INVALID_QUERY, e).with_field("band_hz"))
             })
             .transpose()?;
         let fit = FitOverrides {
@@ -140,9 +137,8 @@ impl FitQuery {
                 (Some(height_m), Some(mass_kg)) => Some(crate::fit::Subject { height_m, mass_kg }),
                 (None, None) => None,
                 _ => {
-                    return Err(Problem::bad_request(
-                        "invalid-query",
-                        "Invalid query parameters",
+                    return Err(Problem::of(
+                        kind::INVALID_QUERY,
                         "give both height_m and mass_kg, or neither",
                     )
                     .with_field("height_m"));
