@@ -3,14 +3,18 @@
 //! (spec §2), a low-pass filtered noise torque (spec §2), the centre of
 //! pressure (spec §3) and the fixed-step simulation that ties them (spec §5).
 
+mod body;
+mod config;
+mod error;
 mod noise;
 mod params;
 mod simulate;
 
-pub use noise::NoiseSequence;
-pub use params::{
-    ANALYSIS_RATE_HZ, Body, ControlParams, MIN_DURATION_S, ModelError, NOISE_TAU_S,
-    PAPER_DURATION_S, ParamName, ParamOverrides, Preset, STEP_S, SUBJECT_HEIGHT_RANGE_M,
-    SUBJECT_MASS_RANGE_KG, SimConfig,
+pub use body::{Body, SUBJECT_HEIGHT_RANGE_M, SUBJECT_MASS_RANGE_KG};
+pub use config::{
+    ANALYSIS_RATE_HZ, MIN_DURATION_S, NOISE_TAU_S, PAPER_DURATION_S, STEP_S, SimConfig,
 };
+pub use error::ModelError;
+pub use noise::NoiseSequence;
+pub use params::{ControlParams, ParamName, ParamOverrides, Preset};
 pub use simulate::{Simulation, Simulator, simulate, simulate_with_noise};

@@ -8,7 +8,8 @@
 //! RK4 stage times are computed once per simulation.
 
 use super::noise::NoiseSequence;
-use super::params::{Body, ControlParams, ModelError, PER_DEG_TO_PER_RAD, SimConfig};
+use super::params::PER_DEG_TO_PER_RAD;
+use super::{Body, ControlParams, ModelError, SimConfig};
 use serde::Serialize;
 use std::borrow::Cow;
 

@@ -1,6 +1,7 @@
 //! Which columns hold time and the anterior–posterior COP.
 
 use super::error::RecordingError;
+use super::units::tokens;
 
 /// A name without its bracketed unit and non-alphanumerics, lower case.
 pub(super) fn normalise(name: &str) -> String {
@@ -13,14 +14,6 @@ pub(super) fn normalise(name: &str) -> String {
         .filter(|c| c.is_ascii_alphanumeric())
         .collect::<String>()
         .to_ascii_lowercase()
-}
-
-/// The alphanumeric tokens of a name, lower case.
-pub(super) fn tokens(name: &str) -> Vec<String> {
-    name.split(|c: char| !c.is_ascii_alphanumeric())
-        .filter(|t| !t.is_empty())
-        .map(|t| t.to_ascii_lowercase())
-        .collect()
 }
 
 /// Common names of a time column.

@@ -8,6 +8,7 @@ mod error;
 mod gaps;
 mod layout;
 mod limits;
+mod plausible;
 mod rate;
 mod read;
 mod resample;
@@ -18,9 +19,10 @@ pub use error::RecordingError;
 pub use gaps::MAX_FILLED_GAP_S;
 pub use layout::decode_text;
 pub use limits::RecordingLimits;
+pub use plausible::PLAUSIBLE_RMS_MM;
 pub use read::{ReadOptions, Recording, read_recording, read_recording_bytes, recording_protocol};
 pub use resample::resample;
-pub use units::{PLAUSIBLE_RMS_MM, TimeUnits, Units, UnitsSource};
+pub use units::{TimeUnits, Units, UnitsSource};
 
 /// The first two recordings that are the same samples (the same file sent
 /// twice would count one trial's information twice and narrow every

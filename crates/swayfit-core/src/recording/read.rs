@@ -21,11 +21,10 @@
 use super::columns::{choose_columns, force_or_moment, list_columns, looks_medio_lateral};
 use super::error::RecordingError;
 use super::layout::{decode_text, detect_layout};
+use super::plausible::check_plausible;
 use super::rate::{source_rate, time_scale};
 use super::rows::parse_rows;
-use super::units::{
-    TimeUnits, Units, UnitsSource, check_plausible, resolve_units, time_units_from_name,
-};
+use super::units::{TimeUnits, Units, UnitsSource, resolve_units, time_units_from_name};
 use super::{ANALYSIS_RATE_HZ, RecordingLimits, resample::resample};
 use crate::measures::{MIN_SEGMENT_S, Protocol, ProtocolKind, remove_mean};
 use serde::Serialize;

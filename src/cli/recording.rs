@@ -1,0 +1,103 @@
+//! `swayfit measures` and how a recording file is read.
+
+use super::*;
+
+/// How to read a recording file.
+#[derive(Debug, Args, Clone)]
+pub struct RecordingArgs {
+    /// AP column: header name or number (from 1). Default: auto-detected.
+    #[arg(long)]
+    pub column: Option<String>,
+    /// Units of the AP column when the header does not say.
+    #[arg(long)]
+    pub units: Option<Units>,
+    /// Units of the time column when its name does not say: s, ms or us.
+    #[arg(long)]
+    pub time_units: Option<TimeUnits>,
+    /// Sampling rate, Hz, when the file has no time column.
+    #[arg(long)]
+    pub rate: Option<f64>,
+    /// Interpolate gaps of up to 0.1 s (skipped samples, blank or NaN
+    /// cells), with a warning; without it a gap is an error.
+    #[arg(long)]
+    pub fill_gaps: bool,
+}
+
+impl RecordingArgs {
+    /// These flags, and the protocol's, as the core's reading options.
+    pub fn options(
+        &self,
+        protocol: ProtocolKind,
+        segment_s: Option<f64>,
+        lowpass_hz: Option<f64>,
+    ) -> RecordingOptions {
+        RecordingOptions {
+            column: self.column.clone(),
+            units: self.units,
+            time_units: self.time_units,
+            rate: self.rate,
+            fill_gaps: Some(self.fill_gaps),
+            protocol: Some(protocol),
+            segment_s,
+            lowpass_hz,
+        }
+    }
+
+    pub fn read(&self, path: &PathBuf) -> Result<Recording> {
+        let bytes =
+            std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
+        let rec = read_recording_bytes(
+            &bytes,
+            &ReadOptions {
+                column: self.column.clone(),
+                units: self.units,
+                rate_hz: self.rate,
+                time_units: self.time_units,
+                fill_gaps: self.fill_gaps,
+                ..ReadOptions::default()
+            },
+        )
+        .map_err(|e| anyhow::anyhow!("{}: {}", path.display(), in_flag_words(&e.to_string())))?;
+        for w in &rec.warnings {
+            eprintln!("warning: {}", in_flag_words(w));
+        }
+        Ok(rec)
+    }
+}
+
+#[derive(Debug, Args)]
+pub struct MeasuresArgs {
+    /// Recording file (CSV/TSV text).
+    pub file: PathBuf,
+    #[command(flatten)]
+    pub recording: RecordingArgs,
+    /// Measurement protocol.
+    #[arg(long, default_value = "full-record")]
+    pub protocol: ProtocolKind,
+    /// Segment length, s (matched only; default the recording's length).
+    #[arg(long)]
+    pub segment_s: Option<f64>,
+    /// Optional first-order low-pass, Hz (matched only).
+    #[arg(long)]
+    pub lowpass_hz: Option<f64>,
+}
+
+pub(super) fn run_measures(a: MeasuresArgs) -> Result<()> {
+    let rec = a.recording.read(&a.file)?;
+    let protocol = recording_protocol(
+        a.protocol,
+        a.segment_s,
+        a.lowpass_hz,
+        std::slice::from_ref(&rec),
+    );
+    print_measures(&compute_measures(&rec.cop_ap_mm, rec.rate_hz, &protocol)?)
+}
+
+/// `{"protocol", "segments", "measures"}`: what `measures` and `expected` print.
+pub(super) fn print_measures(report: &swayfit::measures::MeasureReport) -> Result<()> {
+    print_json(&serde_json::json!({
+        "protocol": report.protocol.name,
+        "segments": report.segments,
+        "measures": report.measures,
+    }))
+}
