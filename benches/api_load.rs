@@ -59,11 +59,11 @@ fn long_fit() -> serde_json::Value {
     })
 }
 
-#[tokio::main(flavor = "multi_thread", worker_threads = 2)]
-async fn main() {
+/// The service on a loopback port with `workers` workers: its process,
+/// the folder of its database and its base URL.
+async fn start_server(workers: usize) -> (tokio::process::Child, tempfile::TempDir, String) {
     let dir = tempfile::tempdir().expect("temp dir");
     let db = format!("sqlite://{}", dir.path().join("bench.db").display());
-    let workers = 2;
     let mut child = tokio::process::Command::new(env!("CARGO_BIN_EXE_swayfit"))
         .args([
             "serve",
@@ -86,16 +86,11 @@ async fn main() {
         .expect("read")
         .expect("address line");
     let base = line.trim_start_matches("listening on ").trim().to_string();
-    let client = reqwest::Client::builder()
-        .pool_max_idle_per_host(256)
-        .build()
-        .expect("client");
-    let csv = std::fs::read_to_string(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/examples/data/center-normal-60s.csv"
-    ))
-    .expect("example");
+    (child, dir, base)
+}
 
+/// Queues a long fit per worker and waits until every worker is busy; their ids.
+async fn busy_every_worker(client: &reqwest::Client, base: &str, workers: usize) -> Vec<String> {
     // Busy every worker with a long fit.
     let mut busy = Vec::new();
     for _ in 0..workers {
@@ -133,7 +128,11 @@ async fn main() {
         tokio::time::sleep(Duration::from_millis(100)).await;
     }
     println!("all {workers} workers busy with long fits");
+    busy
+}
 
+/// GET and POST latency at 200 requests/s while every worker is busy.
+async fn latency_while_busy(client: &reqwest::Client, base: &str, busy: &[String], csv: &str) {
     let id = busy[0].clone();
     let get = load(200.0, 10.0, || {
         let c = client.clone();
@@ -151,7 +150,7 @@ async fn main() {
     let post = load(200.0, 10.0, || {
         let c = client.clone();
         let url = format!("{base}/v1/measures");
-        let body = csv.clone();
+        let body = csv.to_string();
         async move {
             c.post(url)
                 .header("content-type", "text/csv")
@@ -164,14 +163,17 @@ async fn main() {
     })
     .await;
     report("POST /v1/measures (60-s recording)", &post);
-    for id in &busy {
+    for id in busy {
         client
             .post(format!("{base}/v1/fits/{id}/cancel"))
             .send()
             .await
             .unwrap();
     }
+}
 
+/// Fits per minute of standard measures fits, `workers` at a time.
+async fn measures_throughput(client: &reqwest::Client, base: &str, workers: usize) {
     // Throughput: standard 4-parameter fits of an 800-s target, `workers` at a time.
     let target = serde_json::json!({"protocol": "full-record", "measures": {
         "MD": 2.1, "RMS": 2.6, "MAXD": 9.0, "MV": 6.3, "RMSV": 7.9, "MFREQ": 0.52, "POWER": 7.0,
@@ -184,14 +186,17 @@ async fn main() {
         let body = serde_json::json!({"target": target, "options": {"seed": seed, "engine": "simulation"}});
         ids.push(submit(client.post(format!("{base}/v1/fits")).json(&body)).await);
     }
-    let evals = wait_all(&client, &base, &ids).await;
+    let evals = wait_all(client, base, &ids).await;
     let secs = start.elapsed().as_secs_f64();
     println!(
         "throughput: {n} standard fits in {secs:.1} s with {workers} workers = {:.1} fits/minute ({:.0} evaluations per fit)",
         n as f64 * 60.0 / secs,
         evals as f64 / n as f64
     );
+}
 
+/// Fits per minute of spectral fits of 60-s recordings uploaded as CSV.
+async fn spectral_throughput(client: &reqwest::Client, base: &str, workers: usize) {
     // Throughput of spectral fits: 60-s recordings uploaded as CSV (spec §11).
     let csv = std::fs::read_to_string(concat!(
         env!("CARGO_MANIFEST_DIR"),
@@ -208,13 +213,32 @@ async fn main() {
             .body(csv.clone());
         ids.push(submit(req).await);
     }
-    let evals = wait_all(&client, &base, &ids).await;
+    let evals = wait_all(client, base, &ids).await;
     let secs = start.elapsed().as_secs_f64();
     println!(
         "throughput: {n} spectral fits of a 60-s recording in {secs:.1} s with {workers} workers = {:.0} fits/minute ({:.0} likelihood evaluations per fit)",
         n as f64 * 60.0 / secs,
         evals as f64 / n as f64
     );
+}
+
+#[tokio::main(flavor = "multi_thread", worker_threads = 2)]
+async fn main() {
+    let workers = 2;
+    let (mut child, _dir, base) = start_server(workers).await;
+    let client = reqwest::Client::builder()
+        .pool_max_idle_per_host(256)
+        .build()
+        .expect("client");
+    let csv = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/examples/data/center-normal-60s.csv"
+    ))
+    .expect("example");
+    let busy = busy_every_worker(&client, &base, workers).await;
+    latency_while_busy(&client, &base, &busy, &csv).await;
+    measures_throughput(&client, &base, workers).await;
+    spectral_throughput(&client, &base, workers).await;
     let _ = child.kill().await;
 }
 

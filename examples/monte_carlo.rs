@@ -12,7 +12,7 @@
 
 use swayfit::fit::{CancelToken, FitInput, FitOptions, Method, Target, Trial, run_fit};
 use swayfit::measures::{Protocol, compute_measures};
-use swayfit::model::{Body, ControlParams, SimConfig, simulate};
+use swayfit::model::{Body, ControlParams, ParamName, SimConfig, simulate};
 
 #[path = "shared/fitters.rs"]
 mod fitters;
@@ -69,6 +69,36 @@ fn main() {
     } else {
         FITTERS.to_vec()
     };
+    println!(
+        "{} trials of {} s per set (window {}–{} s of each simulation)\n",
+        trials,
+        WINDOW_S.1 - WINDOW_S.0,
+        WINDOW_S.0,
+        WINDOW_S.1
+    );
+    println!(
+        "| set | fit | parameter | bias | SD of log | > 25 % off | 95 % coverage | at a bound | fit time |"
+    );
+    println!("|---|---|---|---|---|---|---|---|---|");
+    for (set, truth) in parameter_sets() {
+        let data: Vec<Trial> = (0..trials).map(|i| trial(&truth, 1000 + i)).collect();
+        for fitter in &fitters {
+            let free = fitter.free();
+            let mut tally = vec![Tally::default(); free.len()];
+            let seconds: f64 = data
+                .iter()
+                .map(|t| fit_and_tally(fitter, &truth, t, &free, &mut tally))
+                .sum();
+            let ms_per_fit = 1000.0 * seconds / data.len() as f64;
+            for (name, t) in free.iter().zip(&tally) {
+                print_row(set, fitter, *name, t, ms_per_fit);
+            }
+        }
+    }
+}
+
+/// The four true sets; K_I = 4 is the level the BDS trials give (spec §13: 1.8–7.5).
+fn parameter_sets() -> [(&'static str, ControlParams); 4] {
     let stiff_fast = ControlParams {
         kp: 22.0,
         kd: 5.5,
@@ -76,8 +106,7 @@ fn main() {
         kn: 550.0,
         ..ControlParams::center_normal()
     };
-    // K_I = 4 is the level the BDS trials give (spec §13: 1.8–7.5).
-    let sets = [
+    [
         ("center-normal (ki 0.6)", ControlParams::center_normal()),
         (
             "center-normal, ki 4",
@@ -94,101 +123,92 @@ fn main() {
                 ..stiff_fast
             },
         ),
-    ];
-    println!(
-        "{} trials of {} s per set (window {}–{} s of each simulation)\n",
-        trials,
-        WINDOW_S.1 - WINDOW_S.0,
-        WINDOW_S.0,
-        WINDOW_S.1
-    );
-    println!(
-        "| set | fit | parameter | bias | SD of log | > 25 % off | 95 % coverage | at a bound | fit time |"
-    );
-    println!("|---|---|---|---|---|---|---|---|---|");
-    for (set, truth) in sets {
-        let data: Vec<Trial> = (0..trials).map(|i| trial(&truth, 1000 + i)).collect();
-        for fitter in &fitters {
-            let free = fitter.free();
-            let mut tally = vec![Tally::default(); free.len()];
-            let mut seconds = 0.0;
-            for t in &data {
-                let protocol = Protocol::matched(WINDOW_S.1 - WINDOW_S.0, None);
-                let m = compute_measures(&t.cop_ap_mm, t.rate_hz, &protocol).expect("measures");
-                let target = Target::from_measures(protocol, &m.measures);
-                // Fixed parameters (K_I under whittle) at the truth. The measures
-                // method fits the 13 measures of the recovery table in docs/methods.md;
-                // measures that come out non-positive are left out.
-                let opts = fitter.options(FitOptions {
-                    start: ControlParams {
-                        ki: truth.ki,
-                        ..FitOptions::default().start
-                    },
-                    ..FitOptions::default()
-                });
-                let target = match fitter.method {
-                    Method::Measures => positive_only(target),
-                    Method::Spectral => target,
-                };
-                let input = FitInput::Recording {
-                    trials: std::slice::from_ref(t),
-                    measures: &target,
-                };
-                let started = std::time::Instant::now();
-                let report = run_fit(input, &opts, &|_| {}, &CancelToken::new());
-                seconds += started.elapsed().as_secs_f64();
-                for (k, name) in free.iter().enumerate() {
-                    match &report {
-                        Ok(r) if r.params.get(*name) > 0.0 => {
-                            if r.at_bound.contains(name) {
-                                tally[k].at_bound += 1;
-                            }
-                            let est = r.params.get(*name);
-                            tally[k].log_errors.push((est / truth.get(*name)).ln());
-                            if let Some(i) = r.confidence.as_ref().and_then(|c| c.params.get(name))
-                            {
-                                let v = truth.get(*name);
-                                tally[k].covered.push(i.lo <= v && v <= i.hi);
-                            }
-                        }
-                        _ => tally[k].failed += 1,
-                    }
+    ]
+}
+
+/// Fits one trial with `fitter` and adds each free parameter's error,
+/// interval coverage and bound to its tally; the fit's time, s.
+fn fit_and_tally(
+    fitter: &Fitter,
+    truth: &ControlParams,
+    t: &Trial,
+    free: &[ParamName],
+    tally: &mut [Tally],
+) -> f64 {
+    let protocol = Protocol::matched(WINDOW_S.1 - WINDOW_S.0, None);
+    let m = compute_measures(&t.cop_ap_mm, t.rate_hz, &protocol).expect("measures");
+    let target = Target::from_measures(protocol, &m.measures);
+    // Fixed parameters (K_I under whittle) at the truth. The measures
+    // method fits the 13 measures of the recovery table in docs/methods.md;
+    // measures that come out non-positive are left out.
+    let opts = fitter.options(FitOptions {
+        start: ControlParams {
+            ki: truth.ki,
+            ..FitOptions::default().start
+        },
+        ..FitOptions::default()
+    });
+    let target = match fitter.method {
+        Method::Measures => positive_only(target),
+        Method::Spectral => target,
+    };
+    let input = FitInput::Recording {
+        trials: std::slice::from_ref(t),
+        measures: &target,
+    };
+    let started = std::time::Instant::now();
+    let report = run_fit(input, &opts, &|_| {}, &CancelToken::new());
+    let seconds = started.elapsed().as_secs_f64();
+    for (k, name) in free.iter().enumerate() {
+        match &report {
+            Ok(r) if r.params.get(*name) > 0.0 => {
+                if r.at_bound.contains(name) {
+                    tally[k].at_bound += 1;
+                }
+                let est = r.params.get(*name);
+                tally[k].log_errors.push((est / truth.get(*name)).ln());
+                if let Some(i) = r.confidence.as_ref().and_then(|c| c.params.get(name)) {
+                    let v = truth.get(*name);
+                    tally[k].covered.push(i.lo <= v && v <= i.hi);
                 }
             }
-            for (name, t) in free.iter().zip(&tally) {
-                let (bias, sd) = stats(&t.log_errors);
-                let off = t
-                    .log_errors
-                    .iter()
-                    .filter(|e| e.abs() > 1.25f64.ln())
-                    .count() as f64
-                    / t.log_errors.len().max(1) as f64;
-                let coverage = if t.covered.is_empty() {
-                    "–".to_string()
-                } else {
-                    format!(
-                        "{:.0} %",
-                        100.0 * t.covered.iter().filter(|c| **c).count() as f64
-                            / t.covered.len() as f64
-                    )
-                };
-                println!(
-                    "| {set} | {} | {name} | {:+.1} % | {:.1} % | {:.0} % | {coverage} | {} | {:.1} ms{} |",
-                    fitter.label,
-                    100.0 * bias,
-                    100.0 * sd,
-                    100.0 * off,
-                    t.at_bound,
-                    1000.0 * seconds / data.len() as f64,
-                    if t.failed > 0 {
-                        format!(" ({} failed)", t.failed)
-                    } else {
-                        String::new()
-                    }
-                );
-            }
+            _ => tally[k].failed += 1,
         }
     }
+    seconds
+}
+
+/// One row of the table: a set, a fit and a parameter.
+fn print_row(set: &str, fitter: &Fitter, name: ParamName, t: &Tally, ms_per_fit: f64) {
+    let (bias, sd) = stats(&t.log_errors);
+    let off = t
+        .log_errors
+        .iter()
+        .filter(|e| e.abs() > 1.25f64.ln())
+        .count() as f64
+        / t.log_errors.len().max(1) as f64;
+    let coverage = if t.covered.is_empty() {
+        "–".to_string()
+    } else {
+        format!(
+            "{:.0} %",
+            100.0 * t.covered.iter().filter(|c| **c).count() as f64 / t.covered.len() as f64
+        )
+    };
+    println!(
+        "| {set} | {} | {name} | {:+.1} % | {:.1} % | {:.0} % | {coverage} | {} | {:.1} ms{} |",
+        fitter.label,
+        100.0 * bias,
+        100.0 * sd,
+        100.0 * off,
+        t.at_bound,
+        ms_per_fit,
+        if t.failed > 0 {
+            format!(" ({} failed)", t.failed)
+        } else {
+            String::new()
+        }
+    );
 }
 
 /// The target without DL and P50 (CV ≈ 0.2, docs/methods.md) and any non-positive measure.

@@ -134,27 +134,20 @@ fn median(v: &mut [f64]) -> f64 {
     v[v.len() / 2]
 }
 
+/// (subject, condition) → per parameter the log estimates of the repeats.
+type Cells = BTreeMap<(String, String), Vec<Vec<f64>>>;
+
+/// What one fitter made of every trial: the repeats' log estimates, the
+/// model/recording ratios (spectral) and how many trials failed.
+struct Fitted {
+    cells: Cells,
+    ratios: Vec<Vec<f64>>,
+    failed: usize,
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
-    let Some(dir) = args
-        .iter()
-        .find(|a| !a.starts_with("--"))
-        .map(PathBuf::from)
-    else {
-        eprintln!(
-            "usage: real_repeatability DIR [--spectral-only]\n\
-             DIR: a folder with {} and the BDS trials it lists (see the example's doc comment for their source)",
-            INFO.join(" or ")
-        );
-        std::process::exit(2);
-    };
-    let rows = match read_info(&dir) {
-        Ok(r) => r,
-        Err(e) => {
-            eprintln!("error: {e}\nDIR must hold an info table and the BDS trials it lists");
-            std::process::exit(2);
-        }
-    };
+    let (dir, rows) = folder_and_rows(&args);
     let fitters: Vec<Fitter> = if args.iter().any(|a| a == "--spectral-only") {
         FITTERS[..2].to_vec()
     } else {
@@ -173,77 +166,126 @@ fn main() {
     ];
     for fitter in fitters {
         let free = fitter.free();
-        // (subject, condition) → per parameter the log estimates of the repeats.
-        let mut cells: BTreeMap<(String, String), Vec<Vec<f64>>> = BTreeMap::new();
-        let mut ratios: Vec<Vec<f64>> = Vec::new();
-        let mut failed = 0;
-        for row in &rows {
-            let Some(path) = trial_path(&dir, &row.trial) else {
-                failed += 1;
-                continue;
-            };
-            let text = std::fs::read_to_string(&path).expect("readable trial");
-            let rec = read_recording(&text, &ReadOptions::default()).expect("a BDS trial");
-            let protocol = Protocol::matched(rec.cop_ap_mm.len() as f64 / rec.rate_hz, None);
-            let m = compute_measures(&rec.cop_ap_mm, rec.rate_hz, &protocol).expect("measures");
-            let target = Target::from_measures(protocol, &m.measures);
-            let trial = Trial {
-                name: row.trial.clone(),
-                rate_hz: rec.rate_hz,
-                cop_ap_mm: rec.cop_ap_mm,
-            };
-            let opts = fitter.options(FitOptions::default());
-            let input = FitInput::Recording {
-                trials: std::slice::from_ref(&trial),
-                measures: &target,
-            };
-            match run_fit(input, &opts, &|_| {}, &CancelToken::new()) {
-                Ok(r) if r.converged => {
-                    if fitter.method == Method::Spectral
-                        && let Some(a) = agreement(&r, &trial)
-                    {
-                        ratios.push(a);
-                    }
-                    let logs = free.iter().map(|p| r.params.get(*p).ln()).collect();
-                    cells
-                        .entry((row.subject.clone(), row.condition.clone()))
-                        .or_default()
-                        .push(logs);
+        let fitted = fit_all(&fitter, &dir, &rows);
+        for (k, name) in free.iter().enumerate() {
+            repeat_table.push(repeat_row(
+                fitter.label,
+                *name,
+                k,
+                &fitted.cells,
+                fitted.failed,
+            ));
+        }
+        agreement_table.extend(agreement_rows(fitter.label, &fitted.ratios));
+    }
+    println!("{}\n", repeat_table.join("\n"));
+    println!("{}", agreement_table.join("\n"));
+}
+
+/// The folder the command names and its info table's rows (exits with a
+/// usage line when either is missing).
+fn folder_and_rows(args: &[String]) -> (PathBuf, Vec<Row>) {
+    let Some(dir) = args
+        .iter()
+        .find(|a| !a.starts_with("--"))
+        .map(PathBuf::from)
+    else {
+        eprintln!(
+            "usage: real_repeatability DIR [--spectral-only]\n\
+             DIR: a folder with {} and the BDS trials it lists (see the example's doc comment for their source)",
+            INFO.join(" or ")
+        );
+        std::process::exit(2);
+    };
+    match read_info(&dir) {
+        Ok(rows) => (dir, rows),
+        Err(e) => {
+            eprintln!("error: {e}\nDIR must hold an info table and the BDS trials it lists");
+            std::process::exit(2);
+        }
+    }
+}
+
+/// Fits every listed trial with `fitter`.
+fn fit_all(fitter: &Fitter, dir: &Path, rows: &[Row]) -> Fitted {
+    let free = fitter.free();
+    let mut out = Fitted {
+        cells: BTreeMap::new(),
+        ratios: Vec::new(),
+        failed: 0,
+    };
+    for row in rows {
+        let Some(path) = trial_path(dir, &row.trial) else {
+            out.failed += 1;
+            continue;
+        };
+        let text = std::fs::read_to_string(&path).expect("readable trial");
+        let rec = read_recording(&text, &ReadOptions::default()).expect("a BDS trial");
+        let protocol = Protocol::matched(rec.cop_ap_mm.len() as f64 / rec.rate_hz, None);
+        let m = compute_measures(&rec.cop_ap_mm, rec.rate_hz, &protocol).expect("measures");
+        let target = Target::from_measures(protocol, &m.measures);
+        let trial = Trial {
+            name: row.trial.clone(),
+            rate_hz: rec.rate_hz,
+            cop_ap_mm: rec.cop_ap_mm,
+        };
+        let opts = fitter.options(FitOptions::default());
+        let input = FitInput::Recording {
+            trials: std::slice::from_ref(&trial),
+            measures: &target,
+        };
+        match run_fit(input, &opts, &|_| {}, &CancelToken::new()) {
+            Ok(r) if r.converged => {
+                if fitter.method == Method::Spectral
+                    && let Some(a) = agreement(&r, &trial)
+                {
+                    out.ratios.push(a);
                 }
-                Ok(_) => failed += 1,
-                Err(e) => {
-                    eprintln!("{} ({}): {e}", row.trial, fitter.label);
-                    failed += 1;
-                }
+                let logs = free.iter().map(|p| r.params.get(*p).ln()).collect();
+                out.cells
+                    .entry((row.subject.clone(), row.condition.clone()))
+                    .or_default()
+                    .push(logs);
+            }
+            Ok(_) => out.failed += 1,
+            Err(e) => {
+                eprintln!("{} ({}): {e}", row.trial, fitter.label);
+                out.failed += 1;
             }
         }
-        for (k, name) in free.iter().enumerate() {
-            repeat_table.push(repeat_row(fitter.label, *name, k, &cells, failed));
-        }
-        let names = [
-            "RMS",
-            "MV",
-            "RMSV",
-            "SDF at 2 s",
-            "SDF at 5 s",
-            "SDF at 10 s",
-        ];
-        for (j, name) in names.iter().enumerate().filter(|_| !ratios.is_empty()) {
+    }
+    out
+}
+
+/// The model/recording agreement rows of one fitter.
+fn agreement_rows(label: &str, ratios: &[Vec<f64>]) -> Vec<String> {
+    let names = [
+        "RMS",
+        "MV",
+        "RMSV",
+        "SDF at 2 s",
+        "SDF at 5 s",
+        "SDF at 10 s",
+    ];
+    if ratios.is_empty() {
+        return Vec::new();
+    }
+    names
+        .iter()
+        .enumerate()
+        .map(|(j, name)| {
             let mut r: Vec<f64> = ratios.iter().map(|a| a[j]).collect();
             let mut abs_ln: Vec<f64> = r.iter().map(|v| v.ln().abs()).collect();
             let within =
                 abs_ln.iter().filter(|v| **v <= 1.3f64.ln()).count() as f64 / r.len() as f64;
-            agreement_table.push(format!(
-                "| {} | {name} | {:.2} | {:.2} | {:.0} % |",
-                fitter.label,
+            format!(
+                "| {label} | {name} | {:.2} | {:.2} | {:.0} % |",
                 median(&mut r),
                 median(&mut abs_ln),
                 100.0 * within
-            ));
-        }
-    }
-    println!("{}\n", repeat_table.join("\n"));
-    println!("{}", agreement_table.join("\n"));
+            )
+        })
+        .collect()
 }
 
 /// One parameter's within-subject SD, ICC and condition effects.

@@ -19,115 +19,163 @@ const RELIABLE: [MeasureName; 13] = [
     MD, RMS, MAXD, MV, RMSV, MFREQ, POWER, P95, CFREQ, FREQD, DS, TC, XC,
 ];
 
-fn main() {
-    let args: Vec<String> = std::env::args().collect();
-    let same_seed = args.iter().any(|a| a == "same-seed");
-    let full = args.iter().any(|a| a == "--full");
-    let all_measures = args.iter().any(|a| a == "--all-measures");
-    let engines: Vec<Engine> = match args
-        .iter()
-        .find_map(|a| a.strip_prefix("--engine="))
-        .unwrap_or(if same_seed { "simulation" } else { "both" })
-    {
-        "analytic" => vec![Engine::Analytic],
-        "simulation" => vec![Engine::Simulation],
-        _ => vec![Engine::Analytic, Engine::Simulation],
-    };
-    let limit: usize = args
-        .iter()
-        .find_map(|a| a.strip_prefix("--limit=")?.parse().ok())
-        .unwrap_or(81);
+/// The command line's choices.
+struct Args {
+    same_seed: bool,
+    full: bool,
+    all_measures: bool,
+    engines: Vec<Engine>,
+    limit: usize,
+}
+
+impl Args {
+    fn parse() -> Self {
+        let args: Vec<String> = std::env::args().collect();
+        let same_seed = args.iter().any(|a| a == "same-seed");
+        let engines = match args
+            .iter()
+            .find_map(|a| a.strip_prefix("--engine="))
+            .unwrap_or(if same_seed { "simulation" } else { "both" })
+        {
+            "analytic" => vec![Engine::Analytic],
+            "simulation" => vec![Engine::Simulation],
+            _ => vec![Engine::Analytic, Engine::Simulation],
+        };
+        Args {
+            same_seed,
+            full: args.iter().any(|a| a == "--full"),
+            all_measures: args.iter().any(|a| a == "--all-measures"),
+            engines,
+            limit: args
+                .iter()
+                .find_map(|a| a.strip_prefix("--limit=")?.parse().ok())
+                .unwrap_or(81),
+        }
+    }
+}
+
+const FREE: [ParamName; 4] = [
+    ParamName::Kp,
+    ParamName::Kd,
+    ParamName::Delay,
+    ParamName::Kn,
+];
+
+/// The 81 true sets: K_P, K_D, τ_d, K_N each at 90/100/110 % of centre-normal.
+fn truths() -> Vec<ControlParams> {
     let cn = ControlParams::center_normal();
-    let free = [
-        ParamName::Kp,
-        ParamName::Kd,
-        ParamName::Delay,
-        ParamName::Kn,
-    ];
     let levels = [0.9, 1.0, 1.1];
-    let mut errors = vec![vec![Vec::new(); 4]; engines.len()];
-    let mut evals = vec![0usize; engines.len()];
-    let mut secs = vec![0.0; engines.len()];
-    let mut count = 0usize;
-    println!("| # | engine | true kp kd delay kn | estimated kp kd delay kn | E | evals |");
-    println!("|---|---|---|---|---|---|");
-    'outer: for a in levels {
+    let mut out = Vec::new();
+    for a in levels {
         for b in levels {
             for c in levels {
                 for d in levels {
-                    if count >= limit {
-                        break 'outer;
-                    }
-                    let truth = ControlParams {
+                    out.push(ControlParams {
                         kp: cn.kp * a,
                         kd: cn.kd * b,
                         delay: cn.delay * c,
                         kn: cn.kn * d,
                         ..cn
-                    };
-                    let target_seed = 1000 + count as u64;
-                    let sim = simulate(
-                        &truth,
-                        &Body::default(),
-                        &SimConfig {
-                            seed: target_seed,
-                            ..SimConfig::default()
-                        },
-                    )
-                    .expect("valid parameters");
-                    let m = compute_measures(&sim.cop_ap_mm, sim.rate_hz, &Protocol::full_record())
-                        .expect("800 s");
-                    let target = Target::from_measures(Protocol::full_record(), &m.measures);
-                    let target = if all_measures {
-                        target
-                    } else {
-                        target.restricted_to(&RELIABLE)
-                    };
-                    count += 1;
-                    for (ei, engine) in engines.iter().enumerate() {
-                        let opts = FitOptions {
-                            seed: if same_seed { target_seed } else { 1 },
-                            profile_kn: !full,
-                            engine: Some(*engine),
-                            ..FitOptions::default()
-                        };
-                        let r = fit(&target, &opts).expect("valid fit");
-                        for (i, p) in free.iter().enumerate() {
-                            errors[ei][i].push((r.params.get(*p) / truth.get(*p) - 1.0).abs());
-                        }
-                        evals[ei] += r.evaluations;
-                        secs[ei] += r.wall_time_s;
-                        println!(
-                            "| {count} | {} | {:.2} {:.3} {:.4} {:.0} | {:.2} {:.3} {:.4} {:.0} | {:.4} | {} |",
-                            engine.as_str(),
-                            truth.kp,
-                            truth.kd,
-                            truth.delay,
-                            truth.kn,
-                            r.params.kp,
-                            r.params.kd,
-                            r.params.delay,
-                            r.params.kn,
-                            r.objective,
-                            r.evaluations
-                        );
-                    }
+                    });
                 }
             }
         }
     }
+    out
+}
+
+/// The full-record measures of an 800-s simulation of `truth` with `seed`.
+fn target_of(truth: &ControlParams, seed: u64, all_measures: bool) -> Target {
+    let sim = simulate(
+        truth,
+        &Body::default(),
+        &SimConfig {
+            seed,
+            ..SimConfig::default()
+        },
+    )
+    .expect("valid parameters");
+    let m = compute_measures(&sim.cop_ap_mm, sim.rate_hz, &Protocol::full_record()).expect("800 s");
+    let target = Target::from_measures(Protocol::full_record(), &m.measures);
+    if all_measures {
+        target
+    } else {
+        target.restricted_to(&RELIABLE)
+    }
+}
+
+/// Per engine: each free parameter's absolute relative errors, evaluations and seconds.
+struct Tally {
+    errors: Vec<Vec<f64>>,
+    evaluations: usize,
+    seconds: f64,
+}
+
+fn main() {
+    let args = Args::parse();
+    let mut tallies: Vec<Tally> = args
+        .engines
+        .iter()
+        .map(|_| Tally {
+            errors: vec![Vec::new(); FREE.len()],
+            evaluations: 0,
+            seconds: 0.0,
+        })
+        .collect();
+    println!("| # | engine | true kp kd delay kn | estimated kp kd delay kn | E | evals |");
+    println!("|---|---|---|---|---|---|");
+    let truths = truths();
+    let count = truths.len().min(args.limit);
+    for (i, truth) in truths.iter().take(count).enumerate() {
+        let target_seed = 1000 + i as u64;
+        let target = target_of(truth, target_seed, args.all_measures);
+        for (engine, tally) in args.engines.iter().zip(&mut tallies) {
+            let opts = FitOptions {
+                seed: if args.same_seed { target_seed } else { 1 },
+                profile_kn: !args.full,
+                engine: Some(*engine),
+                ..FitOptions::default()
+            };
+            let r = fit(&target, &opts).expect("valid fit");
+            for (j, p) in FREE.iter().enumerate() {
+                tally.errors[j].push((r.params.get(*p) / truth.get(*p) - 1.0).abs());
+            }
+            tally.evaluations += r.evaluations;
+            tally.seconds += r.wall_time_s;
+            println!(
+                "| {} | {} | {:.2} {:.3} {:.4} {:.0} | {:.2} {:.3} {:.4} {:.0} | {:.4} | {} |",
+                i + 1,
+                engine.as_str(),
+                truth.kp,
+                truth.kd,
+                truth.delay,
+                truth.kn,
+                r.params.kp,
+                r.params.kd,
+                r.params.delay,
+                r.params.kn,
+                r.objective,
+                r.evaluations
+            );
+        }
+    }
+    print_summary(&args, &tallies, count);
+}
+
+/// The error table per parameter and engine, and the cost per fit.
+fn print_summary(args: &Args, tallies: &[Tally], count: usize) {
     println!(
         "\n{} targets, {} seed, K_N {}, {} measures",
         count,
-        if same_seed { "same" } else { "other" },
-        if full { "searched" } else { "profiled" },
-        if all_measures {
+        if args.same_seed { "same" } else { "other" },
+        if args.full { "searched" } else { "profiled" },
+        if args.all_measures {
             "all 15"
         } else {
             "13 (no DL, P50)"
         }
     );
-    let names: Vec<&str> = engines.iter().map(|e| e.as_str()).collect();
+    let names: Vec<&str> = args.engines.iter().map(|e| e.as_str()).collect();
     println!(
         "| parameter | {} |\n|---|{}",
         names
@@ -135,13 +183,13 @@ fn main() {
             .map(|n| format!("{n}: mean abs error | {n}: max abs error"))
             .collect::<Vec<_>>()
             .join(" | "),
-        "---|---|".repeat(engines.len())
+        "---|---|".repeat(names.len())
     );
-    for (i, p) in free.iter().enumerate() {
-        let cells: Vec<String> = errors
+    for (i, p) in FREE.iter().enumerate() {
+        let cells: Vec<String> = tallies
             .iter()
-            .map(|per_engine| {
-                let e = &per_engine[i];
+            .map(|t| {
+                let e = &t.errors[i];
                 let mean = e.iter().sum::<f64>() / e.len() as f64;
                 let max = e.iter().cloned().fold(0.0, f64::max);
                 format!("{:.2}% | {:.2}%", 100.0 * mean, 100.0 * max)
@@ -149,12 +197,12 @@ fn main() {
             .collect();
         println!("| {p} | {} |", cells.join(" | "));
     }
-    for (ei, name) in names.iter().enumerate() {
+    for (name, t) in names.iter().zip(tallies) {
         println!(
             "{name}: mean evaluations per fit {:.0}, mean time per fit {:.3} s, {:.3} ms per evaluation",
-            evals[ei] as f64 / count as f64,
-            secs[ei] / count as f64,
-            1000.0 * secs[ei] / evals[ei] as f64
+            t.evaluations as f64 / count as f64,
+            t.seconds / count as f64,
+            1000.0 * t.seconds / t.evaluations as f64
         );
     }
 }

@@ -51,6 +51,15 @@ async fn measures_of_a_real_recording() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn bad_inputs_get_their_status_and_problem_type() {
     let app = TestApp::spawn(1).await;
+    bad_uploads(&app).await;
+    a_nan_and_a_million_columns(&app).await;
+    bad_content_types_and_fit_bodies(&app).await;
+    oversized_bodies(&app).await;
+    bad_paths_and_routes(&app).await;
+}
+
+/// Empty, binary, header-only, non-numeric and too-short uploads.
+async fn bad_uploads(app: &TestApp) {
     let cases: Vec<(&str, Vec<u8>, u16, &str)> = vec![
         ("empty body", Vec::new(), 400, "empty-recording"),
         (
@@ -79,13 +88,17 @@ async fn bad_inputs_get_their_status_and_problem_type() {
         ),
     ];
     for (what, body, status, kind) in cases {
-        let (s, ct, v) = post_csv(&app, "/v1/measures", body).await;
+        let (s, ct, v) = post_csv(app, "/v1/measures", body).await;
         assert_eq!(s, status, "{what}: {v}");
         assert_eq!(ct, "application/problem+json", "{what}");
         assert_eq!(problem_type(&v), kind, "{what}: {v}");
         assert!(!v["detail"].as_str().unwrap_or("").is_empty());
         insta::assert_json_snapshot!(format!("upload-{}", what.replace(' ', "-")), v);
     }
+}
+
+/// NaN names its line and column; a million columns is ambiguous.
+async fn a_nan_and_a_million_columns(app: &TestApp) {
     // NaN: line and column are named.
     let mut csv = simulated_csv(30.0, 1);
     csv = csv.replacen("\n0.05,", "\n0.05,NaN,", 1);
@@ -101,7 +114,7 @@ async fn bad_inputs_get_their_status_and_problem_type() {
         })
         .collect::<Vec<_>>()
         .join("\n");
-    let (s, _, v) = post_csv(&app, "/v1/measures", fixed).await;
+    let (s, _, v) = post_csv(app, "/v1/measures", fixed).await;
     assert_eq!(s, 422, "{v}");
     assert_eq!(problem_type(&v), "not-finite");
     assert_eq!(v["line"], 7);
@@ -115,19 +128,22 @@ async fn bad_inputs_get_their_status_and_problem_type() {
         .join(",");
     wide.push('\n');
     wide.push_str(&vec!["1"; 1_000_000].join(","));
-    let (s, _, v) = post_csv(&app, "/v1/measures", wide).await;
+    let (s, _, v) = post_csv(app, "/v1/measures", wide).await;
     assert_eq!(s, 422, "{v}");
     assert_eq!(problem_type(&v), "ambiguous-column");
+}
 
+/// Wrong and missing content types, malformed JSON, and fit bodies the core refuses.
+async fn bad_content_types_and_fit_bodies(app: &TestApp) {
     // Wrong and missing content types.
-    let (s, _, _) = post_raw(&app, "/v1/measures", Some("image/png"), "x").await;
+    let (s, _, _) = post_raw(app, "/v1/measures", Some("image/png"), "x").await;
     assert_eq!(s, 415);
-    let (s, _, v) = post_raw(&app, "/v1/fits", None, "{}").await;
+    let (s, _, v) = post_raw(app, "/v1/fits", None, "{}").await;
     assert_eq!(s, 415);
     assert_eq!(problem_type(&v), "missing-content-type");
 
     // Malformed JSON: 400 with the position.
-    let (s, _, v) = post_raw(&app, "/v1/fits", Some("application/json"), "{\"target\": [").await;
+    let (s, _, v) = post_raw(app, "/v1/fits", Some("application/json"), "{\"target\": [").await;
     assert_eq!(s, 400);
     assert_eq!(problem_type(&v), "malformed-json");
     assert_eq!(v["line"], 1);
@@ -171,7 +187,10 @@ async fn bad_inputs_get_their_status_and_problem_type() {
             assert!(v["detail"].as_str().unwrap().contains("SPEED"), "{v}");
         }
     }
+}
 
+/// A 10-GB Content-Length claim and a chunked body over the limit.
+async fn oversized_bodies(app: &TestApp) {
     // A 10-GB Content-Length claim is refused before anything is read.
     use tokio::io::{AsyncReadExt, AsyncWriteExt};
     let addr = app.base.trim_start_matches("http://").to_string();
@@ -208,7 +227,10 @@ async fn bad_inputs_get_their_status_and_problem_type() {
     let head = String::from_utf8_lossy(&buf[..n]);
     assert!(head.starts_with("HTTP/1.1 413"), "{head}");
     assert!(head.contains("payload-too-large"), "{head}");
+}
 
+/// A path that is not UTF-8, an unknown fit, unknown routes and methods.
+async fn bad_paths_and_routes(app: &TestApp) {
     // A path that is not UTF-8, an unknown fit.
     let (s, v) = app.get_json("/v1/fits/%FF").await;
     assert_eq!(s, 400, "{v}");
