@@ -12,197 +12,35 @@ mod dto;
 mod expected;
 mod fits;
 mod input;
+mod limits;
 mod measures;
 mod meta;
+mod metrics;
 mod openapi;
 mod problem;
 mod server;
 mod simulations;
+mod state;
 mod submission;
 
 pub use auth::{AccessControl, ApiKeys, Caller, KeyFileError, LiveAccess, Reload};
 pub use dto::*;
+pub use limits::Limits;
+pub use metrics::prometheus;
 pub use openapi::{ApiDoc, openapi, openapi_json};
 pub use problem::Problem;
 pub use server::serve;
+pub use state::{AppState, StorageHealth};
 
 use crate::jobs::{FitStore, RetentionPolicy, WorkerPool, WorkerSettings};
 use axum::Router;
 use axum::extract::DefaultBodyLimit;
 use axum::routing::get;
-use metrics_exporter_prometheus::{Matcher, PrometheusBuilder, PrometheusHandle};
 use problem::kind;
-use std::sync::{Arc, OnceLock};
+use std::sync::Arc;
 use utoipa::OpenApi;
 use utoipa_axum::{router::OpenApiRouter, routes};
 use utoipa_swagger_ui::SwaggerUi;
-
-/// Every bound a request or a fit is held to: the one home of the service's limits.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Limits {
-    /// Largest accepted request body (uploads included), bytes.
-    pub max_body_bytes: usize,
-    /// Largest JSON body (`application/json`), bytes: a fit request, a
-    /// parameter set or reported measures is a few kB, and JSON costs many
-    /// times its size in memory while it is read.
-    pub max_json_body_bytes: usize,
-    /// Largest `options` part of a multipart upload, bytes.
-    pub max_options_part_bytes: usize,
-    /// A fit request's budget (the core's): each recording's lines, rate
-    /// and duration, trials per request and their total duration, the
-    /// simulated duration, replicates and evaluations a fit may ask for.
-    pub fit: crate::fit::FitLimits,
-    /// Most uploads (CSV or multipart bodies) read and parsed at once; the
-    /// others wait their turn before a byte of their body is read, so the
-    /// memory uploads take is bounded by this many times one upload's.
-    pub max_concurrent_uploads: usize,
-    /// `GET /v1/fits` page size when none is asked for, and the largest.
-    pub default_page_size: i64,
-    pub max_page_size: i64,
-    /// Most queued fits before new ones are refused with 503.
-    pub max_queue: i64,
-    /// Most queued fits of one lab (with API keys): one lab filling the
-    /// queue does not lock the others out.
-    pub max_queue_per_lab: i64,
-    /// Most open connections; more are closed at once.
-    pub max_connections: usize,
-    /// Time a client has to send a request's headers, s; a keep-alive
-    /// connection idle this long is closed too.
-    pub header_read_timeout_s: f64,
-    /// Longest pause while a request's body arrives, s.
-    pub body_idle_timeout_s: f64,
-    /// Longest wait for open requests at shutdown, s, after running fits
-    /// were handed back (container runtimes kill after 10 s).
-    pub shutdown_grace_s: f64,
-    /// Lease on a claimed fit, s (renewed by every heartbeat).
-    pub lease_s: i64,
-}
-
-impl Default for Limits {
-    fn default() -> Self {
-        Limits {
-            max_body_bytes: 50_000_000,
-            max_json_body_bytes: 1_000_000,
-            max_options_part_bytes: 64_000,
-            fit: crate::fit::FitLimits::default(),
-            max_concurrent_uploads: 4,
-            default_page_size: 20,
-            max_page_size: 100,
-            max_queue: 1000,
-            max_queue_per_lab: 200,
-            max_connections: 512,
-            header_read_timeout_s: 10.0,
-            body_idle_timeout_s: 30.0,
-            shutdown_grace_s: 5.0,
-            lease_s: WorkerSettings::default().lease_s,
-        }
-    }
-}
-
-/// Shared state of the handlers.
-#[derive(Clone)]
-pub struct AppState {
-    pub store: Arc<dyn FitStore>,
-    pub pool: Arc<WorkerPool>,
-    pub metrics: PrometheusHandle,
-    pub limits: Limits,
-    /// Origins allowed cross-origin requests (`--cors-origin`; none by default).
-    pub cors_origins: Vec<axum::http::HeaderValue>,
-    /// API keys and the open paths (keys replaced on SIGHUP).
-    pub access: Arc<LiveAccess>,
-    /// Set at shutdown: event streams end with a last event.
-    pub stopping: Arc<tokio::sync::watch::Sender<bool>>,
-    /// When the store last said it was full (readiness fails for a while).
-    pub storage: Arc<StorageHealth>,
-}
-
-/// What the service has seen of its store's space.
-#[derive(Debug, Default)]
-pub struct StorageHealth {
-    /// Unix time (s) of the last "full" answer; 0: never.
-    last_full_unix_s: std::sync::atomic::AtomicI64,
-}
-
-impl StorageHealth {
-    /// How long after a "full" answer readiness stays failed, s.
-    pub const FULL_FOR_S: i64 = 30;
-
-    fn mark_full(&self) {
-        self.last_full_unix_s.store(
-            chrono::Utc::now().timestamp(),
-            std::sync::atomic::Ordering::Relaxed,
-        );
-    }
-
-    /// Whether the store said it was full within [`Self::FULL_FOR_S`].
-    pub fn recently_full(&self) -> bool {
-        let last = self
-            .last_full_unix_s
-            .load(std::sync::atomic::Ordering::Relaxed);
-        last > 0 && chrono::Utc::now().timestamp() - last < Self::FULL_FOR_S
-    }
-}
-
-impl AppState {
-    /// The answer to a storage failure, noting a full store for readiness.
-    pub(crate) fn storage_failed(&self, e: crate::jobs::StoreError) -> Problem {
-        if e.kind == crate::jobs::StoreErrorKind::Full {
-            self.storage.mark_full();
-        }
-        Problem::storage(e)
-    }
-}
-
-/// The process-wide Prometheus recorder (installed once).
-pub fn prometheus() -> PrometheusHandle {
-    static HANDLE: OnceLock<PrometheusHandle> = OnceLock::new();
-    HANDLE
-        .get_or_init(|| {
-            let builder = PrometheusBuilder::new();
-            let builder = builder
-                .set_buckets_for_metric(
-                    Matcher::Full("swayfit_fit_duration_seconds".into()),
-                    &[
-                        0.5, 1.0, 2.0, 5.0, 10.0, 30.0, 60.0, 120.0, 300.0, 600.0, 1800.0,
-                    ],
-                )
-                .unwrap_or_else(|_| PrometheusBuilder::new());
-            let recorder = builder.build_recorder();
-            let handle = recorder.handle();
-            let _ = metrics::set_global_recorder(recorder);
-            describe_metrics();
-            handle
-        })
-        .clone()
-}
-
-/// The `# HELP` lines of `/metrics`.
-fn describe_metrics() {
-    use metrics::{Unit, describe_counter, describe_gauge, describe_histogram};
-    describe_gauge!("swayfit_queue_depth", "Fits waiting in the queue.");
-    describe_gauge!(
-        "swayfit_fits_running",
-        "Fits being fitted now, by any instance."
-    );
-    describe_gauge!("swayfit_fits", "Stored fits by status.");
-    describe_gauge!(
-        "swayfit_fitting_threads_busy",
-        "Threads of this process busy fitting (replicates included)."
-    );
-    describe_gauge!(
-        "swayfit_fitting_threads_max",
-        "Most threads this process fits with (--workers)."
-    );
-    describe_counter!(
-        "swayfit_fits_finished_total",
-        "Fits this process finished, by outcome."
-    );
-    describe_histogram!(
-        "swayfit_fit_duration_seconds",
-        Unit::Seconds,
-        "Wall time of finished fits."
-    );
-}
 
 async fn not_found() -> Problem {
     Problem::of(

@@ -3,11 +3,11 @@
 
 use super::measures_fit::fit_with_hooks;
 use super::options::{CancelToken, FitError, FitOptions, Progress, Trial, check_determined};
-use super::report::{Engine, FitReport, Method, ModelSdf, SDF_MAX_LAG_S};
+use super::report::{Engine, FitReport, Method, ModelSdf};
 use super::spectral::{fit_spectral, validate_spectral};
 use super::target::Target;
 use crate::measures::Protocol;
-use crate::model::{ANALYSIS_RATE_HZ, SimConfig, simulate};
+use crate::model::{SimConfig, simulate};
 use crate::spectral::{ExpectedEngine, ExpectedError};
 
 /// What a fit is given.
@@ -69,7 +69,9 @@ pub fn run_fit(
         FitInput::Recording { trials, .. } => trials.first(),
         FitInput::Measures(_) => None,
     };
-    report.model_sdf = model_sdf(&report, first);
+    if report.model_sdf.is_none() {
+        report.model_sdf = model_sdf(&report, first);
+    }
     Ok(report)
 }
 
@@ -77,9 +79,6 @@ pub fn run_fit(
 /// (a measures fit without one: its simulated duration), at the analysis
 /// rate and through the lab's filter; none for a set without expectations.
 fn model_sdf(r: &FitReport, trial: Option<&Trial>) -> Option<ModelSdf> {
-    let rate_hz = ANALYSIS_RATE_HZ;
-    let n = trial.map_or(usize::MAX, |t| t.cop_ap_mm.len());
-    let max_lag = ((SDF_MAX_LAG_S * rate_hz) as usize).min(n / 2);
     let duration_s = trial
         .map_or(r.duration_s, |t| t.cop_ap_mm.len() as f64 / t.rate_hz)
         .max(20.0);
@@ -92,11 +91,11 @@ fn model_sdf(r: &FitReport, trial: Option<&Trial>) -> Option<ModelSdf> {
         Some(f) => engine.with_output_filter(move |hz| f.power_gain(hz)),
         None => engine,
     };
-    let sdf_mm2 = engine.sdf(&r.params, max_lag).ok()?;
-    Some(ModelSdf {
-        lag_step_s: 1.0 / rate_hz,
-        sdf_mm2,
-    })
+    ModelSdf::of(
+        &engine,
+        &r.params,
+        trial.map_or(usize::MAX, |t| t.cop_ap_mm.len()),
+    )
 }
 
 /// Everything a fit of `input` checks before it is queued or run, the start

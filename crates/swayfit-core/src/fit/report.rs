@@ -587,6 +587,24 @@ pub struct TrialFit {
     pub converged: bool,
 }
 
+impl ModelSdf {
+    /// `engine`'s SDF of `p` up to [`SDF_MAX_LAG_S`] (at most half of a
+    /// trial of `samples` samples), as a report stores it.
+    pub(crate) fn of(
+        engine: &crate::spectral::ExpectedEngine,
+        p: &ControlParams,
+        samples: usize,
+    ) -> Option<ModelSdf> {
+        let rate_hz = crate::model::ANALYSIS_RATE_HZ;
+        let max_lag = ((SDF_MAX_LAG_S * rate_hz) as usize).min(samples / 2);
+        let sdf_mm2 = engine.sdf(p, max_lag).ok()?;
+        Some(ModelSdf {
+            lag_step_s: 1.0 / rate_hz,
+            sdf_mm2,
+        })
+    }
+}
+
 /// Per measure: the target beside the model's value at the estimate, and
 /// (when an objective was fitted) each term's share of it.
 pub(crate) fn residual_rows(

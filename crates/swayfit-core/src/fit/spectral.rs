@@ -8,15 +8,17 @@ use super::nelder_mead::StopReason;
 use super::options::{CancelToken, FitError, FitOptions, Progress, Trial};
 use super::periodogram::{Periodogram, tapered_periodogram};
 use super::report::{
-    FitCore, FitReport, FittedLines, KiComparison, Method, RepeatSpread, TrialFit, Verdict,
-    default_body_note, honest_verdict, params_at_bound, residual_rows,
+    FitCore, FitReport, FittedLines, KiComparison, Method, ModelSdf, RepeatSpread, TrialFit,
+    Verdict, default_body_note, honest_verdict, params_at_bound, residual_rows,
 };
 use super::target::Target;
 use super::whittle::{
     MIN_BAND_LINES, SpectralLikelihood, UNIDENTIFIABLE, WhittleEstimate, WhittleLikelihood,
     whittle_fit, whittle_fit_on,
 };
-use crate::measures::{LabFilter, LabFilterSource, MeasureName, SwayMeasures};
+use crate::measures::{
+    LabFilter, LabFilterSource, MeasureName, Protocol, ProtocolKind, SwayMeasures,
+};
 use crate::model::{ANALYSIS_RATE_HZ, Body, ControlParams, NOISE_TAU_S, ParamName, SimConfig};
 use crate::spectral::{ExpectedEngine, LinearLoop, stability};
 use std::time::Instant;
@@ -239,7 +241,8 @@ pub(crate) fn fit_spectral(
     let lab_filter = opts
         .lab_filter
         .or_else(|| detected_lab_filter(trials, &joint.params, opts));
-    let model_measures = expected_measures(&joint.params, &opts.body, trials, measures, lab_filter);
+    let (model_measures, model_sdf) =
+        expected_measures(&joint.params, &opts.body, trials, measures, lab_filter);
     let mut notes = notes(&joint, opts, trials.len());
     notes.extend(ki_note(ki_comparison.as_ref(), &joint));
     notes.push(lab_filter_note(lab_filter));
@@ -270,6 +273,7 @@ pub(crate) fn fit_spectral(
         ki_comparison,
         lab_filter,
         repeat_spread: Some(repeat_spread(&opts.free)),
+        model_sdf,
         ..FitReport::new(FitCore {
             params: joint.params,
             body: opts.body,
@@ -322,23 +326,40 @@ fn expected_measures(
     trials: &[Trial],
     measures: &Target,
     lab_filter: Option<LabFilter>,
-) -> Option<SwayMeasures> {
+) -> (Option<SwayMeasures>, Option<ModelSdf>) {
     let mut total = SwayMeasures::zero();
-    for t in trials {
+    let mut sdf = None;
+    for (i, t) in trials.iter().enumerate() {
+        let duration_s = t.cop_ap_mm.len() as f64 / t.rate_hz;
         let cfg = SimConfig {
-            duration_s: t.cop_ap_mm.len() as f64 / t.rate_hz,
+            duration_s,
             ..SimConfig::default()
         };
-        let mut engine = ExpectedEngine::new(&measures.protocol, body, &cfg).ok()?;
+        let Ok(mut engine) = ExpectedEngine::new(&measures.protocol, body, &cfg) else {
+            return (None, sdf);
+        };
         if let Some(f) = lab_filter {
             engine = engine.with_output_filter(move |hz| f.power_gain(hz));
         }
-        let m = engine.measures(p).ok()?;
+        if i == 0 && whole_trial_unfiltered(&measures.protocol, duration_s) {
+            sdf = ModelSdf::of(&engine, p, t.cop_ap_mm.len());
+        }
+        let Ok(m) = engine.measures(p) else {
+            return (None, sdf);
+        };
         for name in MeasureName::ALL {
             total.set(name, total.get(name) + m.get(name) / trials.len() as f64);
         }
     }
-    (!trials.is_empty()).then_some(total)
+    ((!trials.is_empty()).then_some(total), sdf)
+}
+
+/// Whether a protocol's time domain is the whole trial, unfiltered: then
+/// its engine's SDF is the one the report draws (and need not be prepared again).
+fn whole_trial_unfiltered(protocol: &Protocol, duration_s: f64) -> bool {
+    protocol.name == ProtocolKind::Matched
+        && protocol.lowpass_hz.is_none()
+        && protocol.segment_s.is_none_or(|s| s >= duration_s - 1e-9)
 }
 
 /// What the comparison with K_I fixed says (spec §13).

@@ -388,14 +388,19 @@ impl ExpectedEngine {
             .zip(s.iter().zip(&self.time_domain.spectral_mass))
             .map(|(f, (s, w))| (2.0 * PI * f / self.rate_hz, s * w))
             .collect();
-        Ok((0..=max_lag)
-            .map(|m| {
-                weighted
-                    .iter()
-                    .map(|(omega, ws)| ws * 2.0 * (1.0 - (omega * m as f64).cos()))
-                    .sum()
-            })
-            .collect())
+        // 2(1 − cos mω) = 4 sin²(mω/2), with sin(mω/2) carried from lag to
+        // lag by a rotation: no cosine per lag and node (a 10-s SDF is 1001
+        // lags × ~900 nodes), and no cancellation at small mω.
+        let mut sdf = vec![0.0; max_lag + 1];
+        for (omega, ws) in weighted {
+            let (sin_half, cos_half) = (0.5 * omega).sin_cos();
+            let (mut s, mut c) = (0.0f64, 1.0f64);
+            for d in sdf.iter_mut() {
+                *d += 4.0 * ws * s * s;
+                (s, c) = (s * cos_half + c * sin_half, c * cos_half - s * sin_half);
+            }
+        }
+        Ok(sdf)
     }
 
     /// The expected measures of `p` in the shape of a measured record's.
@@ -477,6 +482,37 @@ mod tests {
         };
         assert_eq!(e.measures(&p), Err(ExpectedError::NoSway));
         assert!(matches!(e.sdf(&ControlParams::center_normal(), 10), Ok(d) if d.len() == 11));
+    }
+
+    /// The rotation that carries sin(mω/2) from lag to lag gives the
+    /// cosine sum E[D(m)] = Σ w S 2(1 − cos mω) over 10 s of lags.
+    #[test]
+    fn the_sdf_by_rotation_is_the_cosine_sum() {
+        let cfg = SimConfig {
+            duration_s: 60.0,
+            ..SimConfig::default()
+        };
+        let e = ExpectedEngine::new(&Protocol::full_record(), &Body::default(), &cfg).unwrap();
+        let p = ControlParams::center_normal();
+        let fast = e.sdf(&p, 1000).unwrap();
+        let s = e.quad.evaluate(&p);
+        for m in [0usize, 1, 7, 50, 200, 999, 1000] {
+            let direct: f64 = e
+                .quad
+                .freqs_hz()
+                .zip(s.iter().zip(&e.time_domain.spectral_mass))
+                .map(|(f, (s, w))| {
+                    let omega = 2.0 * PI * f / e.rate_hz;
+                    s * w * 2.0 * (1.0 - (omega * m as f64).cos())
+                })
+                .sum();
+            let tolerance = 1e-9 * direct.abs().max(1e-12);
+            assert!(
+                (fast[m] - direct).abs() <= tolerance,
+                "lag {m}: {} vs {direct}",
+                fast[m]
+            );
+        }
     }
 
     #[test]
