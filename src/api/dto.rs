@@ -1,9 +1,8 @@
 //! Request and response bodies of the API.
 
-use crate::fit::{Engine, FitReport, Method, Objective, SpectralLikelihood, Target};
+use crate::fit::{FitReport, Target};
 use crate::measures::{MeasureName, Protocol, ProtocolKind, SwayMeasures};
 use crate::model::{Body, ControlParams, ParamName};
-use crate::recording::{TimeUnits, Units};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
@@ -58,74 +57,6 @@ pub use crate::model::ParamOverrides as ParamsInput;
 /// Reading options, what was read, the subject and the fit options: the
 /// core's request types (`FitOverrides` is the `FitOptionsInput` schema).
 pub use crate::fit::{FitOverrides, RecordingOptions, RecordingSummary, Subject};
-
-/// Query parameters of a `text/csv` fit upload: how to read it and the fit options.
-#[derive(Debug, Clone, Default, PartialEq, Deserialize, utoipa::IntoParams)]
-#[serde(deny_unknown_fields)]
-#[into_params(parameter_in = Query)]
-pub struct FitQuery {
-    /// AP column: header name or number from 1.
-    pub column: Option<String>,
-    /// Units of the AP column when the header does not say.
-    #[param(value_type = Option<String>)]
-    pub units: Option<Units>,
-    /// Units of the time column when its name does not say (`s`, `ms`, `us`).
-    #[param(value_type = Option<String>)]
-    pub time_units: Option<TimeUnits>,
-    /// Sampling rate, Hz, when there is no time column.
-    pub rate: Option<f64>,
-    /// Interpolate gaps of up to 0.1 s.
-    pub fill_gaps: Option<bool>,
-    /// Protocol (default matched).
-    #[param(value_type = Option<String>)]
-    pub protocol: Option<ProtocolKind>,
-    /// matched segment length, s.
-    pub segment_s: Option<f64>,
-    /// matched low-pass, Hz.
-    pub lowpass_hz: Option<f64>,
-    /// Free parameters, comma-separated (e.g. `kp,kd,delay,kn`).
-    pub free: Option<String>,
-    /// Measures to fit, comma-separated (default all 15).
-    pub measures: Option<String>,
-    /// Noise seed of the simulations (measures method, and the spectral
-    /// report's expected measures; default 1).
-    pub seed: Option<u64>,
-    /// Simulated duration per evaluation, s (default 800, at most 3600).
-    pub duration_s: Option<f64>,
-    /// Refits with independent seeds (measures method; default 1, at most 64).
-    pub replicates: Option<usize>,
-    /// Measures method: `logratio` (default), `relative` or `zscore`.
-    #[param(value_type = Option<String>)]
-    pub objective: Option<Objective>,
-    /// Measures method: solve K_N in closed form (default true).
-    pub profile_kn: Option<bool>,
-    /// Evaluation budget (default 200 × free parameters, at most 20000).
-    pub max_evaluations: Option<usize>,
-    /// `spectral` (default) or `measures`.
-    #[param(value_type = Option<String>)]
-    pub method: Option<Method>,
-    /// Measures method: `analytic` (default unless replicates > 1) or `simulation`.
-    #[param(value_type = Option<String>)]
-    pub engine: Option<Engine>,
-    /// `debiased` (default) or `whittle`.
-    #[param(value_type = Option<String>)]
-    pub likelihood: Option<SpectralLikelihood>,
-    /// Band of the spectral fit, Hz, as `LO,HI` (default `0,5` for
-    /// `debiased`, `0.05,5` for `whittle`).
-    pub band_hz: Option<String>,
-    /// The lab's low-pass over the recording, Hz (detected when not given).
-    pub lab_lowpass_hz: Option<f64>,
-    /// Butterworth order of `lab_lowpass_hz` (default 4).
-    pub lab_lowpass_order: Option<u32>,
-    /// Let the spectral fit free kpas or bpas (and ki with `whittle`).
-    pub allow_unidentifiable: Option<bool>,
-    /// Free text kept with the fit and shown in lists.
-    pub label: Option<String>,
-    /// The subject's height, m (with `mass_kg`: the body from anthropometric tables).
-    pub height_m: Option<f64>,
-    /// The subject's mass, kg.
-    pub mass_kg: Option<f64>,
-}
 
 /// A protocol by name or with its settings.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]

@@ -1,7 +1,7 @@
 //! `/v1/fits`: queue, read, list, cancel, delete and follow fits.
 
 use super::auth::Caller;
-use super::dto::{FitList, FitQuery, FitRequest, FitResource, ListQuery, RecordingUpload};
+use super::dto::{FitList, FitRequest, FitResource, ListQuery, RecordingOptions, RecordingUpload};
 use super::input::ProblemQuery;
 use super::problem::Problem;
 use super::problem::kind;
@@ -65,7 +65,7 @@ fn location(id: &str) -> HeaderValue {
 /// Queue a fit.
 #[utoipa::path(
     post, path = "/v1/fits", tag = "fits",
-    params(FitQuery, ("Idempotency-Key" = Option<String>, Header, description = "Same key and same body give the same fit; same key and another body is 422.")),
+    params(RecordingOptions, ("Idempotency-Key" = Option<String>, Header, description = "Same key and same body give the same fit; same key and another body is 422.")),
     request_body(description = "Reported measures as JSON, or a recording as text/csv (fit options as query parameters) or multipart/form-data (parts `recording`, repeatable, and `options` JSON with a `recording` object of reading options and the fit options).",
         content((FitRequest = "application/json"), (String = "text/csv"), (RecordingUpload = "multipart/form-data"))),
     responses(

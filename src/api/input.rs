@@ -255,22 +255,6 @@ async fn part_bytes(
     Ok(data)
 }
 
-/// Parses a comma-separated list with `FromStr`.
-pub fn comma_list<T: std::str::FromStr<Err = String>>(
-    s: &str,
-    field: &str,
-) -> Result<Vec<T>, Problem> {
-    s.split(',')
-        .map(str::trim)
-        .filter(|x| !x.is_empty())
-        .map(|x| {
-            x.parse().map_err(|e: String| {
-                Problem::of(kind::INVALID_QUERY, format!("{field}: {e}")).with_field(field)
-            })
-        })
-        .collect()
-}
-
 /// Fingerprint of a request for Idempotency-Key comparisons.
 pub fn fingerprint(content_type: &str, query: &str, body: &[u8]) -> String {
     let mut h = Sha256::new();

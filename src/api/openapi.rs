@@ -20,7 +20,97 @@ pub struct ApiDoc;
 /// The whole document: the info and tags above, and the paths of the routes
 /// as [`super::routes`] registers them.
 pub fn openapi() -> utoipa::openapi::OpenApi {
-    with_code_bounds(with_api_keys(super::routes().split_for_parts().1))
+    with_flat_fit_options(with_code_bounds(with_api_keys(
+        super::routes().split_for_parts().1,
+    )))
+}
+
+/// The fit options a CSV upload takes in its query, one parameter per name
+/// of the core's flat spelling ([`crate::fit::FlatOptions::names`]), each
+/// with its JSON property's schema and description (`FitOptionsInput`, and
+/// `Subject` for `height_m`/`mass_kg`); lists comma-separated. The reading
+/// options come from `RecordingOptions` in the route's own `params`.
+fn with_flat_fit_options(mut doc: utoipa::openapi::OpenApi) -> utoipa::openapi::OpenApi {
+    use utoipa::openapi::path::{Parameter, ParameterIn, ParameterStyle};
+    use utoipa::openapi::{RefOr, Required, Schema};
+    let property = |component: &str, name: &str| -> Option<serde_json::Value> {
+        let schemas = &doc.components.as_ref()?.schemas;
+        let Some(RefOr::T(Schema::Object(o))) = schemas.get(component) else {
+            return None;
+        };
+        serde_json::to_value(o.properties.get(name)?).ok()
+    };
+    let mut parameters = Vec::new();
+    for name in crate::fit::FlatOptions::names() {
+        let Some(mut schema) = property("FitOptionsInput", name).or(property("Subject", name))
+        else {
+            continue;
+        };
+        let description = take_description(&mut schema);
+        let schema = without_null(schema);
+        let is_list = schema["type"] == "array";
+        let Ok(schema) = serde_json::from_value::<RefOr<Schema>>(schema) else {
+            continue;
+        };
+        let mut p = Parameter::new(name);
+        p.parameter_in = ParameterIn::Query;
+        p.required = Required::False;
+        p.description = description;
+        p.schema = Some(schema);
+        if is_list {
+            p.style = Some(ParameterStyle::Form);
+            p.explode = Some(false);
+        }
+        parameters.push(RefOr::T(p));
+    }
+    let operation = doc
+        .paths
+        .paths
+        .get_mut("/v1/fits")
+        .and_then(|item| item.post.as_mut());
+    if let Some(op) = operation {
+        let existing = op.parameters.get_or_insert_with(Vec::new);
+        let at = existing
+            .iter()
+            .position(|p| matches!(p, RefOr::T(p) if p.parameter_in == ParameterIn::Header))
+            .unwrap_or(existing.len());
+        existing.splice(at..at, parameters);
+    }
+    doc
+}
+
+/// A property schema without its `null` (an absent parameter is the unset option).
+fn without_null(mut schema: serde_json::Value) -> serde_json::Value {
+    if let Some(types) = schema["type"].as_array() {
+        let kept: Vec<serde_json::Value> = types.iter().filter(|t| *t != "null").cloned().collect();
+        schema["type"] = match kept.as_slice() {
+            [one] => one.clone(),
+            _ => serde_json::Value::Array(kept),
+        };
+    }
+    let one_of = schema["oneOf"].as_array().map(|alternatives| {
+        alternatives
+            .iter()
+            .filter(|a| a["type"] != "null")
+            .cloned()
+            .collect::<Vec<_>>()
+    });
+    match one_of {
+        Some(mut kept) if kept.len() == 1 => kept.remove(0),
+        _ => schema,
+    }
+}
+
+/// A property schema's description (its own, or its `oneOf` reference's),
+/// taken out of it to become the parameter's.
+fn take_description(schema: &mut serde_json::Value) -> Option<String> {
+    let own = schema.as_object_mut().and_then(|m| m.remove("description"));
+    let inner = schema["oneOf"]
+        .as_array_mut()
+        .into_iter()
+        .flatten()
+        .find_map(|s| s.as_object_mut().and_then(|m| m.remove("description")));
+    own.or(inner).and_then(|d| d.as_str().map(str::to_string))
 }
 
 /// A bound of the document: a schema's property (or an operation's query
@@ -222,7 +312,7 @@ mod tests {
         let doc: serde_json::Value = serde_json::from_str(&openapi_json()).unwrap();
         let mut stated = Vec::new();
         collect_bounds(&doc, "", &mut stated);
-        let expected: Vec<(String, f64, f64)> = code_bounds()
+        let mut expected: Vec<(String, f64, f64)> = code_bounds()
             .into_iter()
             .map(|b| (b.property, b.range[0], b.range[1]))
             .collect();
@@ -235,6 +325,12 @@ mod tests {
                 "{s:?} in the document has no home in the code"
             );
         }
+        // A fit option's bound is stated twice: on its JSON property and on
+        // its query parameter.
+        stated.sort_by(|a, b| a.partial_cmp(b).unwrap());
+        stated.dedup();
+        expected.sort_by(|a, b| a.partial_cmp(b).unwrap());
+        expected.dedup();
         assert_eq!(stated.len(), expected.len(), "{stated:?}");
     }
 

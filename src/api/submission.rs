@@ -4,12 +4,12 @@
 //! core's front door into a plan, and the `Idempotency-Key` header. Their
 //! rejections are problems.
 
-use super::dto::{FitOverrides, FitQuery, FitRequest, RecordingOptions};
+use super::dto::{FitOverrides, FitRequest, RecordingOptions};
 use super::input::{self, BodyKind};
 use super::problem::Problem;
 use super::problem::kind;
 use super::{AppState, blocking};
-use crate::fit::{FitSource, FitSummary, PlannedFit, TrialUpload, parse_band_hz};
+use crate::fit::{FitSource, FitSummary, FlatOptions, PlannedFit, TrialUpload};
 use crate::jobs::JobSpec;
 use axum::extract::{FromRequest, FromRequestParts, Request};
 use axum::http::request::Parts;
@@ -97,67 +97,22 @@ async fn measures_submission(
     FitSubmission::planned(request, state, fingerprint).await
 }
 
-impl FitQuery {
-    /// The reading options and the fit options a CSV upload's query carries.
-    fn split(self) -> Result<(RecordingOptions, FitOverrides), Problem> {
-        let band_hz = self
-            .band_hz
-            .as_deref()
-            .map(|b| {
-                parse_band_hz(b)
-                    .map_err(|e| Problem::of(kind::INVALID_QUERY, e).with_field("band_hz"))
-            })
-            .transpose()?;
-        let fit = FitOverrides {
-            free: self
-                .free
-                .as_deref()
-                .map(|s| input::comma_list(s, "free"))
-                .transpose()?,
-            measures: self
-                .measures
-                .as_deref()
-                .map(|s| input::comma_list(s, "measures"))
-                .transpose()?,
-            seed: self.seed,
-            duration_s: self.duration_s,
-            replicates: self.replicates,
-            objective: self.objective,
-            profile_kn: self.profile_kn,
-            max_evaluations: self.max_evaluations,
-            method: self.method,
-            engine: self.engine,
-            likelihood: self.likelihood,
-            band_hz,
-            lab_lowpass_hz: self.lab_lowpass_hz,
-            lab_lowpass_order: self.lab_lowpass_order,
-            allow_unidentifiable: self.allow_unidentifiable,
-            label: self.label,
-            subject: match (self.height_m, self.mass_kg) {
-                (Some(height_m), Some(mass_kg)) => Some(crate::fit::Subject { height_m, mass_kg }),
-                (None, None) => None,
-                _ => {
-                    return Err(Problem::of(
-                        kind::INVALID_QUERY,
-                        "give both height_m and mass_kg, or neither",
-                    )
-                    .with_field("height_m"));
-                }
-            },
-            ..FitOverrides::default()
-        };
-        let reading = RecordingOptions {
-            column: self.column,
-            units: self.units,
-            time_units: self.time_units,
-            rate: self.rate,
-            fill_gaps: self.fill_gaps,
-            protocol: self.protocol,
-            segment_s: self.segment_s,
-            lowpass_hz: self.lowpass_hz,
-        };
-        Ok((reading, fit))
-    }
+/// The reading and fit options of a CSV upload's query string, by the
+/// core's flat spelling (every option by its JSON name).
+fn query_options(raw_query: &str) -> Result<FlatOptions, Problem> {
+    let pairs: Vec<(String, String)> = serde_urlencoded::from_str(raw_query).map_err(|e| {
+        Problem::of(
+            kind::INVALID_QUERY,
+            format!("{e}; see /docs for the parameters"),
+        )
+    })?;
+    FlatOptions::parse(pairs.iter().map(|(n, v)| (n.as_str(), v.as_str()))).map_err(|e| {
+        Problem::of(
+            kind::INVALID_QUERY,
+            format!("{e}; see /docs for the parameters"),
+        )
+        .with_field(&e.name)
+    })
 }
 
 /// One recording as `text/csv`, options in the query.
@@ -166,17 +121,16 @@ async fn csv_submission(
     state: &AppState,
     raw_query: &str,
 ) -> Result<FitSubmission, Problem> {
-    let q: FitQuery = input::query(Some(raw_query))?;
+    let FlatOptions { reading, fit } = query_options(raw_query)?;
     let body = input::bytes(req, state).await?;
     let fingerprint = input::fingerprint("csv", raw_query, &body);
-    let (reading, overrides) = q.split()?;
     let request = crate::fit::FitRequest {
         source: FitSource::Recordings(vec![TrialUpload {
             name: "recording".to_string(),
             bytes: body.to_vec(),
         }]),
         reading,
-        overrides,
+        overrides: fit,
     };
     FitSubmission::planned(request, state, fingerprint).await
 }
@@ -248,68 +202,39 @@ async fn multipart_submission(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use utoipa::IntoParams;
 
-    fn keys<T: serde::Serialize + Default>() -> Vec<String> {
-        match serde_json::to_value(T::default()) {
-            Ok(serde_json::Value::Object(m)) => m.keys().cloned().collect(),
-            other => panic!("not an object: {other:?}"),
-        }
-    }
-
-    /// The query string is the one body whose spelling is its own (flat,
-    /// comma-separated lists): every fit option that fits in a query has a
-    /// query parameter, and every query parameter is a fit or reading option.
+    /// The document's query parameters of `POST /v1/fits` are the core's
+    /// flat names, in order, before the Idempotency-Key header.
     #[test]
-    fn the_query_spells_every_scalar_fit_option() {
-        let query: Vec<String> = FitQuery::into_params(|| None)
-            .into_iter()
-            .map(|p| p.name)
+    fn the_document_lists_every_flat_option() {
+        let doc: serde_json::Value =
+            serde_json::from_str(&crate::api::openapi::openapi_json()).unwrap();
+        let names: Vec<&str> = doc["paths"]["/v1/fits"]["post"]["parameters"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .filter(|p| p["in"] == "query")
+            .map(|p| p["name"].as_str().unwrap())
             .collect();
-        let objects = ["fixed", "start", "body", "subject"];
-        for k in keys::<FitOverrides>() {
-            if !objects.contains(&k.as_str()) {
-                assert!(query.contains(&k), "fit option {k} has no query parameter");
-            }
-        }
-        let fit = keys::<FitOverrides>();
-        let reading = keys::<RecordingOptions>();
-        for q in &query {
-            let known = fit.contains(q)
-                || reading.contains(q)
-                || ["height_m", "mass_kg"].contains(&q.as_str());
-            assert!(
-                known,
-                "query parameter {q} is neither a fit nor a reading option"
-            );
-        }
+        assert_eq!(names, FlatOptions::names());
+        let band = doc["paths"]["/v1/fits"]["post"]["parameters"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|p| p["name"] == "band_hz")
+            .unwrap();
+        assert_eq!(band["explode"], false, "{band}");
+        assert!(band["description"].as_str().unwrap().contains("Band"));
     }
 
-    /// Every query parameter reaches the options it names.
     #[test]
-    fn a_query_with_every_parameter_sets_every_option() {
-        let raw = "column=COPx&units=cm&time_units=ms&rate=100&fill_gaps=true&protocol=matched&segment_s=20\
-            &lowpass_hz=5&free=kp,kn&measures=RMS,MV&seed=3&duration_s=100&replicates=2&objective=relative\
-            &profile_kn=false&max_evaluations=50&method=measures&engine=simulation&likelihood=whittle\
-            &band_hz=0.1,4&lab_lowpass_hz=10&lab_lowpass_order=2&allow_unidentifiable=true&label=x\
-            &height_m=1.7&mass_kg=70";
-        let q: FitQuery = input::query(Some(raw)).unwrap();
-        let (reading, fit) = q.split().unwrap();
-        let unset = |v: serde_json::Value| -> Vec<String> {
-            v.as_object()
-                .unwrap()
-                .iter()
-                .filter(|(_, v)| v.is_null())
-                .map(|(k, _)| k.clone())
-                .collect()
-        };
-        assert_eq!(
-            unset(serde_json::to_value(&reading).unwrap()),
-            Vec::<String>::new()
-        );
-        assert_eq!(
-            unset(serde_json::to_value(&fit).unwrap()),
-            ["fixed", "start", "body"].map(String::from).to_vec()
-        );
+    fn a_bad_query_names_its_parameter() {
+        let p = query_options("seed=3&rate=fast").err().unwrap();
+        assert_eq!(p.status, 400);
+        assert!(p.detail.contains("rate: expected a number"), "{}", p.detail);
+        let o = query_options("free=kp,kn&height_m=1.7&mass_kg=70&column=COPx").unwrap();
+        assert_eq!(o.reading.column.as_deref(), Some("COPx"));
+        assert!(o.fit.subject.is_some());
+        assert!(query_options("").unwrap() == FlatOptions::default());
     }
 }

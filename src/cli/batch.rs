@@ -37,6 +37,8 @@ pub struct BatchArgs {
     pub spectral: super::SpectralArgs,
     #[command(flatten)]
     pub recording: RecordingArgs,
+    #[command(flatten)]
+    pub options: super::OptionArgs,
 }
 
 /// The files to fit: every regular, non-hidden file of each folder (sorted), and the files named.
@@ -69,18 +71,23 @@ struct Outcome {
     error: Option<String>,
 }
 
-fn fit_one(path: &Path, a: &BatchArgs) -> Outcome {
+/// One file fitted on its own; its warnings, named by the file, go to `warn`.
+fn fit_one(path: &Path, a: &BatchArgs, warn: &dyn Fn(&str)) -> Outcome {
     let file = file_name(path);
     let fitted = (|| -> Result<(Trial, FitReport)> {
-        let request = FitRequest {
-            source: FitSource::Recordings(uploads(std::slice::from_ref(&path.to_path_buf()))?),
-            reading: a.recording.options(ProtocolKind::Matched, None, None),
-            overrides: FitOverrides {
+        let (reading, overrides) = a.options.over(
+            a.recording.options(ProtocolKind::Matched, None, None),
+            FitOverrides {
                 method: a.method,
                 ..a.spectral.overrides()
             },
+        )?;
+        let request = FitRequest {
+            source: FitSource::Recordings(uploads(std::slice::from_ref(&path.to_path_buf()))?),
+            reading,
+            overrides,
         };
-        let planned = plan(request)?;
+        let planned = plan(request, &|w| warn(&format!("{file}: warning: {w}")))?;
         let report = planned.plan.run(1, &|_| {}, &CancelToken::new())?;
         let trial = planned
             .plan
@@ -145,7 +152,7 @@ pub fn run(a: BatchArgs) -> Result<()> {
                 loop {
                     let i = next.fetch_add(1, Ordering::SeqCst);
                     let Some(path) = files.get(i) else { break };
-                    let o = fit_one(path, &a);
+                    let o = fit_one(path, &a, &|w| bar.println(w));
                     if let Some(d) = &a.report_dir
                         && let Err(e) = write_report(d, &o, a.label.as_deref())
                     {

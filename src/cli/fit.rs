@@ -1,6 +1,7 @@
 //! `swayfit fit`: the flags of a fit, turned into the core's `FitRequest`.
 
 use super::*;
+use swayfit::fit::{FlatOptions, RecordingOptions, split_flat_option};
 
 #[derive(Debug, Args)]
 #[command(group(clap::ArgGroup::new("input").required(true).multiple(false).args(["target", "recording"])))]
@@ -77,6 +78,41 @@ pub struct FitArgs {
     /// A label for the report's title.
     #[arg(long)]
     pub label: Option<String>,
+    #[command(flatten)]
+    pub options: OptionArgs,
+}
+
+/// `-o NAME=VALUE`: any reading or fit option by its JSON name (the query
+/// string's spelling of `POST /v1/fits`), over the flags.
+#[derive(Debug, Args, Clone, Default)]
+pub struct OptionArgs {
+    /// Any reading or fit option by its JSON name, e.g. -o lab_lowpass_order=8
+    /// or -o band_hz=0.1,4 (repeatable; over the flags; names in
+    /// `POST /v1/fits` of the API document).
+    #[arg(short = 'o', long = "option", value_name = "NAME=VALUE", value_parser = parse_option)]
+    pub option: Vec<(String, String)>,
+}
+
+fn parse_option(s: &str) -> Result<(String, String), String> {
+    split_flat_option(s).map(|(n, v)| (n.to_string(), v.to_string()))
+}
+
+impl OptionArgs {
+    /// `reading` and `fit` with these options over them.
+    pub fn over(
+        &self,
+        reading: RecordingOptions,
+        fit: FitOverrides,
+    ) -> Result<(RecordingOptions, FitOverrides)> {
+        if self.option.is_empty() {
+            return Ok((reading, fit));
+        }
+        let pairs = self.option.iter().map(|(n, v)| (n.as_str(), v.as_str()));
+        let o = FlatOptions::parse(pairs)
+            .and_then(|o| o.over(&reading, &fit))
+            .map_err(|e| anyhow::anyhow!("-o {e}"))?;
+        Ok((o.reading, o.fit))
+    }
 }
 
 /// How the spectral method compares a recording with the model (spec §11, §13).
@@ -220,18 +256,21 @@ impl FitArgs {
             }
             None => FitSource::Recordings(uploads(&self.recording)?),
         };
+        let (reading, overrides) = self.options.over(
+            self.recording_args
+                .options(self.protocol, self.segment_s, self.lowpass_hz),
+            self.overrides(),
+        )?;
         Ok(FitRequest {
             source,
-            reading: self
-                .recording_args
-                .options(self.protocol, self.segment_s, self.lowpass_hz),
-            overrides: self.overrides(),
+            reading,
+            overrides,
         })
     }
 }
 
 pub(super) fn run_fit_command(a: FitArgs) -> Result<()> {
-    let planned = plan(a.request()?)?;
+    let planned = plan(a.request()?, &|w| eprintln!("warning: {w}"))?;
     let threads = a
         .threads
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
@@ -270,9 +309,9 @@ pub(crate) fn uploads(paths: &[PathBuf]) -> Result<Vec<TrialUpload>> {
 }
 
 /// A request checked by the core's front door, on this machine's budget
-/// (the reader's limits only); the reading warnings go to stderr. A file
-/// that cannot be read is named even when it is the only one.
-pub(crate) fn plan(request: FitRequest) -> Result<PlannedFit> {
+/// (the reader's limits only); each reading warning, in flag words, goes to
+/// `warn`. A file that cannot be read is named even when it is the only one.
+pub(crate) fn plan(request: FitRequest, warn: &dyn Fn(&str)) -> Result<PlannedFit> {
     let only = match &request.source {
         FitSource::Recordings(u) if u.len() == 1 => Some(u[0].name.clone()),
         _ => None,
@@ -287,7 +326,7 @@ pub(crate) fn plan(request: FitRequest) -> Result<PlannedFit> {
     })?;
     let read = planned.summary.recording.iter().flat_map(|r| &r.warnings);
     for w in read.chain(planned.summary.warnings.iter().flatten()) {
-        eprintln!("warning: {}", in_flag_words(w));
+        warn(&in_flag_words(w));
     }
     Ok(planned)
 }

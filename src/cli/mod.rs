@@ -7,7 +7,7 @@ mod model;
 mod recording;
 mod serve;
 
-pub use fit::{FitArgs, ParamFlags, SpectralArgs, SubjectArgs};
+pub use fit::{FitArgs, OptionArgs, ParamFlags, SpectralArgs, SubjectArgs};
 use fit::{plan, run_fit_command, uploads};
 pub use model::{ExpectedArgs, SensitivityArgs, SimulateArgs};
 use model::{run_expected, run_sensitivity, run_simulate};
@@ -194,7 +194,53 @@ mod tests {
             .filter(|(_, v)| v.is_null())
             .map(|(k, _)| k.clone())
             .collect();
-        assert_eq!(unset, ["fixed", "body"]);
+        // What no flag spells, `-o NAME=VALUE` does (the objects `fixed`
+        // and `body` are `--kp …` and `--height --mass`).
+        let flat = swayfit::fit::FlatOptions::names();
+        for k in &unset {
+            assert!(
+                ["fixed", "body"].contains(&k.as_str()) || flat.contains(&k.as_str()),
+                "fit option {k} cannot be given on the command line"
+            );
+        }
+        assert!(
+            unset.len() <= 2,
+            "{unset:?}: the flags no longer spell these"
+        );
+    }
+
+    /// `-o` sets any option by its JSON name, over the flags.
+    #[test]
+    fn dash_o_reaches_the_options() {
+        let cli = Cli::try_parse_from([
+            "swayfit",
+            "fit",
+            "--recording",
+            "a.csv",
+            "--seed",
+            "3",
+            "-o",
+            "seed=5",
+            "-o",
+            "lab_lowpass_order=8",
+            "--option",
+            "column=COPy[cm]",
+        ])
+        .unwrap();
+        let Command::Fit(a) = cli.command else {
+            panic!("not a fit")
+        };
+        let (reading, fit) = a
+            .options
+            .over(
+                a.recording_args.options(a.protocol, None, None),
+                a.overrides(),
+            )
+            .unwrap();
+        assert_eq!(fit.seed, Some(5));
+        assert_eq!(fit.lab_lowpass_order, Some(8));
+        assert_eq!(reading.column.as_deref(), Some("COPy[cm]"));
+        assert!(Cli::try_parse_from(["swayfit", "fit", "--recording", "a", "-o", "seed"]).is_err());
     }
 
     #[test]

@@ -6,6 +6,7 @@
 
 mod debiased;
 mod entry;
+mod flat;
 mod lab_filter;
 mod measures_fit;
 mod nelder_mead;
@@ -23,6 +24,7 @@ pub use debiased::{
     exact_line_count,
 };
 pub use entry::{FitInput, run_fit, validate_fit};
+pub use flat::{FlatOptionError, FlatOptions, split_flat_option};
 pub use lab_filter::detect_lab_filter;
 pub use measures_fit::{fit, fit_with_hooks};
 pub use nelder_mead::{NelderMead, NmOutcome, NmSettings, StopReason};
