@@ -30,6 +30,7 @@ fn spectral(c: &mut Criterion) {
         name: "bench".into(),
         rate_hz: sim.rate_hz,
         cop_ap_mm: sim.cop_ap_mm.clone(),
+        axis: swayfit::recording::Axis::Ap,
     };
     let opts = FitOptions {
         likelihood: SpectralLikelihood::Whittle,

@@ -44,6 +44,7 @@ fn trial(truth: &ControlParams, seed: u64) -> Trial {
         name: format!("seed-{seed}"),
         rate_hz: sim.rate_hz,
         cop_ap_mm: x,
+        axis: swayfit::recording::Axis::Ap,
     }
 }
 

@@ -228,6 +228,7 @@ fn fit_all(fitter: &Fitter, dir: &Path, rows: &[Row]) -> Fitted {
             name: row.trial.clone(),
             rate_hz: rec.rate_hz,
             cop_ap_mm: rec.cop_ap_mm,
+            axis: rec.axis,
         };
         let opts = fitter.options(FitOptions::default());
         let input = FitInput::Recording {

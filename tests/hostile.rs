@@ -112,6 +112,7 @@ fn drive(case: &Case) -> Result<(), String> {
         name: "case".into(),
         rate_hz: rec.rate_hz,
         cop_ap_mm: rec.cop_ap_mm,
+        axis: rec.axis,
     }];
     let input = FitInput::Recording {
         trials: &trials,

@@ -167,6 +167,7 @@ mod whittle {
             name: name.to_string(),
             rate_hz: rec.rate_hz,
             cop_ap_mm: rec.cop_ap_mm,
+            axis: rec.axis,
         }
     }
 
@@ -298,6 +299,7 @@ mod whittle {
             name: format!("seed-{seed}"),
             rate_hz: sim.rate_hz,
             cop_ap_mm: sim.cop_ap_mm[12_000..].to_vec(),
+            axis: swayfit::recording::Axis::Ap,
         }
     }
 

@@ -49,6 +49,9 @@ pub struct TrialMeasures {
     /// The part's file name (or `recording N`).
     pub trial: String,
     pub measures: SwayMeasures,
+    /// The trial's clinical 2-D panel, when it has both axes.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub planar: Option<crate::measures::PlanarMeasures>,
 }
 
 /// Start point or simulated parameters: a preset, then any parameters given here.

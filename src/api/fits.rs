@@ -292,6 +292,7 @@ fn results_table(rows: &[FitRecord]) -> Result<String, Problem> {
         label: Option<String>,
         trial: Option<(f64, f64)>,
         report: Option<crate::fit::FitReport>,
+        recording: Option<crate::fit::RecordingSummary>,
         error: Option<String>,
     }
     // From the summary only: a list never reads the stored recordings.
@@ -312,6 +313,7 @@ fn results_table(rows: &[FitRecord]) -> Result<String, Problem> {
                 },
                 label: summary.label,
                 trial,
+                recording: summary.recording,
                 report: r
                     .result
                     .clone()
@@ -330,6 +332,7 @@ fn results_table(rows: &[FitRecord]) -> Result<String, Problem> {
             duration_s: p.trial.map(|t| t.0),
             rate_hz: p.trial.map(|t| t.1),
             report: p.report.as_ref(),
+            recording: p.recording.as_ref(),
             error: p.error.as_deref(),
         })
         .collect();
@@ -540,6 +543,7 @@ pub async fn fit_report(
             label: summary.label.as_deref(),
             created_at: Some(&rec.created_at),
             subject: summary.subject.map(|s| (s.height_m, s.mass_kg)),
+            recording: summary.recording.as_ref(),
         })
         .map_err(|e| Problem::internal(e.to_string()))
     })

@@ -70,10 +70,12 @@ pub async fn post_measures(
         let per_trial = trials
             .iter()
             .zip(&slices)
-            .map(|(upload, x)| {
+            .zip(&recs)
+            .map(|((upload, x), rec)| {
                 compute_measures_trials(&[x], recs[0].rate_hz, &protocol).map(|t| TrialMeasures {
                     trial: upload.name.clone(),
                     measures: t.measures,
+                    planar: rec.planar,
                 })
             })
             .collect::<Result<Vec<_>, _>>()?;

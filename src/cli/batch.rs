@@ -9,7 +9,9 @@ use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
-use swayfit::fit::{CancelToken, FitOverrides, FitReport, FitRequest, FitSource, Method, Trial};
+use swayfit::fit::{
+    CancelToken, FitOverrides, FitReport, FitRequest, FitSource, Method, RecordingSummary, Trial,
+};
 use swayfit::measures::ProtocolKind;
 use swayfit::report::{ReportInput, ResultRow, render, to_csv};
 
@@ -67,6 +69,7 @@ fn expand(inputs: &[PathBuf]) -> Result<Vec<PathBuf>> {
 struct Outcome {
     file: String,
     trial: Option<Trial>,
+    recording: Option<RecordingSummary>,
     report: Option<FitReport>,
     error: Option<String>,
 }
@@ -74,7 +77,7 @@ struct Outcome {
 /// One file fitted on its own; its warnings, named by the file, go to `warn`.
 fn fit_one(path: &Path, a: &BatchArgs, warn: &dyn Fn(&str)) -> Outcome {
     let file = file_name(path);
-    let fitted = (|| -> Result<(Trial, FitReport)> {
+    let fitted = (|| -> Result<(Trial, Option<RecordingSummary>, FitReport)> {
         let (reading, overrides) = a.options.over(
             a.recording.options(ProtocolKind::Matched, None, None),
             FitOverrides {
@@ -89,24 +92,27 @@ fn fit_one(path: &Path, a: &BatchArgs, warn: &dyn Fn(&str)) -> Outcome {
         };
         let planned = plan(request, &|w| warn(&format!("{file}: warning: {w}")))?;
         let report = planned.plan.run(1, &|_| {}, &CancelToken::new())?;
+        let recording = planned.summary.recording;
         let trial = planned
             .plan
             .trials
             .into_iter()
             .next()
             .context("no trial read")?;
-        Ok((trial, report))
+        Ok((trial, recording, report))
     })();
     match fitted {
-        Ok((trial, report)) => Outcome {
+        Ok((trial, recording, report)) => Outcome {
             file,
             trial: Some(trial),
+            recording,
             report: Some(report),
             error: None,
         },
         Err(e) => Outcome {
             file,
             trial: None,
+            recording: None,
             report: None,
             error: Some(format!("{e:#}")),
         },
@@ -123,6 +129,7 @@ fn write_report(dir: &Path, o: &Outcome, label: Option<&str>) -> Result<()> {
         label: Some(label.unwrap_or(&o.file)),
         created_at: None,
         subject: None,
+        recording: o.recording.as_ref(),
     })?;
     let path = dir.join(format!("{}.html", o.file));
     std::fs::write(&path, html).with_context(|| format!("cannot write {}", path.display()))
@@ -191,6 +198,7 @@ pub fn run(a: BatchArgs) -> Result<()> {
                 .map(|t| t.cop_ap_mm.len() as f64 / t.rate_hz),
             rate_hz: o.trial.as_ref().map(|t| t.rate_hz),
             report: o.report.as_ref(),
+            recording: o.recording.as_ref(),
             error: o.error.as_deref(),
         })
         .collect();

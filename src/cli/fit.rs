@@ -288,6 +288,7 @@ pub(super) fn run_fit_command(a: FitArgs) -> Result<()> {
             label: a.label.as_deref(),
             created_at: None,
             subject: a.subject.height.zip(a.subject.mass),
+            recording: planned.summary.recording.as_ref(),
         })?;
         std::fs::write(path, html).with_context(|| format!("cannot write {}", path.display()))?;
         eprintln!("report written to {}", path.display());

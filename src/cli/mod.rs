@@ -28,9 +28,7 @@ use swayfit::fit::{
 };
 use swayfit::measures::{MeasureName, Protocol, ProtocolKind, compute_measures};
 use swayfit::model::{Body, ParamName, ParamOverrides, Preset, SimConfig, simulate};
-use swayfit::recording::{
-    ReadOptions, Recording, TimeUnits, Units, read_recording_bytes, recording_protocol,
-};
+use swayfit::recording::{Recording, TimeUnits, Units, read_recording_bytes, recording_protocol};
 use swayfit::spectral::{expected_measures, sensitivity_at};
 
 /// Fits a model of human postural control to centre-of-pressure sway.

@@ -1,6 +1,7 @@
 //! `swayfit measures` and how a recording file is read.
 
 use super::*;
+use swayfit::recording::{Axis, RecordingLimits};
 
 /// How to read a recording file.
 #[derive(Debug, Args, Clone)]
@@ -21,6 +22,13 @@ pub struct RecordingArgs {
     /// cells), with a warning; without it a gap is an error.
     #[arg(long)]
     pub fill_gaps: bool,
+    /// The axis to analyse: ap (default) or ml; --column then names its column.
+    #[arg(long)]
+    pub axis: Option<Axis>,
+    /// Forces-and-moments files: how far below the plate's surface the origin
+    /// of its moments lies, mm (default 0).
+    #[arg(long)]
+    pub plate_origin_z_mm: Option<f64>,
 }
 
 impl RecordingArgs {
@@ -40,6 +48,8 @@ impl RecordingArgs {
             protocol: Some(protocol),
             segment_s,
             lowpass_hz,
+            axis: self.axis,
+            plate_origin_z_mm: self.plate_origin_z_mm,
         }
     }
 
@@ -48,14 +58,9 @@ impl RecordingArgs {
             std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
         let rec = read_recording_bytes(
             &bytes,
-            &ReadOptions {
-                column: self.column.clone(),
-                units: self.units,
-                rate_hz: self.rate,
-                time_units: self.time_units,
-                fill_gaps: self.fill_gaps,
-                ..ReadOptions::default()
-            },
+            &self
+                .options(ProtocolKind::FullRecord, None, None)
+                .read_options(RecordingLimits::default()),
         )
         .map_err(|e| anyhow::anyhow!("{}: {}", path.display(), in_flag_words(&e.to_string())))?;
         for w in &rec.warnings {
@@ -90,7 +95,13 @@ pub(super) fn run_measures(a: MeasuresArgs) -> Result<()> {
         a.lowpass_hz,
         std::slice::from_ref(&rec),
     );
-    print_measures(&compute_measures(&rec.cop_ap_mm, rec.rate_hz, &protocol)?)
+    let report = compute_measures(&rec.cop_ap_mm, rec.rate_hz, &protocol)?;
+    print_json(&serde_json::json!({
+        "protocol": report.protocol.name,
+        "segments": report.segments,
+        "measures": report.measures,
+        "recording": rec,
+    }))
 }
 
 /// `{"protocol", "segments", "measures"}`: what `measures` and `expected` print.

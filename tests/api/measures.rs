@@ -246,3 +246,70 @@ async fn bad_paths_and_routes(app: &TestApp) {
     let r = app.client.put(app.url("/v1/fits")).send().await.unwrap();
     assert_eq!(r.status(), 405);
 }
+
+/// The first seven columns of a BDS file: time, forces and moments.
+fn forces_only(text: &str) -> String {
+    text.lines()
+        .map(|l| l.split('\t').take(7).collect::<Vec<_>>().join("\t"))
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn forces_axes_and_the_2d_panel_over_http() {
+    let app = TestApp::spawn(1).await;
+    let bds = real_recording("BDS00001.txt");
+    let (status, _, cop) = post_csv(&app, "/v1/measures", bds.clone()).await;
+    assert_eq!(status, 200, "{cop}");
+    let panel = &cop["recording"]["planar"];
+    // The authors' COParea 0.9446915 cm² and COPvelo 0.6201899 cm/s.
+    assert!((panel["ellipse_area_95_mm2"].as_f64().unwrap() - 94.46915).abs() < 1e-4);
+    assert!((panel["mean_velocity_mm_s"].as_f64().unwrap() - 6.201899).abs() < 1e-5);
+    assert_eq!(cop["recording"]["other_column"], "COPy[cm]");
+    assert_eq!(cop["trials"][0]["planar"], *panel);
+
+    // Forces and moments only: the same AP measures.
+    let (status, _, forces) = post_csv(&app, "/v1/measures", forces_only(&bds)).await;
+    assert_eq!(status, 200, "{forces}");
+    assert_eq!(forces["recording"]["column"], "-My[Nm]/Fz[N]");
+    let mv = |v: &serde_json::Value| v["measures"]["MV"].as_f64().unwrap();
+    assert!((mv(&forces) / mv(&cop) - 1.0).abs() < 1e-5);
+
+    // The medio-lateral axis by the query; its measures are COPy's.
+    let (status, _, ml) = post_csv(&app, "/v1/measures?axis=ml", bds.clone()).await;
+    assert_eq!(status, 200, "{ml}");
+    assert_eq!(ml["recording"]["axis"], "ml");
+    assert_eq!(ml["recording"]["column"], "COPy[cm]");
+    assert!((ml["measures"]["RMS"].as_f64().unwrap() - 1.69).abs() < 0.005);
+
+    // A moment as the COP column is refused, with the way out.
+    let (status, _, v) = post_csv(&app, "/v1/measures?column=My%5BNm%5D", forces_only(&bds)).await;
+    assert_eq!(status, 422, "{v}");
+    assert_eq!(problem_type(&v), "not-cop-column");
+    assert!(
+        v["detail"]
+            .as_str()
+            .unwrap()
+            .contains("computed from the moments"),
+        "{v}"
+    );
+
+    // A fit of the ML axis says so in its summary and its result.
+    let (status, _, fit) = post_csv(&app, "/v1/fits?axis=ml&method=spectral", bds).await;
+    assert_eq!(status, 202, "{fit}");
+    assert_eq!(fit["request"]["recording"]["axis"], "ml");
+    let done = app
+        .wait_finished(fit["id"].as_str().unwrap(), Duration::from_secs(60))
+        .await;
+    assert_eq!(done["status"], "succeeded", "{done}");
+    assert_eq!(done["result"]["axis"], "ml");
+    let html = app
+        .get_text(&format!("/v1/fits/{}/report", fit["id"].as_str().unwrap()))
+        .await;
+    assert!(
+        html.contains("medio-lateral — column COPy[cm]"),
+        "axis line missing"
+    );
+    assert!(html.contains("Clinical 2-D measures"));
+    assert!(html.contains("frontal plane"));
+}

@@ -18,11 +18,12 @@
 //! use swayfit_core::fit::{CancelToken, FitInput, FitOptions, Target, Trial, run_fit};
 //! use swayfit_core::measures::{Protocol, compute_measures};
 //! use swayfit_core::model::{Body, ParamName, Preset, SimConfig, simulate};
+//! use swayfit_core::recording::Axis;
 //!
 //! let truth = Preset::CenterNormal.params();
 //! let config = SimConfig { duration_s: 60.0, seed: 7, ..SimConfig::default() };
 //! let sim = simulate(&truth, &Body::default(), &config)?;
-//! let trial = Trial { name: "trial 1".into(), rate_hz: sim.rate_hz, cop_ap_mm: sim.cop_ap_mm };
+//! let trial = Trial { name: "trial 1".into(), rate_hz: sim.rate_hz, cop_ap_mm: sim.cop_ap_mm, axis: Axis::Ap };
 //!
 //! // The recording's own measures: the comparison the report shows.
 //! let protocol = Protocol::matched(60.0, None);

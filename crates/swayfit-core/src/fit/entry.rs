@@ -72,6 +72,7 @@ pub fn run_fit(
     if report.model_sdf.is_none() {
         report.model_sdf = model_sdf(&report, first);
     }
+    report.axis = first.map(|t| t.axis);
     Ok(report)
 }
 

@@ -267,14 +267,17 @@ pub(crate) fn check_determined(target: &Target, opts: &FitOptions) -> Result<(),
     Ok(())
 }
 
-/// One recorded trial: anterior–posterior COP in mm at the model's 100 Hz
-/// (the reader resamples other rates, spec §7).
+/// One recorded trial: COP in mm at the model's 100 Hz (the reader
+/// resamples other rates, spec §7), anterior–posterior unless `axis` says.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Trial {
     /// Its name (file or upload part), as reports show it.
     pub name: String,
     /// Sampling rate of `cop_ap_mm`, Hz.
     pub rate_hz: f64,
-    /// AP COP, mm.
+    /// COP along `axis`, mm.
     pub cop_ap_mm: Vec<f64>,
+    /// The axis of `cop_ap_mm` (AP for plans stored before the ML axis).
+    #[serde(default)]
+    pub axis: crate::recording::Axis,
 }

@@ -181,6 +181,10 @@ pub struct FitReport {
     /// what the report's diffusion figure draws beside the recording's.
     #[serde(default)]
     pub model_sdf: Option<ModelSdf>,
+    /// The axis of the recorded trials fitted (absent for reported measures):
+    /// `ml` is the same model in the frontal plane, descriptive there.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub axis: Option<crate::recording::Axis>,
 }
 
 /// Longest lag of the SDF a report draws, s (spec §6: the long region ends at 10 s).
@@ -264,6 +268,7 @@ impl FitReport {
             repeat_spread: None,
             notes: c.notes,
             model_sdf: None,
+            axis: None,
         }
     }
 }

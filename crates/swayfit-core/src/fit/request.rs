@@ -11,12 +11,12 @@ use super::{
     SpectralLikelihood, Target, TargetError, Trial, run_fit, validate_fit,
 };
 use crate::measures::{
-    DEFAULT_LAB_FILTER_ORDER, LabFilter, MeasureError, MeasureName, Protocol, ProtocolKind,
-    compute_measures_trials,
+    DEFAULT_LAB_FILTER_ORDER, LabFilter, MeasureError, MeasureName, PlanarMeasures, Protocol,
+    ProtocolKind, compute_measures_trials,
 };
 use crate::model::{Body, ControlParams, ParamName, ParamOverrides};
 use crate::recording::{
-    ReadOptions, Recording, RecordingError, RecordingLimits, TimeUnits, Units, UnitsSource,
+    Axis, ReadOptions, Recording, RecordingError, RecordingLimits, TimeUnits, Units, UnitsSource,
     read_recording_bytes,
 };
 use serde::{Deserialize, Deserializer, Serialize};
@@ -97,6 +97,12 @@ pub struct RecordingOptions {
     pub segment_s: Option<f64>,
     /// `matched` first-order low-pass, Hz.
     pub lowpass_hz: Option<f64>,
+    /// The axis to analyse: `ap` (default) or `ml` (the same model in the
+    /// frontal plane, descriptive there); `column` then names its column.
+    pub axis: Option<Axis>,
+    /// Forces-and-moments files: how far below the plate's top surface the
+    /// origin of its moments lies, mm (default 0: moments at the surface).
+    pub plate_origin_z_mm: Option<f64>,
 }
 
 impl RecordingOptions {
@@ -110,6 +116,8 @@ impl RecordingOptions {
             time_units: self.time_units,
             limits,
             fill_gaps: self.fill_gaps.unwrap_or(false),
+            axis: self.axis.unwrap_or_default(),
+            plate_origin_z_mm: self.plate_origin_z_mm.unwrap_or(0.0),
         }
     }
 
@@ -244,11 +252,23 @@ pub struct RecordingSummary {
     pub rate_hz: f64,
     /// Duration of all trials, s.
     pub duration_s: f64,
-    /// AP column used.
+    /// The axis analysed (`ap` for summaries stored before the ML axis).
+    #[serde(default)]
+    pub axis: Axis,
+    /// The column analysed (or the formula of a COP from forces and moments).
     pub column: String,
+    /// Why that column: the header, the option or the convention.
+    #[serde(default)]
+    pub column_reason: String,
+    /// The other axis' column, when the file(s) have one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub other_column: Option<String>,
     pub units: Units,
     pub units_source: UnitsSource,
     pub time_column: Option<String>,
+    /// The clinical 2-D panel, mean over the trials, when every trial has both axes.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub planar: Option<PlanarMeasures>,
     /// Things to know (assumed units, resampling…), prefixed by the trial when several.
     pub warnings: Vec<String>,
 }
@@ -392,6 +412,7 @@ impl FitRequest {
                         name: u.name,
                         rate_hz: r.rate_hz,
                         cop_ap_mm: r.cop_ap_mm,
+                        axis: r.axis,
                     })
                     .collect();
                 (target, trials, Some(read), Some(left_out))
@@ -490,6 +511,23 @@ pub fn read_trials(
 }
 
 /// What was read, over all trials (warnings prefixed by the trial when several).
+/// The trials' mean 2-D panel, when every trial has one.
+fn mean_planar(recs: &[Recording]) -> Option<PlanarMeasures> {
+    let panels: Vec<PlanarMeasures> = recs.iter().map(|r| r.planar).collect::<Option<_>>()?;
+    let n = panels.len() as f64;
+    let mean = |f: fn(&PlanarMeasures) -> f64| panels.iter().map(f).sum::<f64>() / n;
+    Some(PlanarMeasures {
+        ellipse_area_95_mm2: mean(|p| p.ellipse_area_95_mm2),
+        mean_velocity_mm_s: mean(|p| p.mean_velocity_mm_s),
+        path_length_mm: mean(|p| p.path_length_mm),
+        rms_ap_mm: mean(|p| p.rms_ap_mm),
+        rms_ml_mm: mean(|p| p.rms_ml_mm),
+        range_ap_mm: mean(|p| p.range_ap_mm),
+        range_ml_mm: mean(|p| p.range_ml_mm),
+        mean_frequency_hz: mean(|p| p.mean_frequency_hz),
+    })
+}
+
 fn recording_summary(recs: &[Recording], uploads: &[TrialUpload]) -> RecordingSummary {
     let first = &recs[0];
     let several = uploads.len() > 1;
@@ -499,10 +537,14 @@ fn recording_summary(recs: &[Recording], uploads: &[TrialUpload]) -> RecordingSu
         source_rate_hz: first.source_rate_hz,
         rate_hz: first.rate_hz,
         duration_s: recs.iter().map(|r| r.duration_s).sum(),
+        axis: first.axis,
         column: first.column.clone(),
+        column_reason: first.column_reason.clone(),
+        other_column: first.other_column.clone(),
         units: first.units,
         units_source: first.units_source,
         time_column: first.time_column.clone(),
+        planar: mean_planar(recs),
         warnings: recs
             .iter()
             .zip(uploads)

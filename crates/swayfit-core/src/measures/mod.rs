@@ -7,6 +7,7 @@
 mod diffusion;
 mod filter;
 mod names;
+mod planar;
 mod protocol;
 mod spectrum;
 mod time_domain;
@@ -18,6 +19,7 @@ pub use filter::{
     lowpass_first_order, lowpass_power_gain,
 };
 pub use names::{MeasureName, SwayMeasures};
+pub use planar::{ELLIPSE_PROBABILITY, PlanarMeasures, planar_measures};
 pub(crate) use protocol::SegmentRule;
 pub use protocol::{
     MIN_SEGMENT_S, MeasureError, MeasureReport, Protocol, ProtocolKind, compute_measures,

@@ -1,4 +1,5 @@
-//! Which columns hold time and the anterior–posterior COP.
+//! Which columns hold time and the COP of each axis (the choice of the
+//! axes themselves is [`super::axis`]).
 
 use super::error::RecordingError;
 use super::units::tokens;
@@ -57,32 +58,6 @@ pub(super) fn list_columns(names: &[String]) -> String {
     s
 }
 
-fn choose_ap_column(names: &[String], time_col: Option<usize>) -> Result<usize, RecordingError> {
-    let candidates: Vec<usize> = (0..names.len()).filter(|&i| Some(i) != time_col).collect();
-    if let Some(&i) = candidates
-        .iter()
-        .find(|&&i| tokens(&names[i]).iter().any(|t| t == "ap"))
-    {
-        return Ok(i);
-    }
-    if let Some(&i) = candidates.iter().find(|&&i| {
-        let n = normalise(&names[i]);
-        n.starts_with("cop") && n.ends_with('x')
-    }) {
-        return Ok(i);
-    }
-    // Bare `x` (`t,x,y` exports): force plates put AP on x.
-    if let Some(&i) = candidates.iter().find(|&&i| normalise(&names[i]) == "x") {
-        return Ok(i);
-    }
-    if candidates.len() == 1 {
-        return Ok(candidates[0]);
-    }
-    Err(RecordingError::AmbiguousColumn {
-        available: list_columns(names),
-    })
-}
-
 /// What a column's name says it holds when that is a force or a moment,
 /// not a position: `Fz[N]`, `My[Nm]`, `Mx (N.mm)`, `force_z`, `torque`.
 pub(super) fn force_or_moment(name: &str) -> Option<&'static str> {
@@ -113,49 +88,8 @@ pub(super) fn force_or_moment(name: &str) -> Option<&'static str> {
     }
 }
 
-/// True when a column's name says medio-lateral (`ML`, `COPy`, `y`), so a
-/// fit of it as AP deserves a warning.
-pub(super) fn looks_medio_lateral(name: &str) -> bool {
-    let n = normalise(name);
-    tokens(name).iter().any(|t| t == "ml") || n == "y" || (n.starts_with("cop") && n.ends_with('y'))
-}
-
-/// The time and AP columns (indices from 0).
-pub(super) struct Columns {
-    pub time: Option<usize>,
-    pub ap: usize,
-}
-
-/// Chooses the columns: a named time column (or the first column of a
-/// headerless file without a rate), the requested or detected AP column.
-pub(super) fn choose_columns(
-    names: &[String],
-    has_header: bool,
-    requested: Option<&str>,
-    rate_given: bool,
-) -> Result<Columns, RecordingError> {
-    let mut time = if has_header {
-        names.iter().position(|n| is_time_name(n))
-    } else if !rate_given && names.len() >= 2 {
-        Some(0)
-    } else {
-        None
-    };
-    let ap = match requested {
-        Some(req) => requested_column(names, req)?,
-        None => choose_ap_column(names, time)?,
-    };
-    if time == Some(ap) {
-        time = None;
-    }
-    if time.is_none() && !rate_given {
-        return Err(RecordingError::RateUnknown);
-    }
-    Ok(Columns { time, ap })
-}
-
 /// A column by number from 1 or by name (case-insensitive, units optional).
-fn requested_column(names: &[String], req: &str) -> Result<usize, RecordingError> {
+pub(super) fn requested_column(names: &[String], req: &str) -> Result<usize, RecordingError> {
     let not_found = || RecordingError::ColumnNotFound {
         requested: req.to_string(),
         available: list_columns(names),

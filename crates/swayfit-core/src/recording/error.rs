@@ -101,6 +101,26 @@ pub enum RecordingError {
     )]
     AmbiguousColumn { available: String },
     #[error(
+        "plate_origin_z_mm = {value} is not a depth within ±{max_mm} mm: give how far below the plate's surface the origin of its moments lies"
+    )]
+    InvalidOriginZ { value: f64, max_mm: f64 },
+    #[error(
+        "no {axis} COP column among: {available}; pass column (a name or a number from 1) with the axis it holds"
+    )]
+    NoAxisColumn {
+        axis: &'static str,
+        available: String,
+    },
+    #[error(
+        "the vertical force '{column}' is {fz_n:.1} N at line {line}, below 10 % of its median ({median_n:.1} N): no one was standing on the plate there; cut the recording to the standing part"
+    )]
+    OffPlate {
+        column: String,
+        line: usize,
+        fz_n: f64,
+        median_n: f64,
+    },
+    #[error(
         "only {samples} samples ({duration_s:.2} s); at least {min_s} s of recording is needed"
     )]
     TooShort {
@@ -189,6 +209,9 @@ impl RecordingError {
             RecordingError::InvalidRate(_) => "invalid-rate",
             RecordingError::ColumnNotFound { .. } => "column-not-found",
             RecordingError::AmbiguousColumn { .. } => "ambiguous-column",
+            RecordingError::NoAxisColumn { .. } => "no-axis-column",
+            RecordingError::InvalidOriginZ { .. } => "invalid-plate-origin",
+            RecordingError::OffPlate { .. } => "off-plate",
             RecordingError::TooShort { .. } => "recording-too-short",
             RecordingError::ImplausibleSway { .. } => "implausible-units",
             RecordingError::TooManyLines { .. } => "too-many-lines",
@@ -245,7 +268,8 @@ impl RecordingError {
             | RecordingError::IrregularTime { line, .. }
             | RecordingError::Gap { line, .. }
             | RecordingError::GapTooLong { line, .. }
-            | RecordingError::GapAtEdge { line, .. } => (Some(*line), None),
+            | RecordingError::GapAtEdge { line, .. }
+            | RecordingError::OffPlate { line, .. } => (Some(*line), None),
             _ => (None, None),
         }
     }

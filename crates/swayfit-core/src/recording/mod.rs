@@ -3,6 +3,7 @@
 //! layout (delimiter, header), columns (time, AP), rows, source rate, units
 //! and plausibility, analysis rate.
 
+mod axis;
 mod columns;
 mod error;
 mod gaps;
@@ -15,12 +16,16 @@ mod resample;
 mod rows;
 mod units;
 
+pub use axis::Axis;
 pub use error::RecordingError;
 pub use gaps::MAX_FILLED_GAP_S;
 pub use layout::decode_text;
 pub use limits::RecordingLimits;
 pub use plausible::PLAUSIBLE_RMS_MM;
-pub use read::{ReadOptions, Recording, read_recording, read_recording_bytes, recording_protocol};
+pub use read::{
+    MAX_PLATE_ORIGIN_Z_MM, ReadOptions, Recording, read_recording, read_recording_bytes,
+    recording_protocol,
+};
 pub use resample::resample;
 pub use units::{TimeUnits, Units, UnitsSource};
 

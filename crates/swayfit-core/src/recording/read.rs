@@ -18,16 +18,25 @@
 //! - gaps: samples the time column skips and blank or NaN cells are an
 //!   error with their line, or (`fill_gaps`) interpolated up to 0.1 s.
 
-use super::columns::{choose_columns, force_or_moment, list_columns, looks_medio_lateral};
+use super::axis::{Axis, AxisColumns, CopSource, analysed_axis, other_axis};
+use super::columns::is_time_name;
 use super::error::RecordingError;
 use super::layout::{decode_text, detect_layout};
 use super::plausible::check_plausible;
 use super::rate::{source_rate, time_scale};
 use super::rows::parse_rows;
-use super::units::{TimeUnits, Units, UnitsSource, resolve_units, time_units_from_name};
+use super::units::{
+    TimeUnits, Units, UnitsSource, resolve_units, time_units_from_name, units_from_name,
+};
 use super::{ANALYSIS_RATE_HZ, RecordingLimits, resample::resample};
-use crate::measures::{MIN_SEGMENT_S, Protocol, ProtocolKind, remove_mean};
+use crate::measures::{
+    MIN_SEGMENT_S, PlanarMeasures, Protocol, ProtocolKind, planar_measures, remove_mean,
+};
 use serde::Serialize;
+
+/// The largest |z₀| a plate's moment origin lies below its surface, mm
+/// (plates are some 5–10 cm thick).
+pub const MAX_PLATE_ORIGIN_Z_MM: f64 = 500.0;
 
 /// How to read a recording.
 #[derive(Debug, Clone, PartialEq, Default)]
@@ -47,6 +56,12 @@ pub struct ReadOptions {
     pub time_units: Option<TimeUnits>,
     /// The budget the recording is held to before the work it causes.
     pub limits: RecordingLimits,
+    /// The axis to analyse (default AP; `column` then names its column).
+    pub axis: Axis,
+    /// z₀, mm: how far below the plate's top surface the origin its moments
+    /// are given about lies (COP = (sign·M + z₀·F) / Fz; default 0, moments
+    /// at the surface, as BDS exports give them).
+    pub plate_origin_z_mm: f64,
     /// Interpolate gaps of up to [`super::MAX_FILLED_GAP_S`] (samples the
     /// time column skips, blank or NaN cells), with a warning; without it a
     /// gap is an error that says where it is.
@@ -56,7 +71,8 @@ pub struct ReadOptions {
 /// A recording read and brought to the analysis rate.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Recording {
-    /// AP centre of pressure, mm, mean removed, at `rate_hz`.
+    /// Centre of pressure along `axis` (AP unless asked otherwise), mm,
+    /// mean removed, at `rate_hz`.
     #[serde(skip)]
     pub cop_ap_mm: Vec<f64>,
     /// Analysis rate of `cop_ap_mm`, Hz.
@@ -67,14 +83,23 @@ pub struct Recording {
     pub samples: usize,
     /// Duration of the file, s (samples / source rate).
     pub duration_s: f64,
-    /// The AP column used.
+    /// The axis analysed (`cop_ap_mm` holds it).
+    pub axis: Axis,
+    /// The column analysed: its header name, or the formula when the COP was
+    /// computed from forces and moments (`-My[Nm]/Fz[N]`).
     pub column: String,
+    /// Why that column: the header, the option or the convention.
+    pub column_reason: String,
+    /// The other axis' column, when the file has one (the 2-D panel uses it).
+    pub other_column: Option<String>,
     /// Units of that column.
     pub units: Units,
     /// Where the units came from.
     pub units_source: UnitsSource,
     /// The time column used, if any.
     pub time_column: Option<String>,
+    /// The clinical 2-D panel, at the file's rate, when both axes were read.
+    pub planar: Option<PlanarMeasures>,
     /// Things the caller should know (assumed units, resampling…).
     pub warnings: Vec<String>,
 }
@@ -112,35 +137,15 @@ pub fn read_recording_bytes(bytes: &[u8], opts: &ReadOptions) -> Result<Recordin
 
 /// Reads a recording from CSV/TSV text (see the module docs for the rules).
 pub fn read_recording(text: &str, opts: &ReadOptions) -> Result<Recording, RecordingError> {
-    if let Some(r) = opts.rate_hz
-        && !(r.is_finite() && r > 0.0)
-    {
-        return Err(RecordingError::InvalidRate(r));
-    }
-    let limits = &opts.limits;
-    if let Some(r) = opts.rate_hz {
-        limits.check_rate(r, false)?;
-    }
-    limits.check_lines(text)?;
+    check_options(opts)?;
+    opts.limits.check_lines(text)?;
     let layout = detect_layout(text)?;
-    let mut warnings = Vec::new();
-    if let Some((n, first, last)) = layout.preamble {
-        warnings.push(format!(
-            "skipped {n} line(s) before the header (lines {first}–{last})"
-        ));
-    }
-    if !layout.units_row.is_empty() {
-        warnings.push("read the row under the header as the columns' units".into());
-    }
-    let cols = choose_columns(
-        &layout.names,
-        layout.has_header,
-        opts.column.as_deref(),
-        opts.rate_hz.is_some(),
-    )?;
-    let mut samples = parse_rows(&layout, &cols, opts.fill_gaps)?;
-    let unit_in_row = |col: usize| layout.units_row.get(col).and_then(|u| u.as_deref());
-    if let Some(tc) = cols.time {
+    let mut warnings = layout_warnings(&layout);
+    let axes = choose_axes(&layout, opts)?;
+    let wanted = axes.wanted(opts.fill_gaps);
+    let mut samples = parse_rows(&layout, axes.time, &wanted)?;
+    let unit_in_row = |col: usize| unit_in_row(&layout, col);
+    if let Some(tc) = axes.time {
         let name = &layout.names[tc];
         let stated = opts
             .time_units
@@ -150,19 +155,24 @@ pub fn read_recording(text: &str, opts: &ReadOptions) -> Result<Recording, Recor
         samples.time.iter_mut().for_each(|(_, t)| *t *= scale);
     }
     let (rate, gaps) = source_rate(opts.rate_hz, &samples.time)?;
-    limits.check_rate(rate, opts.rate_hz.is_none())?;
-    let grid_len = samples.ap.len() + gaps.iter().map(|g| g.missing).sum::<usize>();
-    let duration_s = grid_len as f64 / rate;
-    limits.check_duration(duration_s)?;
-    let rows = samples.ap.len();
-    let ap = fill_gaps(
-        samples.ap,
-        &gaps,
+    opts.limits.check_rate(rate, opts.rate_hz.is_none())?;
+    let rows = layout.rows.len();
+    let duration_s = (rows + gaps.iter().map(|g| g.missing).sum::<usize>()) as f64 / rate;
+    opts.limits.check_duration(duration_s)?;
+    let grid = Grid {
+        layout: &layout,
+        gaps: &gaps,
+        rate_hz: rate,
+        fill: opts.fill_gaps,
+    };
+    let raw = axis_values(
+        &axes.analysed,
+        &samples,
+        &wanted,
         &layout,
-        rate,
-        opts.fill_gaps,
-        &mut warnings,
+        opts.plate_origin_z_mm,
     )?;
+    let analysed = grid.fill(raw, &mut warnings)?;
     let min_s = opts.min_duration_s.unwrap_or(MIN_SEGMENT_S);
     if duration_s + 1e-9 < min_s {
         return Err(RecordingError::TooShort {
@@ -171,24 +181,24 @@ pub fn read_recording(text: &str, opts: &ReadOptions) -> Result<Recording, Recor
             min_s,
         });
     }
-    let column = layout.names[cols.ap].clone();
-    if let Some(kind) = force_or_moment(&column) {
-        return Err(RecordingError::NotCop {
-            column,
-            kind,
-            available: list_columns(&layout.names),
-        });
-    }
-    if looks_medio_lateral(&column) {
-        warnings.push(format!(
-            "column '{column}' looks medio-lateral; the model describes anterior-posterior sway, so pass column if another holds AP"
-        ));
-    }
-    let (units, units_source) =
-        resolve_units(opts.units, &column, unit_in_row(cols.ap), &mut warnings);
-    let mut cop: Vec<f64> = ap.iter().map(|v| v * units.to_mm()).collect();
+    axis_warnings(&axes.analysed, &mut warnings);
+    let (units, units_source) = axis_units(&axes.analysed, opts.units, &layout, &mut warnings);
+    let mut cop: Vec<f64> = analysed.iter().map(|v| v * units.to_mm()).collect();
     remove_mean(&mut cop);
-    check_plausible(&cop, units, units_source, &column, &mut warnings)?;
+    check_plausible(
+        &cop,
+        units,
+        units_source,
+        &axes.analysed.name,
+        &mut warnings,
+    )?;
+    let other = axes
+        .other
+        .as_ref()
+        .and_then(|o| other_series(o, units, &samples, &wanted, &grid, opts, &mut warnings));
+    let planar = other
+        .as_ref()
+        .and_then(|ml| planar_panel(axes.analysed.axis, &cop, ml, rate, &mut warnings));
     let cop = to_analysis_rate(cop, rate, &mut warnings)?;
     Ok(Recording {
         cop_ap_mm: cop,
@@ -196,12 +206,329 @@ pub fn read_recording(text: &str, opts: &ReadOptions) -> Result<Recording, Recor
         source_rate_hz: rate,
         samples: rows,
         duration_s,
-        column,
+        axis: axes.analysed.axis,
+        column: axes.analysed.name.clone(),
+        column_reason: axes.analysed.reason.clone(),
+        other_column: other
+            .as_ref()
+            .and(axes.other.as_ref())
+            .map(|o| o.name.clone()),
         units,
         units_source,
-        time_column: cols.time.map(|i| layout.names[i].clone()),
+        time_column: axes.time.map(|i| layout.names[i].clone()),
+        planar,
         warnings,
     })
+}
+
+/// The unit a row under the header gives column `col`, if any.
+fn unit_in_row<'a>(layout: &'a super::layout::Layout<'_>, col: usize) -> Option<&'a str> {
+    layout.units_row.get(col).and_then(|u| u.as_deref())
+}
+
+/// A rate given must be a positive number within the limits.
+fn check_options(opts: &ReadOptions) -> Result<(), RecordingError> {
+    if let Some(r) = opts.rate_hz {
+        if !(r.is_finite() && r > 0.0) {
+            return Err(RecordingError::InvalidRate(r));
+        }
+        opts.limits.check_rate(r, false)?;
+    }
+    let z = opts.plate_origin_z_mm;
+    if !(z.is_finite() && z.abs() <= MAX_PLATE_ORIGIN_Z_MM) {
+        return Err(RecordingError::InvalidOriginZ {
+            value: z,
+            max_mm: MAX_PLATE_ORIGIN_Z_MM,
+        });
+    }
+    Ok(())
+}
+
+/// What the layout stage skipped or assumed.
+fn layout_warnings(layout: &super::layout::Layout<'_>) -> Vec<String> {
+    let mut warnings = Vec::new();
+    if let Some((n, first, last)) = layout.preamble {
+        warnings.push(format!(
+            "skipped {n} line(s) before the header (lines {first}–{last})"
+        ));
+    }
+    if !layout.units_row.is_empty() {
+        warnings.push("read the row under the header as the columns' units".into());
+    }
+    warnings
+}
+
+/// The time column and the two axes' sources.
+struct Axes {
+    time: Option<usize>,
+    analysed: AxisColumns,
+    other: Option<AxisColumns>,
+}
+
+impl Axes {
+    /// The value columns to read: the analysed axis' (NaN kept only when
+    /// gaps are filled) and the other's (NaN always kept: a gap there drops
+    /// the 2-D panel, not the recording).
+    fn wanted(&self, fill: bool) -> Vec<(usize, bool)> {
+        let mut wanted: Vec<(usize, bool)> = Vec::new();
+        let analysed = self.analysed.columns();
+        for c in &analysed {
+            wanted.push((*c, fill));
+        }
+        for c in self.other.iter().flat_map(AxisColumns::columns) {
+            if !analysed.contains(&c) && !wanted.iter().any(|w| w.0 == c) {
+                wanted.push((c, true));
+            }
+        }
+        wanted
+    }
+}
+
+/// A named time column (or the first column of a headerless file without a
+/// rate), the analysed axis as asked and the other axis when named.
+fn choose_axes(
+    layout: &super::layout::Layout<'_>,
+    opts: &ReadOptions,
+) -> Result<Axes, RecordingError> {
+    let names = &layout.names;
+    let mut time = if layout.has_header {
+        names.iter().position(|n| is_time_name(n))
+    } else if opts.rate_hz.is_none() && names.len() >= 2 {
+        Some(0)
+    } else {
+        None
+    };
+    let analysed = analysed_axis(names, time, opts.column.as_deref(), opts.axis)?;
+    if time.is_some_and(|t| analysed.columns().contains(&t)) {
+        time = None;
+    }
+    if time.is_none() && opts.rate_hz.is_none() {
+        return Err(RecordingError::RateUnknown);
+    }
+    let other = other_axis(names, time, &analysed);
+    Ok(Axes {
+        time,
+        analysed,
+        other,
+    })
+}
+
+/// One axis' values: the column as written, or the COP from the moments in
+/// mm, (sign·M + z₀·F) / Fz, refused where Fz falls below 10 % of its median.
+fn axis_values(
+    axis: &AxisColumns,
+    samples: &super::rows::Samples,
+    wanted: &[(usize, bool)],
+    layout: &super::layout::Layout<'_>,
+    origin_z_mm: f64,
+) -> Result<Vec<f64>, RecordingError> {
+    let column = |c: usize| -> &[f64] {
+        wanted
+            .iter()
+            .position(|w| w.0 == c)
+            .map_or(&[][..], |i| samples.values[i].as_slice())
+    };
+    let m = match &axis.source {
+        CopSource::Column(c) => return Ok(column(*c).to_vec()),
+        CopSource::Moments(m) => m,
+    };
+    let (fz, moment) = (column(m.fz), column(m.moment));
+    check_on_plate(fz, &layout.names[m.fz], layout)?;
+    let shear = m.shear.map(column);
+    Ok((0..fz.len())
+        .map(|i| {
+            let lever = shear.map_or(0.0, |f| origin_z_mm * f[i]);
+            (m.sign * moment[i] * m.moment_to_nmm + lever) / fz[i]
+        })
+        .collect())
+}
+
+/// Fz at or above 10 % of its median magnitude on every row.
+fn check_on_plate(
+    fz: &[f64],
+    name: &str,
+    layout: &super::layout::Layout<'_>,
+) -> Result<(), RecordingError> {
+    let mut sorted: Vec<f64> = fz
+        .iter()
+        .filter(|v| v.is_finite())
+        .map(|v| v.abs())
+        .collect();
+    sorted.sort_by(f64::total_cmp);
+    let median = sorted.get(sorted.len() / 2).copied().unwrap_or(0.0);
+    let low = if median > 0.0 {
+        fz.iter()
+            .position(|v| v.is_finite() && v.abs() < 0.1 * median)
+    } else {
+        Some(0)
+    };
+    match low {
+        Some(i) => Err(RecordingError::OffPlate {
+            column: name.to_string(),
+            line: layout.rows.get(i).map_or(0, |r| r.0),
+            fz_n: fz[i],
+            median_n: median,
+        }),
+        None => Ok(()),
+    }
+}
+
+/// Warnings about the analysed axis: a guess, or a name of the other axis.
+fn axis_warnings(axis: &AxisColumns, warnings: &mut Vec<String>) {
+    let name = &axis.name;
+    if axis.ambiguous {
+        warnings.push(format!(
+            "the header does not say which axis '{name}' is; it is analysed as {} ({}): pass column and axis if not",
+            axis.axis.as_str().to_uppercase(),
+            axis.axis.words()
+        ));
+    }
+    if matches!(axis.source, CopSource::Column(_)) && looks_like(name, axis.axis.other()) {
+        warnings.push(format!(
+            "column '{name}' looks {}; it is analysed as {}: pass axis={} if that is what it holds",
+            axis.axis.other().words(),
+            axis.axis.words(),
+            axis.axis.other()
+        ));
+    }
+}
+
+/// True when a column's name says `axis` (`ML`, `COPy`, `y` for medio-lateral).
+fn looks_like(name: &str, axis: Axis) -> bool {
+    let n = super::columns::normalise(name);
+    let letter = match axis {
+        Axis::Ap => 'x',
+        Axis::Ml => 'y',
+    };
+    super::units::tokens(name)
+        .iter()
+        .any(|t| t == axis.as_str())
+        || n == letter.to_string()
+        || (n.starts_with("cop") && n.ends_with(letter))
+}
+
+/// The analysed axis' units: a column's as resolved (header, given,
+/// assumed); the moments' COP is in mm, assumed N·m when the header does not say.
+fn axis_units(
+    axis: &AxisColumns,
+    given: Option<Units>,
+    layout: &super::layout::Layout<'_>,
+    warnings: &mut Vec<String>,
+) -> (Units, UnitsSource) {
+    match &axis.source {
+        CopSource::Column(c) => resolve_units(given, &axis.name, unit_in_row(layout, *c), warnings),
+        CopSource::Moments(m) => {
+            if !m.moment_unit_stated {
+                warnings.push(format!(
+                    "no units in the header of the moment in '{}'; assumed N·m (forces in N)",
+                    axis.name
+                ));
+            }
+            let source = if m.moment_unit_stated {
+                UnitsSource::Header
+            } else {
+                UnitsSource::Assumed
+            };
+            (Units::Mm, source)
+        }
+    }
+}
+
+/// The other axis in mm on the grid, mean removed; `None` (with a warning)
+/// when it cannot be read whole.
+fn other_series(
+    other: &AxisColumns,
+    analysed_units: Units,
+    samples: &super::rows::Samples,
+    wanted: &[(usize, bool)],
+    grid: &Grid<'_>,
+    opts: &ReadOptions,
+    warnings: &mut Vec<String>,
+) -> Option<Vec<f64>> {
+    let layout = grid.layout;
+    let read = axis_values(other, samples, wanted, layout, opts.plate_origin_z_mm)
+        .map_err(|e| e.to_string())
+        .and_then(|raw| {
+            if !grid.fill && raw.iter().any(|v| !v.is_finite()) {
+                return Err("it has blank or non-finite cells (pass fill_gaps)".to_string());
+            }
+            grid.fill(raw, &mut Vec::new()).map_err(|e| e.to_string())
+        });
+    let raw = match read {
+        Ok(raw) => raw,
+        Err(why) => {
+            warnings.push(format!(
+                "the {} column '{}' is not used (no 2-D measures): {why}",
+                other.axis.words(),
+                other.name
+            ));
+            return None;
+        }
+    };
+    let scale = match &other.source {
+        CopSource::Moments(_) => 1.0,
+        CopSource::Column(c) => units_from_name(&other.name)
+            .or_else(|| unit_in_row(layout, *c).and_then(|u| u.parse().ok()))
+            .unwrap_or(analysed_units)
+            .to_mm(),
+    };
+    let mut mm: Vec<f64> = raw.iter().map(|v| v * scale).collect();
+    remove_mean(&mut mm);
+    if mm.iter().all(|v| *v == 0.0) {
+        warnings.push(format!(
+            "the {} column '{}' is constant (a vertical axis?): no 2-D measures",
+            other.axis.words(),
+            other.name
+        ));
+        return None;
+    }
+    Some(mm)
+}
+
+/// The 2-D panel from the analysed axis and the other, at the file's rate.
+fn planar_panel(
+    axis: Axis,
+    analysed_mm: &[f64],
+    other_mm: &[f64],
+    rate_hz: f64,
+    warnings: &mut Vec<String>,
+) -> Option<PlanarMeasures> {
+    let (ap, ml) = match axis {
+        Axis::Ap => (analysed_mm, other_mm),
+        Axis::Ml => (other_mm, analysed_mm),
+    };
+    match planar_measures(ap, ml, rate_hz) {
+        Ok(p) => Some(p),
+        Err(e) => {
+            warnings.push(format!("no 2-D measures: {e}"));
+            None
+        }
+    }
+}
+
+/// The sample grid of the file: its gaps, its rate, and whether to fill them.
+struct Grid<'a> {
+    layout: &'a super::layout::Layout<'a>,
+    gaps: &'a [super::rate::Gap],
+    rate_hz: f64,
+    fill: bool,
+}
+
+impl Grid<'_> {
+    fn fill(
+        &self,
+        values: Vec<f64>,
+        warnings: &mut Vec<String>,
+    ) -> Result<Vec<f64>, RecordingError> {
+        fill_gaps(
+            values,
+            self.gaps,
+            self.layout,
+            self.rate_hz,
+            self.fill,
+            warnings,
+        )
+    }
 }
 
 /// The AP column on the full sample grid with its short gaps interpolated

@@ -1,13 +1,14 @@
-//! Reading the time and AP cells of every data row, with the line and
+//! Reading the time and value cells of every data row, with the line and
 //! column of the first bad cell.
 
-use super::columns::Columns;
 use super::error::RecordingError;
 use super::layout::{Layout, parse_cell, split_line};
 
-/// The AP values as written and the time stamps with their line numbers.
+/// The values of the columns read, as written, and the time stamps with
+/// their line numbers.
 pub(super) struct Samples {
-    pub ap: Vec<f64>,
+    /// One vector per column asked for, in the order asked.
+    pub values: Vec<Vec<f64>>,
     pub time: Vec<(usize, f64)>,
 }
 
@@ -59,16 +60,24 @@ fn cell(
     }
 }
 
-/// Every row's AP value (and time, strictly increasing). With
-/// `missing_ap_allowed` a blank or non-finite AP cell is kept as NaN, for
-/// [`super::gaps`] to interpolate or refuse.
+/// Every row's values of `columns` (and time, strictly increasing). A
+/// column asked for with `true` keeps a blank or non-finite cell as NaN,
+/// for [`super::gaps`] to interpolate or refuse.
 pub(super) fn parse_rows(
     layout: &Layout<'_>,
-    cols: &Columns,
-    missing_ap_allowed: bool,
+    time_column: Option<usize>,
+    columns: &[(usize, bool)],
 ) -> Result<Samples, RecordingError> {
-    let needed = cols.ap.max(cols.time.unwrap_or(0)) + 1;
-    let mut ap = Vec::with_capacity(layout.rows.len());
+    let needed = columns
+        .iter()
+        .map(|c| c.0)
+        .chain(time_column)
+        .max()
+        .map_or(1, |m| m + 1);
+    let mut values: Vec<Vec<f64>> = columns
+        .iter()
+        .map(|_| Vec::with_capacity(layout.rows.len()))
+        .collect();
     let mut time: Vec<(usize, f64)> = Vec::new();
     for &(line, l) in &layout.rows {
         let cells = split_line(l, layout.delim);
@@ -79,16 +88,18 @@ pub(super) fn parse_rows(
                 needed,
             });
         }
-        match cell(layout, &cells, line, cols.ap) {
-            Ok(v) => ap.push(v),
-            Err(RecordingError::BlankCell { .. } | RecordingError::NotFinite { .. })
-                if missing_ap_allowed =>
-            {
-                ap.push(f64::NAN)
+        for (&(col, missing_allowed), column) in columns.iter().zip(values.iter_mut()) {
+            match cell(layout, &cells, line, col) {
+                Ok(v) => column.push(v),
+                Err(RecordingError::BlankCell { .. } | RecordingError::NotFinite { .. })
+                    if missing_allowed =>
+                {
+                    column.push(f64::NAN)
+                }
+                Err(e) => return Err(e),
             }
-            Err(e) => return Err(e),
         }
-        if let Some(tc) = cols.time {
+        if let Some(tc) = time_column {
             let t = cell(layout, &cells, line, tc)?;
             if let Some(&(_, prev)) = time.last()
                 && t <= prev
@@ -102,8 +113,8 @@ pub(super) fn parse_rows(
             time.push((line, t));
         }
     }
-    if ap.is_empty() {
+    if layout.rows.is_empty() {
         return Err(RecordingError::Empty);
     }
-    Ok(Samples { ap, time })
+    Ok(Samples { values, time })
 }

@@ -2,9 +2,12 @@
 //! every string it inserts; the SVG figures are inserted as they are).
 
 use super::figures::{self, FigureError, ParamMark, SdfLine};
-use crate::fit::{FitReport, Method, SDF_MAX_LAG_S, SpectralLikelihood, Trial, Verdict};
+use crate::fit::{
+    FitReport, Method, RecordingSummary, SDF_MAX_LAG_S, SpectralLikelihood, Trial, Verdict,
+};
 use crate::measures::{LabFilterSource, LineWeights, Protocol, sdf_fast};
 use crate::model::{ANALYSIS_RATE_HZ, ControlParams, ParamName};
+use crate::recording::Axis;
 use maud::{DOCTYPE, Markup, PreEscaped, html};
 
 /// What a report shows beside the fit itself.
@@ -19,6 +22,8 @@ pub struct ReportInput<'a> {
     pub created_at: Option<&'a str>,
     /// The subject's height (m) and mass (kg), when they were given.
     pub subject: Option<(f64, f64)>,
+    /// What was read from the recording(s): axis, column, units, 2-D panel.
+    pub recording: Option<&'a RecordingSummary>,
 }
 
 /// A4 page, figures kept whole, tables readable in print.
@@ -40,6 +45,10 @@ figcaption { font-size: 0.9em; color: #444; }
 @media print { body { margin: 0; max-width: none; font-size: 10pt; } a { color: inherit; } }
 "#;
 
+/// What a medio-lateral fit is: the sagittal model's equations on the
+/// frontal plane's sway, with the same body.
+const ML_NOTE: &str = "This fit is of the medio-lateral sway. The model is the sagittal inverted pendulum of Maurer & Peterka (2005) applied to the frontal plane with the same body values (mass, centre-of-mass height, inertia about the ankles): there it is descriptive — frontal balance also moves load between the legs at the hips — so compare its parameters between conditions or people, not with anterior–posterior references.";
+
 /// The whole page.
 pub fn render(input: ReportInput<'_>) -> Result<String, FigureError> {
     let r = input.report;
@@ -60,6 +69,10 @@ pub fn render(input: ReportInput<'_>) -> Result<String, FigureError> {
                 h2 { "Parameters" }
                 (parameter_table(r))
                 (quality(r))
+                @if let Some(p) = input.recording.and_then(|rec| rec.planar) {
+                    h2 { "Clinical 2-D measures" }
+                    (planar_table(&p))
+                }
                 h2 { "Figures" }
                 @for (id, caption, svg) in &figures {
                     figure id=(id) {
@@ -67,9 +80,14 @@ pub fn render(input: ReportInput<'_>) -> Result<String, FigureError> {
                         figcaption { (caption) }
                     }
                 }
-                @if !r.notes.is_empty() {
+                @if !r.notes.is_empty() || r.axis == Some(Axis::Ml) {
                     h2 { "What this fit does and does not determine" }
-                    ul { @for n in &r.notes { li { (n) } } }
+                    ul {
+                        @if r.axis == Some(Axis::Ml) {
+                            li { (ML_NOTE) }
+                        }
+                        @for n in &r.notes { li { (n) } }
+                    }
                 }
                 p { small { "swayfit " (env!("CARGO_PKG_VERSION")) " — model of Maurer & Peterka (2005)." } }
             }
@@ -103,6 +121,9 @@ fn header(input: ReportInput<'_>) -> Markup {
             @if !sources.is_empty() {
                 dt { "Recording" } dd { (sources.join(", ")) }
             }
+            @if let Some(rec) = input.recording {
+                dt { "Axis" } dd { (axis_line(rec)) }
+            }
             @if let Some(t) = input.trials.first() {
                 dt { "Duration" } dd { (format!("{:.1} s at {} Hz", t.cop_ap_mm.len() as f64 / t.rate_hz, t.rate_hz)) }
             }
@@ -120,6 +141,51 @@ fn header(input: ReportInput<'_>) -> Markup {
                 dt { "Fitted" } dd { (c) }
             }
         }
+    }
+}
+
+/// The axis, its column and units, and why that column.
+fn axis_line(rec: &RecordingSummary) -> String {
+    let source = match rec.units_source {
+        crate::recording::UnitsSource::Header => "from the header",
+        crate::recording::UnitsSource::Given => "as given",
+        crate::recording::UnitsSource::Assumed => "assumed",
+    };
+    let mut line = format!(
+        "{} — column {} ({}, {source})",
+        rec.axis.words(),
+        rec.column,
+        rec.units
+    );
+    if !rec.column_reason.is_empty() {
+        line.push_str(&format!("; {}", rec.column_reason));
+    }
+    if let Some(other) = &rec.other_column {
+        line.push_str(&format!("; {} column {other}", rec.axis.other().words()));
+    }
+    line
+}
+
+/// The 2-D panel of the recording(s), as balance labs tabulate it.
+fn planar_table(p: &crate::measures::PlanarMeasures) -> Markup {
+    let rows = [
+        ("95 % prediction-ellipse area", p.ellipse_area_95_mm2, "mm²"),
+        ("Resultant mean velocity", p.mean_velocity_mm_s, "mm/s"),
+        ("Path length", p.path_length_mm, "mm"),
+        ("RMS, anterior–posterior", p.rms_ap_mm, "mm"),
+        ("RMS, medio-lateral", p.rms_ml_mm, "mm"),
+        ("Range, anterior–posterior", p.range_ap_mm, "mm"),
+        ("Range, medio-lateral", p.range_ml_mm, "mm"),
+        ("Mean frequency", p.mean_frequency_hz, "Hz"),
+    ];
+    html! {
+        table {
+            tr { th { "Measure" } th { "Value" } th { "Units" } }
+            @for (name, value, units) in rows {
+                tr { td { (name) } td { (format!("{value:.4}")) } td { (units) } }
+            }
+        }
+        p.hint { "The whole record at the file's rate, mean removed, as the Human Balance Evaluation Database's authors compute them (Santos & Duarte 2016); descriptive, not fitted." }
     }
 }
 
@@ -211,7 +277,7 @@ fn figure_list(input: ReportInput<'_>) -> Result<Vec<(&'static str, String, Stri
     if let Some(t) = input.trials.first() {
         out.push((
             "figure-cop",
-            format!("COP trace of {} (anterior–posterior).", t.name),
+            format!("COP trace of {} ({}).", t.name, t.axis.words()),
             figures::cop_trace(&t.name, &t.cop_ap_mm, t.rate_hz)?,
         ));
     }

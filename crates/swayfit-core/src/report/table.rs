@@ -1,7 +1,7 @@
 //! One row per fit, for a session of recordings: the table `swayfit batch`
 //! writes and `GET /v1/fits?format=csv` answers (one home for its columns).
 
-use crate::fit::{FitReport, Method};
+use crate::fit::{FitReport, Method, RecordingSummary};
 use crate::measures::MeasureName;
 use crate::model::ParamName;
 
@@ -17,6 +17,8 @@ pub struct ResultRow<'a> {
     pub duration_s: Option<f64>,
     pub rate_hz: Option<f64>,
     pub report: Option<&'a FitReport>,
+    /// What was read: the axis, the column and the 2-D panel.
+    pub recording: Option<&'a RecordingSummary>,
     /// Why there is no report.
     pub error: Option<&'a str>,
 }
@@ -39,7 +41,23 @@ pub fn header() -> Vec<String> {
         let name = p.as_str();
         h.extend([name.to_string(), format!("{name}_lo"), format!("{name}_hi")]);
     }
-    h.extend(["quality", "whitened_variance", "rms_mm", "mv_mm_s", "error"].map(String::from));
+    h.extend(["quality", "whitened_variance", "rms_mm", "mv_mm_s"].map(String::from));
+    h.extend(
+        [
+            "axis",
+            "column",
+            "ellipse_area_95_mm2",
+            "mean_velocity_mm_s",
+            "path_length_mm",
+            "rms_ap_mm",
+            "rms_ml_mm",
+            "range_ap_mm",
+            "range_ml_mm",
+            "mean_frequency_hz",
+            "error",
+        ]
+        .map(String::from),
+    );
     h
 }
 
@@ -97,8 +115,27 @@ pub fn cells(row: &ResultRow<'_>) -> Vec<String> {
     })));
     c.push(number(measure(MeasureName::RMS)));
     c.push(number(measure(MeasureName::MV)));
+    c.extend(recording_cells(row.recording));
     c.push(text_cell(row.error.unwrap_or("")));
     c
+}
+
+/// The axis, the column and the 2-D panel's cells (empty without them).
+fn recording_cells(recording: Option<&RecordingSummary>) -> Vec<String> {
+    let panel = recording.and_then(|r| r.planar);
+    let p = |f: fn(&crate::measures::PlanarMeasures) -> f64| number(panel.as_ref().map(f));
+    vec![
+        recording.map_or(String::new(), |r| r.axis.as_str().to_string()),
+        text_cell(recording.map_or("", |r| r.column.as_str())),
+        p(|m| m.ellipse_area_95_mm2),
+        p(|m| m.mean_velocity_mm_s),
+        p(|m| m.path_length_mm),
+        p(|m| m.rms_ap_mm),
+        p(|m| m.rms_ml_mm),
+        p(|m| m.range_ap_mm),
+        p(|m| m.range_ml_mm),
+        p(|m| m.mean_frequency_hz),
+    ]
 }
 
 /// The whole table as CSV text.
@@ -125,6 +162,7 @@ mod tests {
             duration_s: Some(60.0),
             rate_hz: Some(100.0),
             report: None,
+            recording: None,
             error: Some("-1+1"),
         }])
         .unwrap();
@@ -156,6 +194,7 @@ mod tests {
             duration_s: None,
             rate_hz: None,
             report: None,
+            recording: None,
             error: Some("line 3, column 2: 'x' is not a number"),
         }])
         .unwrap();
@@ -179,6 +218,7 @@ mod tests {
                 duration_s: None,
                 rate_hz: None,
                 report: None,
+                recording: None,
                 error: None
             })
             .len()

@@ -1,0 +1,453 @@
+//! The two axes of the plate: which column (or which force and moment
+//! columns) holds the COP of each, and why.
+//!
+//! Rules, in order, for the anterior–posterior axis (medio-lateral in
+//! brackets): a name with an `ap` (`ml`) token; a `COPx` (`COPy`) name; a
+//! bare `x` (`y`) — force plates put AP on x; the COP from the plate's
+//! moments, −My/Fz (Mx/Fz), with the plate's x as AP; for the analysed axis
+//! only, the only COP-like column, with a warning that the header does not
+//! say its axis. A force or moment column is never a COP column.
+
+use super::columns::{force_or_moment, list_columns, normalise, requested_column};
+use super::error::RecordingError;
+use super::units::tokens;
+use serde::{Deserialize, Serialize};
+use std::fmt;
+use std::str::FromStr;
+
+/// The axis a recording's COP is analysed along.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[cfg_attr(feature = "openapi", schema(example = json!("ap")))]
+#[serde(rename_all = "lowercase")]
+pub enum Axis {
+    /// Anterior–posterior: the sagittal plane the model describes (spec §1).
+    #[default]
+    Ap,
+    /// Medio-lateral: the same model in the frontal plane, descriptive there.
+    Ml,
+}
+
+impl Axis {
+    /// Wire name.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Axis::Ap => "ap",
+            Axis::Ml => "ml",
+        }
+    }
+
+    /// The axis in words, as reports write it.
+    pub fn words(self) -> &'static str {
+        match self {
+            Axis::Ap => "anterior–posterior",
+            Axis::Ml => "medio-lateral",
+        }
+    }
+
+    /// The other axis.
+    pub fn other(self) -> Axis {
+        match self {
+            Axis::Ap => Axis::Ml,
+            Axis::Ml => Axis::Ap,
+        }
+    }
+
+    /// The plate's horizontal axis it lies on by convention.
+    fn plate_letter(self) -> char {
+        match self {
+            Axis::Ap => 'x',
+            Axis::Ml => 'y',
+        }
+    }
+
+    /// The token that names it.
+    fn token(self) -> &'static str {
+        self.as_str()
+    }
+}
+
+impl fmt::Display for Axis {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+impl FromStr for Axis {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s.trim().to_ascii_lowercase().as_str() {
+            "ap" => Ok(Axis::Ap),
+            "ml" => Ok(Axis::Ml),
+            _ => Err(format!("unknown axis '{s}': expected ap or ml")),
+        }
+    }
+}
+
+/// Force and moment columns that give one axis' COP:
+/// COP = (sign·M + z₀·F_shear) / Fz, the moment about the plate's origin
+/// `z₀` below its top surface (r × F with r = (x, y, z₀)).
+#[derive(Debug, Clone, PartialEq)]
+pub(super) struct MomentColumns {
+    pub fz: usize,
+    pub moment: usize,
+    /// The horizontal force along the axis (needed when z₀ ≠ 0).
+    pub shear: Option<usize>,
+    /// −1 for AP (−My), +1 for ML (+Mx).
+    pub sign: f64,
+    /// The moment column's unit in N·mm (1000 for N·m), and whether its
+    /// header said so.
+    pub moment_to_nmm: f64,
+    pub moment_unit_stated: bool,
+}
+
+/// Where one axis' COP comes from.
+#[derive(Debug, Clone, PartialEq)]
+pub(super) enum CopSource {
+    Column(usize),
+    Moments(MomentColumns),
+}
+
+/// One axis: its source, the name it is reported under and why it was chosen.
+#[derive(Debug, Clone, PartialEq)]
+pub(super) struct AxisColumns {
+    pub axis: Axis,
+    pub source: CopSource,
+    /// The column's header name, or the formula (`-My[Nm]/Fz[N]`).
+    pub name: String,
+    pub reason: String,
+    /// The header does not say which axis it is.
+    pub ambiguous: bool,
+}
+
+impl AxisColumns {
+    /// The file's columns this axis reads.
+    pub fn columns(&self) -> Vec<usize> {
+        match &self.source {
+            CopSource::Column(i) => vec![*i],
+            CopSource::Moments(m) => [Some(m.fz), Some(m.moment), m.shear]
+                .into_iter()
+                .flatten()
+                .collect(),
+        }
+    }
+}
+
+/// A force or moment column's kind and plate axis: `Fz[N]`, `My[Nm]`,
+/// `Force.Fx1`, `moment_y`, `Tz` (digits of a plate number dropped).
+fn force_moment_axis(name: &str) -> Option<(char, char)> {
+    let n = normalise(name);
+    let n = n.trim_end_matches(|c: char| c.is_ascii_digit());
+    let (hint, rest) = if let Some(r) = n.strip_prefix("force") {
+        (Some('f'), r)
+    } else if let Some(r) = n.strip_prefix("moment").or(n.strip_prefix("torque")) {
+        (Some('m'), r)
+    } else {
+        (None, n)
+    };
+    let rest = rest.trim_start_matches(['_', '.']);
+    let mut chars = rest.chars();
+    let (kind, axis) = match (chars.next(), chars.next(), chars.next()) {
+        (Some(k @ ('f' | 'm' | 't')), Some(a @ ('x' | 'y' | 'z')), None) => {
+            (if k == 'f' { 'f' } else { 'm' }, a)
+        }
+        (Some(a @ ('x' | 'y' | 'z')), None, None) => (hint?, a),
+        _ => return None,
+    };
+    if hint.is_some_and(|h| h != kind) {
+        return None;
+    }
+    Some((kind, axis))
+}
+
+/// The moment unit in N·mm, from the header's bracket (`[Nm]`, `(N.mm)`).
+fn moment_unit(name: &str) -> Option<f64> {
+    let (a, b) = (name.find(['[', '(']), name.rfind([']', ')']));
+    let unit: String = match (a, b) {
+        (Some(a), Some(b)) if b > a => name[a + 1..b]
+            .chars()
+            .filter(|c| c.is_ascii_alphanumeric())
+            .collect::<String>()
+            .to_ascii_lowercase(),
+        _ => return None,
+    };
+    match unit.as_str() {
+        "nm" => Some(1000.0),
+        "ncm" => Some(10.0),
+        "nmm" => Some(1.0),
+        _ => None,
+    }
+}
+
+/// The first column of `kind` (`f`/`m`) on plate axis `axis`.
+fn find_force_moment(names: &[String], kind: char, axis: char) -> Option<usize> {
+    names
+        .iter()
+        .position(|n| force_moment_axis(n) == Some((kind, axis)))
+}
+
+/// The moments that give `axis`' COP, if the file has Fz and the moment.
+fn moment_source(names: &[String], axis: Axis) -> Option<AxisColumns> {
+    let fz = find_force_moment(names, 'f', 'z')?;
+    // AP (plate x) from My, ML (plate y) from Mx.
+    let (moment_axis, sign) = match axis {
+        Axis::Ap => ('y', -1.0),
+        Axis::Ml => ('x', 1.0),
+    };
+    let moment = find_force_moment(names, 'm', moment_axis)?;
+    let shear = find_force_moment(names, 'f', axis.plate_letter());
+    let unit = moment_unit(&names[moment]);
+    let name = format!(
+        "{}{}/{}",
+        if sign < 0.0 { "-" } else { "" },
+        names[moment],
+        names[fz]
+    );
+    Some(AxisColumns {
+        axis,
+        source: CopSource::Moments(MomentColumns {
+            fz,
+            moment,
+            shear,
+            sign,
+            moment_to_nmm: unit.unwrap_or(1000.0),
+            moment_unit_stated: unit.is_some(),
+        }),
+        reason: format!(
+            "no COP column: computed from the plate's moment and vertical force ({name}), the plate's {} taken as {}",
+            axis.plate_letter(),
+            axis.as_str().to_uppercase()
+        ),
+        name,
+        ambiguous: false,
+    })
+}
+
+/// `axis`' COP column by its name, if the header names one.
+fn named_column(names: &[String], candidates: &[usize], axis: Axis) -> Option<AxisColumns> {
+    let letter = axis.plate_letter();
+    let column = |i: usize, reason: String| AxisColumns {
+        axis,
+        source: CopSource::Column(i),
+        name: names[i].clone(),
+        reason,
+        ambiguous: false,
+    };
+    if let Some(&i) = candidates
+        .iter()
+        .find(|&&i| tokens(&names[i]).iter().any(|t| t == axis.token()))
+    {
+        return Some(column(
+            i,
+            format!("its name says {}", axis.as_str().to_uppercase()),
+        ));
+    }
+    if let Some(&i) = candidates.iter().find(|&&i| {
+        let n = normalise(&names[i]);
+        n.starts_with("cop") && n.ends_with(letter)
+    }) {
+        return Some(column(
+            i,
+            format!(
+                "a COP{letter} name: force plates put {} on {letter}",
+                axis.as_str().to_uppercase()
+            ),
+        ));
+    }
+    candidates
+        .iter()
+        .find(|&&i| normalise(&names[i]) == letter.to_string())
+        .map(|&i| {
+            column(
+                i,
+                format!(
+                    "named {letter}: force plates put {} on {letter}",
+                    axis.as_str().to_uppercase()
+                ),
+            )
+        })
+}
+
+/// The columns that are neither time nor a force or moment.
+fn cop_candidates(names: &[String], time: Option<usize>) -> Vec<usize> {
+    (0..names.len())
+        .filter(|&i| Some(i) != time && force_or_moment(&names[i]).is_none())
+        .filter(|&i| force_moment_axis(&names[i]).is_none())
+        .collect()
+}
+
+/// The analysed axis: the requested column, else by the rules above.
+pub(super) fn analysed_axis(
+    names: &[String],
+    time: Option<usize>,
+    requested: Option<&str>,
+    axis: Axis,
+) -> Result<AxisColumns, RecordingError> {
+    if let Some(req) = requested {
+        let i = requested_column(names, req)?;
+        if let Some(kind) = force_or_moment(&names[i]).or(force_moment_axis(&names[i])
+            .map(|(k, _)| if k == 'f' { "a force" } else { "a moment" }))
+        {
+            let hint = match moment_source(names, axis) {
+                Some(m) => format!(
+                    "; leave column out and the {} COP is computed from the moments ({})",
+                    axis.as_str().to_uppercase(),
+                    m.name
+                ),
+                None => String::new(),
+            };
+            return Err(RecordingError::NotCop {
+                column: names[i].clone(),
+                kind,
+                available: format!("{}{hint}", list_columns(names)),
+            });
+        }
+        return Ok(AxisColumns {
+            axis,
+            source: CopSource::Column(i),
+            name: names[i].clone(),
+            reason: format!("the column option, as {}", axis.as_str().to_uppercase()),
+            ambiguous: false,
+        });
+    }
+    let candidates = cop_candidates(names, time);
+    if let Some(found) =
+        named_column(names, &candidates, axis).or_else(|| moment_source(names, axis))
+    {
+        return Ok(found);
+    }
+    let other_named = named_column(names, &candidates, axis.other()).is_some();
+    match candidates.as_slice() {
+        [only] if !other_named => Ok(AxisColumns {
+            axis,
+            source: CopSource::Column(*only),
+            name: names[*only].clone(),
+            reason: "the only COP-like column".into(),
+            ambiguous: true,
+        }),
+        _ if axis == Axis::Ap => Err(RecordingError::AmbiguousColumn {
+            available: list_columns(names),
+        }),
+        _ => Err(RecordingError::NoAxisColumn {
+            axis: axis.words(),
+            available: list_columns(names),
+        }),
+    }
+}
+
+/// The other axis, when the header names it (or has its moments); never a
+/// guess, never the analysed column.
+pub(super) fn other_axis(
+    names: &[String],
+    time: Option<usize>,
+    analysed: &AxisColumns,
+) -> Option<AxisColumns> {
+    let taken = analysed.columns();
+    let candidates: Vec<usize> = cop_candidates(names, time)
+        .into_iter()
+        .filter(|i| !taken.contains(i))
+        .collect();
+    let axis = analysed.axis.other();
+    let found = named_column(names, &candidates, axis).or_else(|| moment_source(names, axis))?;
+    // Both axes from one file: the same kind of source.
+    let same_kind = matches!(
+        (&analysed.source, &found.source),
+        (CopSource::Column(_), CopSource::Column(_))
+            | (CopSource::Moments(_), CopSource::Moments(_))
+    );
+    same_kind.then_some(found)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn names(h: &str) -> Vec<String> {
+        h.split('\t').map(String::from).collect()
+    }
+
+    const BDS: &str = "Time[s]\tFx[N]\tFy[N]\tFz[N]\tMx[Nm]\tMy[Nm]\tMz[Nm]\tCOPx[cm]\tCOPy[cm]";
+
+    #[test]
+    fn bds_columns_are_copx_for_ap_and_copy_for_ml() {
+        let n = names(BDS);
+        let ap = analysed_axis(&n, Some(0), None, Axis::Ap).unwrap();
+        assert_eq!(ap.source, CopSource::Column(7));
+        assert!(
+            ap.reason.contains("force plates put AP on x"),
+            "{}",
+            ap.reason
+        );
+        let ml = other_axis(&n, Some(0), &ap).unwrap();
+        assert_eq!(ml.source, CopSource::Column(8));
+        let ml = analysed_axis(&n, Some(0), None, Axis::Ml).unwrap();
+        assert_eq!(ml.name, "COPy[cm]");
+    }
+
+    #[test]
+    fn forces_and_moments_give_the_cop() {
+        let n = names("Time[s]\tFx[N]\tFy[N]\tFz[N]\tMx[Nm]\tMy[Nm]\tMz[Nm]");
+        let ap = analysed_axis(&n, Some(0), None, Axis::Ap).unwrap();
+        let CopSource::Moments(m) = &ap.source else {
+            panic!("{ap:?}")
+        };
+        assert_eq!((m.fz, m.moment, m.shear, m.sign), (3, 5, Some(1), -1.0));
+        assert_eq!(m.moment_to_nmm, 1000.0);
+        assert_eq!(ap.name, "-My[Nm]/Fz[N]");
+        let ml = other_axis(&n, Some(0), &ap).unwrap();
+        let CopSource::Moments(m) = &ml.source else {
+            panic!()
+        };
+        assert_eq!((m.moment, m.sign, m.shear), (4, 1.0, Some(2)));
+        // Vendor spellings.
+        for h in [
+            "t\tForce.Fz1\tMoment.My1",
+            "t\tFZ (N)\tMY (N.mm)",
+            "t\tforce_z\tmoment_y",
+        ] {
+            let n = names(h);
+            let ap = analysed_axis(&n, Some(0), None, Axis::Ap).unwrap();
+            assert!(matches!(ap.source, CopSource::Moments(_)), "{h}");
+        }
+    }
+
+    #[test]
+    fn a_force_or_moment_is_never_the_cop() {
+        let n = names(BDS);
+        let e = analysed_axis(&n, Some(0), Some("My[Nm]"), Axis::Ap).unwrap_err();
+        assert!(
+            matches!(
+                &e,
+                RecordingError::NotCop {
+                    kind: "a moment",
+                    ..
+                }
+            ),
+            "{e}"
+        );
+        let e = analysed_axis(
+            &names("t\tFx\tFy\tFz\tMx\tMy"),
+            Some(0),
+            Some("Fz"),
+            Axis::Ap,
+        )
+        .unwrap_err();
+        assert!(e.to_string().contains("computed from the moments"), "{e}");
+    }
+
+    #[test]
+    fn an_unnamed_axis_is_said_to_be_a_guess() {
+        let n = names("time\tsway");
+        let ap = analysed_axis(&n, Some(0), None, Axis::Ap).unwrap();
+        assert!(ap.ambiguous);
+        assert!(other_axis(&n, Some(0), &ap).is_none());
+        let n = names("time\tcop_ap\tcop_ml");
+        let ml = analysed_axis(&n, Some(0), None, Axis::Ml).unwrap();
+        assert_eq!(ml.name, "cop_ml");
+        assert!(!ml.ambiguous);
+        let e = analysed_axis(&names("time\tcop_ap\tother\tmore"), Some(0), None, Axis::Ml);
+        assert!(matches!(e, Err(RecordingError::NoAxisColumn { .. })));
+        assert_eq!("ML".parse::<Axis>(), Ok(Axis::Ml));
+        assert!("z".parse::<Axis>().is_err());
+    }
+}

@@ -1,0 +1,217 @@
+//! A lab's own files: the clinical 2-D panel against the BDS authors'
+//! values, the COP from forces and moments, and the medio-lateral axis.
+
+use swayfit::measures::{MeasureName, Protocol, compute_measures};
+use swayfit::recording::{Axis, ReadOptions, Recording, RecordingError, read_recording};
+
+fn real(name: &str) -> String {
+    let path = format!("{}/tests/data/real/{name}", env!("CARGO_MANIFEST_DIR"));
+    std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{path}: {e}"))
+}
+
+fn read(text: &str, opts: ReadOptions) -> Recording {
+    read_recording(text, &opts).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// (trial, COParea cm², COPvelo cm/s, COPmfreq Hz) as the authors tabulate them.
+fn authors_values() -> Vec<(String, f64, f64, f64)> {
+    let table = real("BDSinfo_subset.tsv");
+    let mut lines = table.lines();
+    let header: Vec<&str> = lines.next().unwrap().split('\t').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    let (area, velo, mfreq) = (col("COParea"), col("COPvelo"), col("COPmfreq"));
+    lines
+        .map(|l| {
+            let c: Vec<&str> = l.split('\t').collect();
+            let v = |i: usize| c[i].parse::<f64>().unwrap();
+            (c[0].to_string(), v(area), v(velo), v(mfreq))
+        })
+        .collect()
+}
+
+/// The mean frequency by the Welch recipe the authors state (Hann,
+/// nperseg N/2, noverlap N/4, constant detrend, trapezoidal moments), as
+/// SciPy 1.17.1 computes it on these files (`scipy.signal.welch`,
+/// `scipy.integrate.trapezoid`).
+const SCIPY_MFREQ: [(&str, f64); 4] = [
+    ("BDS00001", 0.2565681125575638),
+    ("BDS00004", 0.32169676407273323),
+    ("BDS00007", 0.39768459193135514),
+    ("BDS00037", 0.2537504929203414),
+];
+
+#[test]
+fn the_2d_panel_reproduces_the_authors_values() {
+    for (trial, area_cm2, velo_cm_s, mfreq_hz) in authors_values() {
+        let rec = read(&real(&format!("{trial}.txt")), ReadOptions::default());
+        let p = rec
+            .planar
+            .unwrap_or_else(|| panic!("{trial}: no 2-D panel"));
+        let rel = |a: f64, b: f64| (a / b - 1.0).abs();
+        assert!(
+            rel(p.ellipse_area_95_mm2 / 100.0, area_cm2) < 1e-6,
+            "{trial} area {} vs {area_cm2}",
+            p.ellipse_area_95_mm2 / 100.0
+        );
+        assert!(
+            rel(p.mean_velocity_mm_s / 10.0, velo_cm_s) < 1e-6,
+            "{trial} velocity {} vs {velo_cm_s}",
+            p.mean_velocity_mm_s / 10.0
+        );
+        let scipy = SCIPY_MFREQ.iter().find(|(t, _)| *t == trial).unwrap().1;
+        assert!(rel(p.mean_frequency_hz, scipy) < 1e-9, "{trial} mfreq");
+        // The authors' own column differs from their stated recipe by up
+        // to 6e-4 (BDS00004); the rest agree to 1e-4.
+        assert!(rel(p.mean_frequency_hz, mfreq_hz) < 1e-3, "{trial} mfreq");
+        assert!((p.path_length_mm - p.mean_velocity_mm_s * 60.0).abs() < 1e-9);
+        assert_eq!(rec.other_column.as_deref(), Some("COPy[cm]"));
+    }
+}
+
+#[test]
+fn per_axis_values_match_the_shared_readme() {
+    // AP RMS 0.296 cm, ML RMS 0.169 cm for BDS00001 (README table).
+    let rec = read(&real("BDS00001.txt"), ReadOptions::default());
+    let p = rec.planar.unwrap();
+    assert!((p.rms_ap_mm - 2.96).abs() < 0.005, "{}", p.rms_ap_mm);
+    assert!((p.rms_ml_mm - 1.69).abs() < 0.005, "{}", p.rms_ml_mm);
+    let ml = read(
+        &real("BDS00001.txt"),
+        ReadOptions {
+            axis: Axis::Ml,
+            ..ReadOptions::default()
+        },
+    );
+    assert_eq!(ml.axis, Axis::Ml);
+    assert_eq!(ml.column, "COPy[cm]");
+    assert_eq!(ml.other_column.as_deref(), Some("COPx[cm]"));
+    let rms = |r: &Recording| {
+        compute_measures(&r.cop_ap_mm, r.rate_hz, &Protocol::full_record())
+            .unwrap()
+            .measures
+            .get(MeasureName::RMS)
+    };
+    assert!((rms(&ml) - 1.69).abs() < 0.005);
+    // The panel is the same whichever axis is analysed.
+    assert_eq!(ml.planar, rec.planar);
+}
+
+/// The first seven columns of a BDS file: time, forces and moments only.
+fn forces_only(text: &str) -> String {
+    text.lines()
+        .map(|l| l.split('\t').take(7).collect::<Vec<_>>().join("\t"))
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+#[test]
+fn forces_and_moments_give_the_same_numbers_as_the_cop_columns() {
+    for trial in ["BDS00001", "BDS00037"] {
+        let text = real(&format!("{trial}.txt"));
+        let cop = read(&text, ReadOptions::default());
+        let forces = read(&forces_only(&text), ReadOptions::default());
+        assert_eq!(forces.column, "-My[Nm]/Fz[N]");
+        assert!(
+            forces.column_reason.contains("computed from"),
+            "{}",
+            forces.column_reason
+        );
+        // The COP columns are the moments' COP rounded to 1e-6 cm.
+        let worst = cop
+            .cop_ap_mm
+            .iter()
+            .zip(&forces.cop_ap_mm)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        assert!(worst < 1e-4, "{trial}: {worst} mm");
+        let (a, b) = (cop.planar.unwrap(), forces.planar.unwrap());
+        assert!((a.ellipse_area_95_mm2 / b.ellipse_area_95_mm2 - 1.0).abs() < 1e-5);
+        assert!((a.mean_velocity_mm_s / b.mean_velocity_mm_s - 1.0).abs() < 1e-5);
+        assert!(forces.warnings.is_empty(), "{:?}", forces.warnings);
+    }
+}
+
+#[test]
+fn a_moment_column_is_never_taken_as_the_cop() {
+    let text = real("BDS00001.txt");
+    let e = read_recording(
+        &forces_only(&text),
+        &ReadOptions {
+            column: Some("My[Nm]".into()),
+            ..ReadOptions::default()
+        },
+    )
+    .unwrap_err();
+    assert_eq!(e.code(), "not-cop-column");
+    assert!(e.to_string().contains("-My[Nm]/Fz[N]"), "{e}");
+}
+
+#[test]
+fn stepping_off_the_plate_is_refused_with_its_line() {
+    let text = forces_only(&real("BDS00001.txt"));
+    let mut lines: Vec<String> = text.lines().map(String::from).collect();
+    // Row 4001 (line 4002): Fz drops to 20 N.
+    let mut cells: Vec<String> = lines[4001].split('\t').map(String::from).collect();
+    cells[3] = "20.0".into();
+    lines[4001] = cells.join("\t");
+    let e = read_recording(&lines.join("\n"), &ReadOptions::default()).unwrap_err();
+    assert!(
+        matches!(e, RecordingError::OffPlate { line: 4002, .. }),
+        "{e}"
+    );
+    assert!(e.to_string().contains("below 10 % of its median"), "{e}");
+}
+
+/// A point force at (x, y) on a plate whose moments are about an origin
+/// z₀ below its surface: M = r × F with r = (x, y, z₀). The reader, told
+/// z₀, finds (x, y) back.
+#[test]
+fn the_plate_origin_depth_is_undone() {
+    let z0_mm = 40.0;
+    let mut text = String::from("time\tFx[N]\tFy[N]\tFz[N]\tMx[Nmm]\tMy[Nmm]\n");
+    for i in 0..3000 {
+        let t = i as f64 / 100.0;
+        let (x, y) = (5.0 * (0.7 * t).sin(), 3.0 * (1.1 * t).cos());
+        let (fx, fy, fz) = (4.0 * (0.3 * t).cos(), -6.0 + (0.9 * t).sin(), 650.0);
+        let mx = y * fz - z0_mm * fy;
+        let my = z0_mm * fx - x * fz;
+        text.push_str(&format!("{t:.2}\t{fx}\t{fy}\t{fz}\t{mx}\t{my}\n"));
+    }
+    let rec = read(
+        &text,
+        ReadOptions {
+            plate_origin_z_mm: z0_mm,
+            ..ReadOptions::default()
+        },
+    );
+    let x_mean = (0..3000)
+        .map(|i| 5.0 * (0.7 * i as f64 / 100.0).sin())
+        .sum::<f64>()
+        / 3000.0;
+    for (i, v) in rec.cop_ap_mm.iter().enumerate().step_by(97) {
+        let x = 5.0 * (0.7 * i as f64 / 100.0).sin() - x_mean;
+        assert!((v - x).abs() < 1e-9, "sample {i}: {v} vs {x}");
+    }
+    // Without z₀ the COP is off by z₀·Fx/Fz.
+    let wrong = read(&text, ReadOptions::default());
+    let off = (wrong.cop_ap_mm[0] - rec.cop_ap_mm[0]).abs();
+    assert!(off > 0.05, "{off}");
+}
+
+#[test]
+fn an_unnamed_axis_is_warned_about() {
+    let mut text = String::from("time_s,sway_mm\n");
+    for i in 0..2000 {
+        let t = i as f64 / 100.0;
+        text.push_str(&format!("{t},{}\n", 3.0 * (t * 1.3).sin()));
+    }
+    let rec = read(&text, ReadOptions::default());
+    assert!(
+        rec.warnings
+            .iter()
+            .any(|w| w.contains("does not say which axis")),
+        "{:?}",
+        rec.warnings
+    );
+    assert!(rec.planar.is_none());
+}
