@@ -20,6 +20,33 @@ pub enum BodyKind {
 
 /// Classifies the request's Content-Type; anything else is 415.
 pub fn body_kind(headers: &HeaderMap, accepted: &str) -> Result<BodyKind, Problem> {
+    let body = content_kind(headers, accepted)?;
+    match (gzip_encoded(headers)?, body) {
+        (true, BodyKind::Json | BodyKind::Multipart) => Err(Problem::of(
+            kind::UNSUPPORTED_MEDIA_TYPE,
+            "only a text/csv body may be sent with Content-Encoding: gzip; send JSON and multipart bodies uncompressed (a gzip file in a multipart part is read as it is)",
+        )),
+        (_, body) => Ok(body),
+    }
+}
+
+/// True for `Content-Encoding: gzip`; no encoding is `identity`; any other is refused.
+fn gzip_encoded(headers: &HeaderMap) -> Result<bool, Problem> {
+    let Some(v) = headers.get(header::CONTENT_ENCODING) else {
+        return Ok(false);
+    };
+    let encoding = v.to_str().unwrap_or("").trim().to_ascii_lowercase();
+    match encoding.as_str() {
+        "" | "identity" => Ok(false),
+        "gzip" | "x-gzip" => Ok(true),
+        other => Err(Problem::of(
+            kind::UNSUPPORTED_MEDIA_TYPE,
+            format!("Content-Encoding '{other}' is not accepted: send gzip or no encoding"),
+        )),
+    }
+}
+
+fn content_kind(headers: &HeaderMap, accepted: &str) -> Result<BodyKind, Problem> {
     let ct = headers
         .get(header::CONTENT_TYPE)
         .and_then(|v| v.to_str().ok())
@@ -32,9 +59,14 @@ pub fn body_kind(headers: &HeaderMap, accepted: &str) -> Result<BodyKind, Proble
         });
     match ct.as_deref() {
         Some("application/json") => Ok(BodyKind::Json),
-        Some("text/csv") | Some("text/plain") | Some("text/tab-separated-values") => {
-            Ok(BodyKind::Csv)
-        }
+        // A .gz recording sent as it is: the reader opens it.
+        Some(
+            "text/csv"
+            | "text/plain"
+            | "text/tab-separated-values"
+            | "application/gzip"
+            | "application/x-gzip",
+        ) => Ok(BodyKind::Csv),
         Some("multipart/form-data") => Ok(BodyKind::Multipart),
         Some(other) => Err(Problem::of(
             kind::UNSUPPORTED_MEDIA_TYPE,
@@ -144,10 +176,20 @@ pub struct Upload {
 }
 
 /// Reads the whole body (within the body limit).
+/// The body, decompressed when it is `Content-Encoding: gzip` (within the
+/// recording's decompressed-size limit, checked while decompressing).
 pub async fn bytes(req: Request, state: &AppState) -> Result<Bytes, Problem> {
-    Bytes::from_request(req, state)
+    let gzip = gzip_encoded(req.headers())?;
+    let body = Bytes::from_request(req, state)
         .await
-        .map_err(|e| body_error(e.status(), e.body_text(), &state.limits))
+        .map_err(|e| body_error(e.status(), e.body_text(), &state.limits))?;
+    if !gzip {
+        return Ok(body);
+    }
+    let max = state.limits.fit.recording.max_text_bytes;
+    super::blocking(move || crate::recording::gunzip(&body, max).map_err(Problem::from))
+        .await
+        .map(Bytes::from)
 }
 
 /// Collects a multipart upload (parts `recording`, repeatable, and `options`).

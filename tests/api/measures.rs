@@ -313,3 +313,63 @@ async fn forces_axes_and_the_2d_panel_over_http() {
     assert!(html.contains("Clinical 2-D measures"));
     assert!(html.contains("frontal plane"));
 }
+
+fn gzip(data: &[u8]) -> Vec<u8> {
+    use std::io::Write;
+    let mut e = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::default());
+    e.write_all(data).unwrap();
+    e.finish().unwrap()
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn gzip_bodies_and_files_are_opened_spreadsheets_refused() {
+    let app = TestApp::spawn_configured(1, |cfg| {
+        cfg.limits.fit.recording.max_text_bytes = 2_000_000;
+    })
+    .await;
+    let bds = real_recording("BDS00001.txt");
+    let (_, _, plain) = post_csv(&app, "/v1/measures", bds.clone()).await;
+    let send = |body: Vec<u8>, content_type: &str, encoding: Option<&str>| {
+        let mut req = app
+            .client
+            .post(app.url("/v1/measures"))
+            .header("content-type", content_type)
+            .body(body);
+        if let Some(e) = encoding {
+            req = req.header("content-encoding", e);
+        }
+        async move {
+            let r = req.send().await.unwrap();
+            let status = r.status().as_u16();
+            (
+                status,
+                r.json::<serde_json::Value>().await.unwrap_or_default(),
+            )
+        }
+    };
+    // Content-Encoding: gzip, and a .gz file sent as it is.
+    let (s, v) = send(gzip(bds.as_bytes()), "text/csv", Some("gzip")).await;
+    assert_eq!(s, 200, "{v}");
+    assert_eq!(v["measures"], plain["measures"]);
+    let (s, v) = send(gzip(bds.as_bytes()), "application/gzip", None).await;
+    assert_eq!(s, 200, "{v}");
+    assert_eq!(v["measures"], plain["measures"]);
+    // A bomb stops at the decompressed-size limit.
+    let (s, v) = send(gzip(&vec![b'0'; 5_000_000]), "text/csv", Some("gzip")).await;
+    assert_eq!(s, 413, "{v}");
+    assert_eq!(problem_type(&v), "decompressed-too-large");
+    let (s, v) = send(gzip(&vec![b'0'; 5_000_000]), "text/csv", None).await;
+    assert_eq!(s, 413, "{v}");
+    // Other encodings, and a workbook.
+    let (s, _) = send(bds.clone().into_bytes(), "text/csv", Some("br")).await;
+    assert_eq!(s, 415);
+    let (s, v) = send(b"PK\x03\x04\x14\x00\x06\x00rest".to_vec(), "text/csv", None).await;
+    assert_eq!(s, 422, "{v}");
+    assert!(
+        v["detail"]
+            .as_str()
+            .unwrap()
+            .contains("export the sheet as CSV"),
+        "{v}"
+    );
+}

@@ -101,6 +101,16 @@ pub enum RecordingError {
     )]
     AmbiguousColumn { available: String },
     #[error(
+        "the upload is {kind}, not text: export the sheet as CSV (in Excel: File → Save As → CSV UTF-8) and send that"
+    )]
+    Spreadsheet { kind: &'static str },
+    #[error("the gzip stream cannot be read ({reason}): send the file whole, or uncompressed")]
+    BadGzip { reason: String },
+    #[error(
+        "the gzip content is larger than the {max_bytes} bytes one recording may have uncompressed; cut it into trials"
+    )]
+    DecompressedTooLarge { max_bytes: usize },
+    #[error(
         "plate_origin_z_mm = {value} is not a depth within ±{max_mm} mm: give how far below the plate's surface the origin of its moments lies"
     )]
     InvalidOriginZ { value: f64, max_mm: f64 },
@@ -211,6 +221,9 @@ impl RecordingError {
             RecordingError::AmbiguousColumn { .. } => "ambiguous-column",
             RecordingError::NoAxisColumn { .. } => "no-axis-column",
             RecordingError::InvalidOriginZ { .. } => "invalid-plate-origin",
+            RecordingError::Spreadsheet { .. } => "spreadsheet-not-text",
+            RecordingError::BadGzip { .. } => "bad-gzip",
+            RecordingError::DecompressedTooLarge { .. } => "decompressed-too-large",
             RecordingError::OffPlate { .. } => "off-plate",
             RecordingError::TooShort { .. } => "recording-too-short",
             RecordingError::ImplausibleSway { .. } => "implausible-units",
@@ -247,13 +260,17 @@ impl RecordingError {
                 "max_rate_hz"
             }),
             RecordingError::TooLong { .. } => Some("max_duration_s"),
+            RecordingError::DecompressedTooLarge { .. } => Some("max_text_bytes"),
             _ => None,
         }
     }
 
     /// True when the recording is too large to take (answered 413).
     pub fn is_too_large(&self) -> bool {
-        matches!(self, RecordingError::TooManyLines { .. })
+        matches!(
+            self,
+            RecordingError::TooManyLines { .. } | RecordingError::DecompressedTooLarge { .. }
+        )
     }
 
     /// (line, column) the error points at, both from 1.

@@ -21,6 +21,9 @@ pub struct RecordingLimits {
     /// Longest recording, s: bounds the record at the analysis rate
     /// (3600 s × 100 Hz = 360,000 samples).
     pub max_duration_s: f64,
+    /// Largest text a recording may be once decompressed, bytes (a gzip
+    /// upload is refused as soon as its content passes it).
+    pub max_text_bytes: usize,
 }
 
 impl Default for RecordingLimits {
@@ -30,6 +33,7 @@ impl Default for RecordingLimits {
             min_rate_hz: 5.0,
             max_rate_hz: 20_000.0,
             max_duration_s: 3600.0,
+            max_text_bytes: 200_000_000,
         }
     }
 }

@@ -5,6 +5,7 @@
 
 mod axis;
 mod columns;
+mod container;
 mod error;
 mod gaps;
 mod layout;
@@ -17,6 +18,7 @@ mod rows;
 mod units;
 
 pub use axis::Axis;
+pub use container::{gunzip, unwrap_container};
 pub use error::RecordingError;
 pub use gaps::MAX_FILLED_GAP_S;
 pub use layout::decode_text;

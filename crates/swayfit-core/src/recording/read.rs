@@ -127,9 +127,11 @@ pub fn recording_protocol(
     }
 }
 
-/// Reads a recording from bytes: UTF-8, or Windows-1252 with a warning.
+/// Reads a recording from bytes: gzip or not; UTF-8, or Windows-1252 with
+/// a warning (a spreadsheet is refused with what to do).
 pub fn read_recording_bytes(bytes: &[u8], opts: &ReadOptions) -> Result<Recording, RecordingError> {
-    let (text, note) = decode_text(bytes)?;
+    let bytes = super::container::unwrap_container(bytes, opts.limits.max_text_bytes)?;
+    let (text, note) = decode_text(&bytes)?;
     let mut rec = read_recording(&text, opts)?;
     rec.warnings.extend(note);
     Ok(rec)
