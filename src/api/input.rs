@@ -59,13 +59,14 @@ fn content_kind(headers: &HeaderMap, accepted: &str) -> Result<BodyKind, Problem
         });
     match ct.as_deref() {
         Some("application/json") => Ok(BodyKind::Json),
-        // A .gz recording sent as it is: the reader opens it.
+        // A .gz or .c3d recording sent as it is: the reader opens it.
         Some(
             "text/csv"
             | "text/plain"
             | "text/tab-separated-values"
             | "application/gzip"
-            | "application/x-gzip",
+            | "application/x-gzip"
+            | "application/octet-stream",
         ) => Ok(BodyKind::Csv),
         Some("multipart/form-data") => Ok(BodyKind::Multipart),
         Some(other) => Err(Problem::of(

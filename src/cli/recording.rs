@@ -29,6 +29,10 @@ pub struct RecordingArgs {
     /// of its moments lies, mm (default 0).
     #[arg(long)]
     pub plate_origin_z_mm: Option<f64>,
+    /// C3D files: the force platform to read, from 1 (default: the one that
+    /// carries the weight).
+    #[arg(long)]
+    pub plate: Option<usize>,
 }
 
 impl RecordingArgs {
@@ -50,6 +54,7 @@ impl RecordingArgs {
             lowpass_hz,
             axis: self.axis,
             plate_origin_z_mm: self.plate_origin_z_mm,
+            plate: self.plate,
         }
     }
 

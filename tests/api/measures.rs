@@ -373,3 +373,51 @@ async fn gzip_bodies_and_files_are_opened_spreadsheets_refused() {
         "{v}"
     );
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn c3d_force_platforms_over_http() {
+    let app = TestApp::spawn(1).await;
+    let c3d = std::fs::read(format!(
+        "{}/tests/data/c3d/type2.c3d",
+        env!("CARGO_MANIFEST_DIR")
+    ))
+    .unwrap();
+    let form = reqwest::multipart::Form::new().part(
+        "recording",
+        reqwest::multipart::Part::bytes(c3d.clone()).file_name("trial.c3d"),
+    );
+    let r = app.post_multipart("/v1/measures", form).await;
+    assert_eq!(r.status(), 200);
+    let v: serde_json::Value = r.json().await.unwrap();
+    assert_eq!(v["recording"]["column"], "platform 1 x");
+    assert_eq!(v["recording"]["source_rate_hz"], 200.0);
+    assert!(v["recording"]["planar"].is_object(), "{v}");
+    // The raw file as the body, and a fit of it.
+    let r = app
+        .client
+        .post(app.url("/v1/fits"))
+        .header("content-type", "application/octet-stream")
+        .body(c3d)
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 202);
+    let fit: serde_json::Value = r.json().await.unwrap();
+    let done = app
+        .wait_finished(fit["id"].as_str().unwrap(), Duration::from_secs(60))
+        .await;
+    assert_eq!(done["status"], "succeeded", "{done}");
+    // A damaged one is a problem that says what is wrong.
+    let (status, _, v) = post_csv(&app, "/v1/measures", {
+        let mut b = std::fs::read(format!(
+            "{}/tests/data/c3d/type2.c3d",
+            env!("CARGO_MANIFEST_DIR")
+        ))
+        .unwrap();
+        b.truncate(3000);
+        b
+    })
+    .await;
+    assert_eq!(status, 422, "{v}");
+    assert_eq!(problem_type(&v), "bad-c3d");
+}

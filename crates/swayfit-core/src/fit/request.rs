@@ -103,6 +103,9 @@ pub struct RecordingOptions {
     /// Forces-and-moments files: how far below the plate's top surface the
     /// origin of its moments lies, mm (default 0: moments at the surface).
     pub plate_origin_z_mm: Option<f64>,
+    /// C3D files: the force platform to read, from 1 (default: the one
+    /// that carries the weight).
+    pub plate: Option<usize>,
 }
 
 impl RecordingOptions {
@@ -118,6 +121,7 @@ impl RecordingOptions {
             fill_gaps: self.fill_gaps.unwrap_or(false),
             axis: self.axis.unwrap_or_default(),
             plate_origin_z_mm: self.plate_origin_z_mm.unwrap_or(0.0),
+            plate: self.plate,
         }
     }
 

@@ -104,6 +104,8 @@ pub enum RecordingError {
         "the upload is {kind}, not text: export the sheet as CSV (in Excel: File → Save As → CSV UTF-8) and send that"
     )]
     Spreadsheet { kind: &'static str },
+    #[error("the C3D file cannot be read: {reason}")]
+    C3d { reason: String },
     #[error("the gzip stream cannot be read ({reason}): send the file whole, or uncompressed")]
     BadGzip { reason: String },
     #[error(
@@ -223,6 +225,7 @@ impl RecordingError {
             RecordingError::InvalidOriginZ { .. } => "invalid-plate-origin",
             RecordingError::Spreadsheet { .. } => "spreadsheet-not-text",
             RecordingError::BadGzip { .. } => "bad-gzip",
+            RecordingError::C3d { .. } => "bad-c3d",
             RecordingError::DecompressedTooLarge { .. } => "decompressed-too-large",
             RecordingError::OffPlate { .. } => "off-plate",
             RecordingError::TooShort { .. } => "recording-too-short",

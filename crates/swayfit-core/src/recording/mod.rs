@@ -4,6 +4,7 @@
 //! and plausibility, analysis rate.
 
 mod axis;
+pub mod c3d;
 mod columns;
 mod container;
 mod error;

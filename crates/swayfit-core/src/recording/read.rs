@@ -62,6 +62,9 @@ pub struct ReadOptions {
     /// are given about lies (COP = (sign·M + z₀·F) / Fz; default 0, moments
     /// at the surface, as BDS exports give them).
     pub plate_origin_z_mm: f64,
+    /// C3D files: the force platform to read, from 1 (default: the one
+    /// that carries the weight).
+    pub plate: Option<usize>,
     /// Interpolate gaps of up to [`super::MAX_FILLED_GAP_S`] (samples the
     /// time column skips, blank or NaN cells), with a warning; without it a
     /// gap is an error that says where it is.
@@ -131,6 +134,9 @@ pub fn recording_protocol(
 /// a warning (a spreadsheet is refused with what to do).
 pub fn read_recording_bytes(bytes: &[u8], opts: &ReadOptions) -> Result<Recording, RecordingError> {
     let bytes = super::container::unwrap_container(bytes, opts.limits.max_text_bytes)?;
+    if super::c3d::is_c3d(&bytes) {
+        return super::c3d::read_c3d(&bytes, opts);
+    }
     let (text, note) = decode_text(&bytes)?;
     let mut rec = read_recording(&text, opts)?;
     rec.warnings.extend(note);
@@ -175,49 +181,111 @@ pub fn read_recording(text: &str, opts: &ReadOptions) -> Result<Recording, Recor
         opts.plate_origin_z_mm,
     )?;
     let analysed = grid.fill(raw, &mut warnings)?;
-    let min_s = opts.min_duration_s.unwrap_or(MIN_SEGMENT_S);
-    if duration_s + 1e-9 < min_s {
-        return Err(RecordingError::TooShort {
-            samples: rows,
-            duration_s,
-            min_s,
-        });
-    }
     axis_warnings(&axes.analysed, &mut warnings);
     let (units, units_source) = axis_units(&axes.analysed, opts.units, &layout, &mut warnings);
-    let mut cop: Vec<f64> = analysed.iter().map(|v| v * units.to_mm()).collect();
-    remove_mean(&mut cop);
-    check_plausible(
-        &cop,
-        units,
-        units_source,
-        &axes.analysed.name,
-        &mut warnings,
-    )?;
     let other = axes
         .other
         .as_ref()
         .and_then(|o| other_series(o, units, &samples, &wanted, &grid, opts, &mut warnings));
+    from_axes(
+        AxesRead {
+            analysed,
+            other,
+            rate_hz: rate,
+            samples: rows,
+            duration_s,
+            axis: axes.analysed.axis,
+            column: axes.analysed.name.clone(),
+            column_reason: axes.analysed.reason.clone(),
+            other_column: axes
+                .other
+                .as_ref()
+                .map(|o| o.name.clone())
+                .unwrap_or_default(),
+            units,
+            units_source,
+            units_certain: false,
+            time_column: axes.time.map(|i| layout.names[i].clone()),
+        },
+        opts,
+        warnings,
+    )
+}
+
+/// A recording's axes as read, before the common last stages.
+pub(super) struct AxesRead {
+    /// The analysed axis in `units`, on the file's sample grid.
+    pub analysed: Vec<f64>,
+    /// The other axis in mm, when there is one.
+    pub other: Option<Vec<f64>>,
+    pub rate_hz: f64,
+    pub samples: usize,
+    pub duration_s: f64,
+    pub axis: Axis,
+    pub column: String,
+    pub column_reason: String,
+    pub other_column: String,
+    pub units: Units,
+    pub units_source: UnitsSource,
+    /// The units are the file format's own (a C3D's): an implausible sway
+    /// is warned about, not taken for a wrong unit.
+    pub units_certain: bool,
+    pub time_column: Option<String>,
+}
+
+/// The stages every reader ends with: long enough, in mm with the mean
+/// removed, plausible, the other axis kept when it moves, the 2-D panel at
+/// the file's rate, the analysis rate.
+pub(super) fn from_axes(
+    a: AxesRead,
+    opts: &ReadOptions,
+    mut warnings: Vec<String>,
+) -> Result<Recording, RecordingError> {
+    let min_s = opts.min_duration_s.unwrap_or(MIN_SEGMENT_S);
+    if a.duration_s + 1e-9 < min_s {
+        return Err(RecordingError::TooShort {
+            samples: a.samples,
+            duration_s: a.duration_s,
+            min_s,
+        });
+    }
+    let mut cop: Vec<f64> = a.analysed.iter().map(|v| v * a.units.to_mm()).collect();
+    remove_mean(&mut cop);
+    let stated = if a.units_certain {
+        UnitsSource::Given
+    } else {
+        a.units_source
+    };
+    check_plausible(&cop, a.units, stated, &a.column, &mut warnings)?;
+    let other = a.other.and_then(|mut mm| {
+        remove_mean(&mut mm);
+        if mm.iter().all(|v| *v == 0.0) {
+            warnings.push(format!(
+                "the {} column '{}' is constant (a vertical axis?): no 2-D measures",
+                a.axis.other().words(),
+                a.other_column
+            ));
+            return None;
+        }
+        Some(mm)
+    });
     let planar = other
         .as_ref()
-        .and_then(|ml| planar_panel(axes.analysed.axis, &cop, ml, rate, &mut warnings));
-    let cop = to_analysis_rate(cop, rate, &mut warnings)?;
+        .and_then(|o| planar_panel(a.axis, &cop, o, a.rate_hz, &mut warnings));
+    let cop = to_analysis_rate(cop, a.rate_hz, &mut warnings)?;
     Ok(Recording {
         cop_ap_mm: cop,
         rate_hz: ANALYSIS_RATE_HZ,
-        source_rate_hz: rate,
-        samples: rows,
-        duration_s,
-        axis: axes.analysed.axis,
-        column: axes.analysed.name.clone(),
-        column_reason: axes.analysed.reason.clone(),
-        other_column: other
-            .as_ref()
-            .and(axes.other.as_ref())
-            .map(|o| o.name.clone()),
-        units,
-        units_source,
-        time_column: axes.time.map(|i| layout.names[i].clone()),
+        source_rate_hz: a.rate_hz,
+        samples: a.samples,
+        duration_s: a.duration_s,
+        axis: a.axis,
+        column: a.column,
+        column_reason: a.column_reason,
+        other_column: other.is_some().then_some(a.other_column),
+        units: a.units,
+        units_source: a.units_source,
+        time_column: a.time_column,
         planar,
         warnings,
     })
@@ -436,7 +504,7 @@ fn axis_units(
     }
 }
 
-/// The other axis in mm on the grid, mean removed; `None` (with a warning)
+/// The other axis in mm on the grid; `None` (with a warning)
 /// when it cannot be read whole.
 fn other_series(
     other: &AxisColumns,
@@ -474,17 +542,7 @@ fn other_series(
             .unwrap_or(analysed_units)
             .to_mm(),
     };
-    let mut mm: Vec<f64> = raw.iter().map(|v| v * scale).collect();
-    remove_mean(&mut mm);
-    if mm.iter().all(|v| *v == 0.0) {
-        warnings.push(format!(
-            "the {} column '{}' is constant (a vertical axis?): no 2-D measures",
-            other.axis.words(),
-            other.name
-        ));
-        return None;
-    }
-    Some(mm)
+    Some(raw.iter().map(|v| v * scale).collect())
 }
 
 /// The 2-D panel from the analysed axis and the other, at the file's rate.
