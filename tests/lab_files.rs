@@ -163,8 +163,8 @@ fn stepping_off_the_plate_is_refused_with_its_line() {
 }
 
 /// A point force at (x, y) on a plate whose moments are about an origin
-/// z₀ below its surface: M = r × F with r = (x, y, z₀). The reader, told
-/// z₀, finds (x, y) back.
+/// z₀ below its surface (the plate makers' convention: My = −x·Fz − z₀·Fx,
+/// Mx = y·Fz + z₀·Fy). The reader, told z₀, finds (x, y) back.
 #[test]
 fn the_plate_origin_depth_is_undone() {
     let z0_mm = 40.0;
@@ -173,8 +173,8 @@ fn the_plate_origin_depth_is_undone() {
         let t = i as f64 / 100.0;
         let (x, y) = (5.0 * (0.7 * t).sin(), 3.0 * (1.1 * t).cos());
         let (fx, fy, fz) = (4.0 * (0.3 * t).cos(), -6.0 + (0.9 * t).sin(), 650.0);
-        let mx = y * fz - z0_mm * fy;
-        let my = z0_mm * fx - x * fz;
+        let mx = y * fz + z0_mm * fy;
+        let my = -x * fz - z0_mm * fx;
         text.push_str(&format!("{t:.2}\t{fx}\t{fy}\t{fz}\t{mx}\t{my}\n"));
     }
     let rec = read(
@@ -196,6 +196,67 @@ fn the_plate_origin_depth_is_undone() {
     let wrong = read(&text, ReadOptions::default());
     let off = (wrong.cop_ap_mm[0] - rec.cop_ap_mm[0]).abs();
     assert!(off > 0.05, "{off}");
+}
+
+/// The type-2 C3D fixture's own channels (moments about a transducer
+/// origin 40 mm below the surface) as a text file: with plate_origin_z_mm
+/// 40, the COP is ezc3d's for that plate (mean removed, both at 200 Hz).
+#[test]
+fn the_origin_convention_is_ezc3ds() {
+    let path = format!("{}/tests/data/c3d/type2.c3d", env!("CARGO_MANIFEST_DIR"));
+    let c3d = swayfit::recording::c3d::parse(&std::fs::read(path).unwrap()).unwrap();
+    let ch = &c3d.analog;
+    let mut text = String::from("time\tFx[N]\tFy[N]\tFz[N]\tMx[Nmm]\tMy[Nmm]\n");
+    for i in 0..ch[0].len() {
+        let t = i as f64 / 200.0;
+        text.push_str(&format!(
+            "{t}\t{}\t{}\t{}\t{}\t{}\n",
+            ch[0][i], ch[1][i], ch[2][i], ch[3][i], ch[4][i]
+        ));
+    }
+    // The 200-Hz COP before resampling: the 2-D panel's RMS per axis.
+    let rec = read(
+        &text,
+        ReadOptions {
+            plate_origin_z_mm: 40.0,
+            ..ReadOptions::default()
+        },
+    );
+    let reference = real("../c3d/type2.cop.csv");
+    let (xs, ys): (Vec<f64>, Vec<f64>) = reference
+        .lines()
+        .skip(1)
+        .map(|l| {
+            let (x, y) = l.split_once(',').unwrap();
+            (x.parse::<f64>().unwrap(), y.parse::<f64>().unwrap())
+        })
+        .unzip();
+    let rms = |v: &[f64]| {
+        let m = v.iter().sum::<f64>() / v.len() as f64;
+        (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / v.len() as f64).sqrt()
+    };
+    let p = rec.planar.unwrap();
+    assert!(
+        (p.rms_ap_mm - rms(&xs)).abs() < 0.01,
+        "{} vs {}",
+        p.rms_ap_mm,
+        rms(&xs)
+    );
+    assert!(
+        (p.rms_ml_mm - rms(&ys)).abs() < 0.01,
+        "{} vs {}",
+        p.rms_ml_mm,
+        rms(&ys)
+    );
+    // The opposite sign would move the COP by 2·40·Fx/Fz: visibly.
+    let flipped = read(
+        &text,
+        ReadOptions {
+            plate_origin_z_mm: -40.0,
+            ..ReadOptions::default()
+        },
+    );
+    assert!((flipped.planar.unwrap().rms_ap_mm - rms(&xs)).abs() > 0.01);
 }
 
 #[test]

@@ -85,8 +85,10 @@ impl FromStr for Axis {
 }
 
 /// Force and moment columns that give one axis' COP:
-/// COP = (sign·M + z₀·F_shear) / Fz, the moment about the plate's origin
-/// `z₀` below its top surface (r × F with r = (x, y, z₀)).
+/// COP = (sign·M − z₀·F_shear) / Fz, the moments about the plate's origin
+/// `z₀` below its top surface moved up to it — the plate makers' formula
+/// (x = (−My − z₀·Fx)/Fz, y = (Mx − z₀·Fy)/Fz) and what a C3D type-2 plate
+/// with ORIGIN (0, 0, −z₀) gives.
 #[derive(Debug, Clone, PartialEq)]
 pub(super) struct MomentColumns {
     pub fz: usize,

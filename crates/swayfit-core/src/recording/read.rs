@@ -59,7 +59,7 @@ pub struct ReadOptions {
     /// The axis to analyse (default AP; `column` then names its column).
     pub axis: Axis,
     /// z₀, mm: how far below the plate's top surface the origin its moments
-    /// are given about lies (COP = (sign·M + z₀·F) / Fz; default 0, moments
+    /// are given about lies (COP = (sign·M − z₀·F) / Fz; default 0, moments
     /// at the surface, as BDS exports give them).
     pub plate_origin_z_mm: f64,
     /// C3D files: the force platform to read, from 1 (default: the one
@@ -384,7 +384,7 @@ fn choose_axes(
 }
 
 /// One axis' values: the column as written, or the COP from the moments in
-/// mm, (sign·M + z₀·F) / Fz, refused where Fz falls below 10 % of its median.
+/// mm, (sign·M − z₀·F) / Fz, refused where Fz falls below 10 % of its median.
 fn axis_values(
     axis: &AxisColumns,
     samples: &super::rows::Samples,
@@ -408,7 +408,7 @@ fn axis_values(
     Ok((0..fz.len())
         .map(|i| {
             let lever = shear.map_or(0.0, |f| origin_z_mm * f[i]);
-            (m.sign * moment[i] * m.moment_to_nmm + lever) / fz[i]
+            (m.sign * moment[i] * m.moment_to_nmm - lever) / fz[i]
         })
         .collect())
 }
