@@ -119,11 +119,27 @@ def main():
         report = browser.new_page(viewport={"width": 1000, "height": 1400})
         report.goto(base + url)
         check_figures(report)
-        rows = report.locator("table tbody tr").count()
+        rows = report.locator("table#parameters tbody tr").count()
         assert rows == 7, f"{rows} parameter rows"
+        panel = report.locator("table#planar-measures tbody tr").count()
+        assert panel == 8, f"{panel} rows in the 2-D panel"
+        axis = report.locator("dl.meta").inner_text()
+        assert "anterior–posterior — column COPx[cm]" in axis, axis
         if screenshot:
             report.screenshot(path=screenshot, full_page=True)
             print(f"  screenshot: {screenshot}")
+
+        print("the medio-lateral axis from the form: the report says so")
+        page.goto(base + "/")
+        page.set_input_files("#file-input", recording)
+        page.select_option("#axis", "ml")
+        fit_until_report(page, "medio-lateral check")
+        frame = page.frame_locator("#report")
+        meta = frame.locator("dl.meta").inner_text()
+        assert "medio-lateral — column COPy[cm]" in meta, meta
+        notes = frame.locator("body").inner_text()
+        assert "frontal plane" in notes, "no note that the ML fit is descriptive"
+        print("  " + meta.split("Axis")[1].split("\n")[1][:90])
 
         print("a bad file: the problem is shown beside it, and it can be removed")
         page.goto(base + "/")
@@ -166,7 +182,7 @@ def main():
         assert shown == operations, f"Swagger UI shows {shown} operations, the document has {operations}"
         print(f"  {shown} operations")
         browser.close()
-    print("browser: 4 passed, 0 failed")
+    print("browser: 5 passed, 0 failed")
 
 
 if __name__ == "__main__":

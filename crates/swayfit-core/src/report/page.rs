@@ -101,7 +101,7 @@ fn header(input: ReportInput<'_>) -> Markup {
     let method = match (r.method, r.engine, r.band_hz) {
         (Method::Spectral, _, Some([lo, hi])) => match (r.likelihood, r.lines) {
             (Some(SpectralLikelihood::Debiased), Some(l)) => format!(
-                "spectral (debiased Whittle likelihood, {} lines {:.4}–{} Hz, the lowest {} at their exact expectation)",
+                "spectral (debiased Whittle likelihood, {} lines {:.4}–{:.2} Hz, the lowest {} at their exact expectation)",
                 l.count, l.first_hz, l.last_hz, l.exact
             ),
             _ => format!("spectral (Whittle likelihood, band {lo}–{hi} Hz)"),
@@ -179,10 +179,12 @@ fn planar_table(p: &crate::measures::PlanarMeasures) -> Markup {
         ("Mean frequency", p.mean_frequency_hz, "Hz"),
     ];
     html! {
-        table {
-            tr { th { "Measure" } th { "Value" } th { "Units" } }
-            @for (name, value, units) in rows {
-                tr { td { (name) } td { (format!("{value:.4}")) } td { (units) } }
+        table #planar-measures {
+            thead { tr { th { "Measure" } th { "Value" } th { "Units" } } }
+            tbody {
+                @for (name, value, units) in rows {
+                    tr { td { (name) } td { (format!("{value:.4}")) } td { (units) } }
+                }
             }
         }
         p.hint { "The whole record at the file's rate, mean removed, as the Human Balance Evaluation Database's authors compute them (Santos & Duarte 2016); descriptive, not fitted." }
@@ -206,7 +208,7 @@ fn parameter_table(r: &FitReport) -> Markup {
             .is_some_and(|i| i.poorly_determined)
     };
     html! {
-        table {
+        table #parameters {
             thead { tr {
                 th { "parameter" } th { "estimate" } th { "95 % interval (within-trial)" }
                 @if r.repeat_spread.is_some() { th { "repeat spread" } }
