@@ -207,11 +207,11 @@ fn the_origin_convention_is_ezc3ds() {
     let c3d = swayfit::recording::c3d::parse(&std::fs::read(path).unwrap()).unwrap();
     let ch = &c3d.analog;
     let mut text = String::from("time\tFx[N]\tFy[N]\tFz[N]\tMx[Nmm]\tMy[Nmm]\n");
-    for i in 0..ch[0].len() {
+    for (i, fx) in ch[0].iter().enumerate() {
         let t = i as f64 / 200.0;
         text.push_str(&format!(
-            "{t}\t{}\t{}\t{}\t{}\t{}\n",
-            ch[0][i], ch[1][i], ch[2][i], ch[3][i], ch[4][i]
+            "{t}\t{fx}\t{}\t{}\t{}\t{}\n",
+            ch[1][i], ch[2][i], ch[3][i], ch[4][i]
         ));
     }
     // The 200-Hz COP before resampling: the 2-D panel's RMS per axis.
