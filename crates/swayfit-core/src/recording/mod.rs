@@ -16,6 +16,7 @@ mod rate;
 mod read;
 mod resample;
 mod rows;
+mod standing;
 mod units;
 
 pub use axis::Axis;

@@ -419,21 +419,9 @@ fn check_on_plate(
     name: &str,
     layout: &super::layout::Layout<'_>,
 ) -> Result<(), RecordingError> {
-    let mut sorted: Vec<f64> = fz
-        .iter()
-        .filter(|v| v.is_finite())
-        .map(|v| v.abs())
-        .collect();
-    sorted.sort_by(f64::total_cmp);
-    let median = sorted.get(sorted.len() / 2).copied().unwrap_or(0.0);
-    let low = if median > 0.0 {
-        fz.iter()
-            .position(|v| v.is_finite() && v.abs() < 0.1 * median)
-    } else {
-        Some(0)
-    };
+    let low = super::standing::first_off_plate(fz);
     match low {
-        Some(i) => Err(RecordingError::OffPlate {
+        Some((i, median)) => Err(RecordingError::OffPlate {
             column: name.to_string(),
             line: layout.rows.get(i).map_or(0, |r| r.0),
             fz_n: fz[i],

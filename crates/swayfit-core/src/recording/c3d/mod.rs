@@ -14,6 +14,7 @@ pub use platform::{PlateCop, plate_cop, plate_count};
 use super::axis::Axis;
 use super::error::RecordingError;
 use super::read::{ReadOptions, Recording};
+use super::standing::{first_off_plate, median_abs};
 use super::units::{Units, UnitsSource};
 
 /// A C3D file's force platform as a recording (`opts.plate`, else the
@@ -106,16 +107,6 @@ fn chosen_plate(
     Ok(best)
 }
 
-fn median_abs(v: &[f64]) -> f64 {
-    let mut s: Vec<f64> = v
-        .iter()
-        .filter(|x| x.is_finite())
-        .map(|x| x.abs())
-        .collect();
-    s.sort_by(f64::total_cmp);
-    s.get(s.len() / 2).copied().unwrap_or(0.0)
-}
-
 /// The least median vertical force of a plate someone stands on, N (a
 /// person of 5 kg).
 const MIN_STANDING_FZ_N: f64 = 50.0;
@@ -123,6 +114,20 @@ const MIN_STANDING_FZ_N: f64 = 50.0;
 /// A median |Fz| of someone standing, and |Fz| at or above 10 % of it on
 /// every sample.
 fn check_standing(cop: &PlateCop, rate_hz: f64) -> Result<(), RecordingError> {
+    let finite = |v: &[f64]| v.iter().position(|x| !x.is_finite());
+    if let Some(i) = finite(&cop.fz_n)
+        .or(finite(&cop.x_mm))
+        .or(finite(&cop.y_mm))
+    {
+        return Err(RecordingError::C3d {
+            reason: format!(
+                "platform {}'s COP is not a finite number at {:.3} s (sample {}): a gap or a zero vertical force in its channels",
+                cop.plate,
+                i as f64 / rate_hz,
+                i + 1
+            ),
+        });
+    }
     let median = median_abs(&cop.fz_n);
     if median < MIN_STANDING_FZ_N {
         return Err(RecordingError::C3d {
@@ -132,16 +137,9 @@ fn check_standing(cop: &PlateCop, rate_hz: f64) -> Result<(), RecordingError> {
             ),
         });
     }
-    let low = if median > 0.0 {
-        cop.fz_n
-            .iter()
-            .position(|v| !v.is_finite() || v.abs() < 0.1 * median)
-    } else {
-        Some(0)
-    };
-    match low {
+    match first_off_plate(&cop.fz_n) {
         None => Ok(()),
-        Some(i) => Err(RecordingError::C3d {
+        Some((i, median)) => Err(RecordingError::C3d {
             reason: format!(
                 "platform {}'s vertical force is {:.1} N at {:.3} s (sample {}), below 10 % of its median ({median:.1} N): no one was standing on it there; cut the recording to the standing part",
                 cop.plate,
