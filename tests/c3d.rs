@@ -7,7 +7,7 @@
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 use swayfit::measures::{MeasureName, Protocol, compute_measures};
-use swayfit::recording::c3d::{parse, plate_cop};
+use swayfit::recording::c3d::{net_cop, parse, plate_cop};
 use swayfit::recording::{Axis, ReadOptions, read_recording, read_recording_bytes};
 
 /// Counts each thread's live bytes and their peak (tests run in parallel
@@ -133,6 +133,64 @@ fn a_c3d_gives_the_numbers_of_the_text_file_it_was_made_from() {
     .unwrap();
     assert_eq!(ml.column, "platform 1 y");
     assert_eq!(ml.axis, Axis::Ml);
+}
+
+#[test]
+fn a_foot_on_each_plate_reads_their_net_cop() {
+    let bytes = fixture("two_plates.c3d");
+    let c3d = parse(&bytes).unwrap();
+    let plates = [plate_cop(&c3d, 1).unwrap(), plate_cop(&c3d, 2).unwrap()];
+    let net = net_cop(&c3d, &plates).unwrap();
+    let reference = ezc3d_cop("two_plates");
+    let worst = net
+        .x_mm
+        .iter()
+        .zip(&net.y_mm)
+        .zip(&reference)
+        .map(|((x, y), (rx, ry))| (x - rx).abs().max((y - ry).abs()))
+        .fold(0.0, f64::max);
+    assert!(worst < 0.01, "net COP {worst} mm from ezc3d's");
+    // Read by default: both plates carry weight, so the net COP, said so;
+    // the same AP measures as the text trial it was made from.
+    let rec = read_recording_bytes(&bytes, &ReadOptions::default()).unwrap();
+    assert_eq!(rec.column, "platforms net x");
+    assert!(
+        rec.warnings.iter().any(|w| w.contains("share the weight")),
+        "{:?}",
+        rec.warnings
+    );
+    let rms = |r: &swayfit::recording::Recording| {
+        compute_measures(&r.cop_ap_mm, r.rate_hz, &Protocol::full_record())
+            .unwrap()
+            .measures
+            .get(MeasureName::RMS)
+    };
+    assert!((rms(&rec) / rms(&bds_head()) - 1.0).abs() < 0.01);
+    // One foot's plate alone is not the body's COP (its ML sway differs).
+    let one = read_recording_bytes(
+        &bytes,
+        &ReadOptions {
+            plate: Some(2),
+            ..ReadOptions::default()
+        },
+    )
+    .unwrap();
+    let ml = |r: &swayfit::recording::Recording| r.planar.unwrap().rms_ml_mm;
+    assert!(
+        (ml(&one) / ml(&rec) - 1.0).abs() > 0.05,
+        "{} vs {}",
+        ml(&one),
+        ml(&rec)
+    );
+    let asked = read_recording_bytes(
+        &bytes,
+        &ReadOptions {
+            plate: Some(0),
+            ..ReadOptions::default()
+        },
+    )
+    .unwrap();
+    assert_eq!(asked.cop_ap_mm, rec.cop_ap_mm);
 }
 
 #[test]

@@ -29,8 +29,9 @@ pub struct RecordingArgs {
     /// of its moments lies, mm (default 0).
     #[arg(long)]
     pub plate_origin_z_mm: Option<f64>,
-    /// C3D files: the force platform to read, from 1 (default: the one that
-    /// carries the weight).
+    /// C3D files: the force platform to read, from 1, or 0 for the net COP of
+    /// all (default: the one that carries the weight, or the net COP of those
+    /// that share it).
     #[arg(long)]
     pub plate: Option<usize>,
 }

@@ -17,10 +17,13 @@ samples per 100-Hz frame) by linear interpolation. One file per plate type:
 - type4.c3d: type 2's channels through the inverse of a calibration matrix
   (CAL_MATRIX), float data;
 - rotated.c3d: type 2 on a plate turned 90° in the lab (its x along the
-  lab's y), and a second plate that carries nothing but noise.
+  lab's y), and a second plate that carries nothing but noise;
+- two_plates.c3d: one foot on each of two plates side by side, the weight
+  shared 45–55 %, their net COP the BDS trial's.
 
-Each `NAME.c3d` gets `NAME.cop.csv`: ezc3d's COP of platform 1 at the
-analog rate, in the plate's own frame (x, y, mm), every sample.
+Each `NAME.c3d` gets `NAME.cop.csv`: ezc3d's COP of platform 1 (for
+two_plates: the net COP of both, weighted by their vertical forces) at the
+analog rate, in platform 1's own frame (x, y, mm), every sample.
 """
 
 import os
@@ -84,7 +87,16 @@ def new_c3d(n_analog, labels, plates):
     return c
 
 
-def write(name, c, analogs, n_frames):
+def plate_frame(cs):
+    """Rows x, y, z of a plate's frame from its corners (3 x 4), and its centre."""
+    x = cs[:, 0] - cs[:, 1]
+    y = cs[:, 0] - cs[:, 3]
+    z = np.cross(x, y)
+    y = np.cross(z, x)
+    return np.vstack([x / np.linalg.norm(x), y / np.linalg.norm(y), z / np.linalg.norm(z)]), cs.mean(axis=1)
+
+
+def write(name, c, analogs, n_frames, net=False):
     c["data"]["points"] = np.zeros((4, 0, n_frames))
     c["data"]["analogs"] = analogs[np.newaxis, :, :]
     path = os.path.join(HERE, name + ".c3d")
@@ -100,6 +112,14 @@ def write(name, c, analogs, n_frames):
     y = np.cross(z, x)
     r = np.vstack([x / np.linalg.norm(x), y / np.linalg.norm(y), z / np.linalg.norm(z)])
     local = r @ (cop - cs.mean(axis=0)[:, None])
+    if net:
+        # The net COP of every platform, weighted by its vertical force, in
+        # platform 1's frame.
+        plats = back["data"]["platform"]
+        fz = [np.array(p["force"])[2] for p in plats]
+        lab = sum(f * np.array(p["center_of_pressure"]) for f, p in zip(fz, plats)) / sum(fz)
+        r1, c1 = plate_frame(np.array(plats[0]["corners"]))
+        local = r1 @ (lab - c1[:, None])
     with open(os.path.join(HERE, name + ".cop.csv"), "w") as out:
         out.write("x_mm,y_mm\n")
         for a, b in local[:2].T:
@@ -165,6 +185,22 @@ def main():
                 [dict(type=2, corners=corners(center, rotated=True), origin=[0, 0, 0], channels=[1, 2, 3, 4, 5, 6]),
                  dict(type=2, corners=corners([900.0, 200.0, 0.0]), origin=[0, 0, 0], channels=[7, 8, 9, 10, 11, 12])])
     write("rotated", c, np.vstack([f, m, noise]), n_frames)
+
+    # Two feet on two plates side by side: the weight shared (45-55 %),
+    # each foot's COP 100 mm to its side of the body's, their net the BDS COP.
+    share = 0.5 + 0.05 * np.sin(2 * np.pi * 0.2 * np.arange(n) / ANALOG_RATE)
+    body = np.vstack([-m[1] / f[2], m[0] / f[2]])  # the body's COP about plate A's centre
+    left, right = [250.0, 200.0, 0.0], [250.0, -250.0, 0.0]
+    fa, fb = f * share, f * (1 - share)
+    pa = body + np.vstack([np.zeros(n), np.full(n, 100.0)])
+    pb_lab_y = (f[2] * body[1] - fa[2] * pa[1]) / fb[2]
+    pb = np.vstack([body[0], pb_lab_y + (left[1] - right[1])])
+    def moments(force, p):
+        return np.vstack([p[1] * force[2], -p[0] * force[2], m[2] / 2])
+    c = new_c3d(n, ["Fx1", "Fy1", "Fz1", "Mx1", "My1", "Mz1", "Fx2", "Fy2", "Fz2", "Mx2", "My2", "Mz2"],
+                [dict(type=2, corners=corners(left), origin=[0, 0, 0], channels=[1, 2, 3, 4, 5, 6]),
+                 dict(type=2, corners=corners(right), origin=[0, 0, 0], channels=[7, 8, 9, 10, 11, 12])])
+    write("two_plates", c, np.vstack([fa, moments(fa, pa), fb, moments(fb, pb)]), n_frames, net=True)
 
 
 if __name__ == "__main__":

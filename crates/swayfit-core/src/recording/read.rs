@@ -62,8 +62,9 @@ pub struct ReadOptions {
     /// are given about lies (COP = (sign·M − z₀·F) / Fz; default 0, moments
     /// at the surface, as BDS exports give them).
     pub plate_origin_z_mm: f64,
-    /// C3D files: the force platform to read, from 1 (default: the one
-    /// that carries the weight).
+    /// C3D files: the force platform to read, from 1, or 0 for the net
+    /// COP of all (default: the one that carries the weight, or the net COP
+    /// of those that share it).
     pub plate: Option<usize>,
     /// Interpolate gaps of up to [`super::MAX_FILLED_GAP_S`] (samples the
     /// time column skips, blank or NaN cells), with a warning; without it a

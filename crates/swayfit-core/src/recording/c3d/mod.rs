@@ -9,7 +9,7 @@ mod file;
 mod platform;
 
 pub use file::{C3dFile, Parameter, Values, is_c3d, parse};
-pub use platform::{PlateCop, plate_cop, plate_count};
+pub use platform::{PlateCop, net_cop, plate_cop, plate_count};
 
 use super::axis::Axis;
 use super::error::RecordingError;
@@ -17,8 +17,9 @@ use super::read::{ReadOptions, Recording};
 use super::standing::{first_off_plate, median_abs};
 use super::units::{Units, UnitsSource};
 
-/// A C3D file's force platform as a recording (`opts.plate`, else the
-/// platform that carries the most weight).
+/// A C3D file's force platform as a recording (`opts.plate`, 0 for the net
+/// COP of all; else the platform, or the net COP of the platforms, that
+/// carry the weight).
 pub fn read_c3d(bytes: &[u8], opts: &ReadOptions) -> Result<Recording, RecordingError> {
     let bad = |reason: String| RecordingError::C3d { reason };
     let c3d = parse(bytes).map_err(bad)?;
@@ -33,25 +34,27 @@ pub fn read_c3d(bytes: &[u8], opts: &ReadOptions) -> Result<Recording, Recording
         Axis::Ap => (&cop.x_mm, &cop.y_mm),
         Axis::Ml => (&cop.y_mm, &cop.x_mm),
     };
+    let which = if cop.plate == 0 {
+        "platforms net".to_string()
+    } else {
+        format!("platform {}", cop.plate)
+    };
     let name = |axis: Axis| {
         format!(
-            "platform {} {}",
-            cop.plate,
+            "{which} {}",
             match axis {
                 Axis::Ap => "x",
                 Axis::Ml => "y",
             }
         )
     };
+    let source = match (cop.plate, cop.plate_type) {
+        (0, _) => "the net COP of the loaded C3D force platforms, weighted by their vertical forces, in the first one's frame".to_string(),
+        (p, 1) => format!("C3D force platform {p} (type 1): its COP channels"),
+        (p, t) => format!("C3D force platform {p} (type {t}): its COP from its forces and moments at the surface"),
+    };
     let reason = format!(
-        "C3D force platform {} (type {}): its COP {}, the plate's {} as {}",
-        cop.plate,
-        cop.plate_type,
-        if cop.plate_type == 1 {
-            "channels"
-        } else {
-            "from its forces and moments at the surface"
-        },
+        "{source}, the plate's {} as {}",
         if opts.axis == Axis::Ap { "x" } else { "y" },
         opts.axis.as_str().to_uppercase()
     );
@@ -76,8 +79,9 @@ pub fn read_c3d(bytes: &[u8], opts: &ReadOptions) -> Result<Recording, Recording
     )
 }
 
-/// The plate asked for, or the one with the largest median Fz (said in a
-/// warning when the file has several).
+/// The plate asked for (0: the net COP of all), else: the only one; the
+/// net COP of the plates that carry a share of the weight (a foot on each);
+/// or the one plate that carries it (a warning says which when there are several).
 fn chosen_plate(
     c3d: &C3dFile,
     asked: Option<usize>,
@@ -87,25 +91,46 @@ fn chosen_plate(
     if n == 0 {
         return Err("it has no force platform (FORCE_PLATFORM:USED is 0 or missing)".into());
     }
-    if let Some(p) = asked {
-        return plate_cop(c3d, p);
-    }
-    if n == 1 {
-        return plate_cop(c3d, 1);
+    match asked {
+        Some(0) => {
+            let all: Vec<PlateCop> = (1..=n)
+                .map(|p| plate_cop(c3d, p))
+                .collect::<Result<_, _>>()?;
+            return net_cop(c3d, &all);
+        }
+        Some(p) => return plate_cop(c3d, p),
+        None if n == 1 => return plate_cop(c3d, 1),
+        None => {}
     }
     let plates: Vec<PlateCop> = (1..=n).filter_map(|p| plate_cop(c3d, p).ok()).collect();
-    let load = |p: &PlateCop| median_abs(&p.fz_n);
-    let best = plates
+    let total: f64 = plates.iter().map(|p| median_abs(&p.fz_n)).sum();
+    let loaded: Vec<PlateCop> = plates
         .into_iter()
-        .max_by(|a, b| load(a).total_cmp(&load(b)))
-        .ok_or("none of its force platforms can be read")?;
-    warnings.push(format!(
-        "the file has {n} force platforms; platform {} carries the weight (median Fz {:.0} N) and is read: pass plate to choose",
-        best.plate,
-        load(&best)
-    ));
-    Ok(best)
+        .filter(|p| median_abs(&p.fz_n) >= LOADED_SHARE * total)
+        .collect();
+    let numbers: Vec<String> = loaded.iter().map(|p| p.plate.to_string()).collect();
+    match loaded.len() {
+        0 => Err("none of its force platforms can be read".into()),
+        1 => {
+            warnings.push(format!(
+                "the file has {n} force platforms; platform {} carries the weight and is read: pass plate to choose",
+                numbers[0]
+            ));
+            Ok(loaded.into_iter().next().ok_or("no platform")?)
+        }
+        _ => {
+            warnings.push(format!(
+                "platforms {} share the weight: their net COP is read (in platform {}'s frame); pass plate to read one",
+                numbers.join(" and "),
+                numbers[0]
+            ));
+            net_cop(c3d, &loaded)
+        }
+    }
 }
+
+/// The share of the weight a platform must carry to count as stood on.
+const LOADED_SHARE: f64 = 0.1;
 
 /// The least median vertical force of a plate someone stands on, N (a
 /// person of 5 kg).

@@ -92,6 +92,76 @@ pub fn plate_cop(c3d: &C3dFile, plate: usize) -> Result<PlateCop, String> {
     Ok(out)
 }
 
+/// Where a plate lies in the lab: its centre and its x and y axes (unit
+/// vectors), mm, from its `CORNERS`.
+struct PlateAxes {
+    center: [f64; 3],
+    x: [f64; 3],
+    y: [f64; 3],
+}
+
+fn plate_axes(c3d: &C3dFile, idx: usize) -> Result<PlateAxes, String> {
+    let v = c3d.numbers("FORCE_PLATFORM", "CORNERS");
+    let c = v
+        .get(idx * 12..idx * 12 + 12)
+        .ok_or("FORCE_PLATFORM:CORNERS does not give every platform's corners")?;
+    let to_mm = position_to_mm(c3d);
+    let corner = |k: usize| [c[3 * k] * to_mm, c[3 * k + 1] * to_mm, c[3 * k + 2] * to_mm];
+    let sub = |a: [f64; 3], b: [f64; 3]| [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
+    let x = sub(corner(0), corner(1));
+    let z = cross(x, sub(corner(0), corner(3)));
+    let y = cross(z, x);
+    let unit = |v: [f64; 3]| {
+        let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+        (n > 0.0).then(|| v.map(|c| c / n))
+    };
+    let center = std::array::from_fn(|j| (0..4).map(|k| corner(k)[j]).sum::<f64>() / 4.0);
+    match (unit(x), unit(y)) {
+        (Some(x), Some(y)) => Ok(PlateAxes { center, x, y }),
+        _ => Err(format!(
+            "platform {}'s corners do not span a plane",
+            idx + 1
+        )),
+    }
+}
+
+/// The net COP of `plates` (each read by [`plate_cop`]), weighted by their
+/// vertical forces, in the first one's frame: the COP of a person with a
+/// foot on each.
+pub fn net_cop(c3d: &C3dFile, plates: &[PlateCop]) -> Result<PlateCop, String> {
+    let first = plates.first().ok_or("no platform to combine")?;
+    let axes: Vec<PlateAxes> = plates
+        .iter()
+        .map(|p| plate_axes(c3d, p.plate - 1))
+        .collect::<Result<_, _>>()?;
+    let n = plates.iter().map(|p| p.x_mm.len()).min().unwrap_or(0);
+    let dot = |a: [f64; 3], b: [f64; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+    let frame = &axes[0];
+    let mut out = PlateCop {
+        plate: 0,
+        plate_type: first.plate_type,
+        x_mm: Vec::with_capacity(n),
+        y_mm: Vec::with_capacity(n),
+        fz_n: Vec::with_capacity(n),
+    };
+    for i in 0..n {
+        let mut weighted = [0.0; 3];
+        let mut total = 0.0;
+        for (p, a) in plates.iter().zip(&axes) {
+            let fz = p.fz_n[i];
+            for (j, w) in weighted.iter_mut().enumerate() {
+                *w += fz * (a.center[j] + a.x[j] * p.x_mm[i] + a.y[j] * p.y_mm[i]);
+            }
+            total += fz;
+        }
+        let lab: [f64; 3] = std::array::from_fn(|j| weighted[j] / total - frame.center[j]);
+        out.x_mm.push(dot(lab, frame.x));
+        out.y_mm.push(dot(lab, frame.y));
+        out.fz_n.push(total);
+    }
+    Ok(out)
+}
+
 /// The file's position unit in mm (`POINT:UNITS`, mm when not given).
 fn position_to_mm(c3d: &C3dFile) -> f64 {
     let unit = c3d
