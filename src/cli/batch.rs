@@ -13,20 +13,27 @@ use swayfit::fit::{
     CancelToken, FitOverrides, FitReport, FitRequest, FitSource, Method, RecordingSummary, Trial,
 };
 use swayfit::measures::ProtocolKind;
-use swayfit::report::{ReportInput, ResultRow, render, to_csv};
+use swayfit::report::{CsvStyle, ReportInput, ResultRow, render, to_csv_styled};
 
 #[derive(Debug, Args)]
 pub struct BatchArgs {
-    /// Folders (every file in them, not hidden, sorted) and files.
+    /// Folders (every file in them and their sub-folders, not hidden,
+    /// sorted) and files. A row is named by the file's path relative to its
+    /// folder (`S01/EO1.txt`), a file named on its own by its name.
     #[arg(required = true)]
     pub inputs: Vec<PathBuf>,
     /// Where the results table goes (CSV).
     #[arg(long)]
     pub out: PathBuf,
+    /// Write the table with `;` and decimal commas, as spreadsheets set to
+    /// most European locales open it.
+    #[arg(long)]
+    pub semicolons: bool,
     /// spectral (default) or measures.
     #[arg(long)]
     pub method: Option<Method>,
-    /// Write each file's report here as FILE.html.
+    /// Write each file's report here as its row name + .html (sub-folders
+    /// kept: `S01/EO1.txt.html`, never one over another).
     #[arg(long)]
     pub report_dir: Option<PathBuf>,
     /// Files fitted at once (default: the number of cores).
@@ -37,32 +44,77 @@ pub struct BatchArgs {
     pub label: Option<String>,
     #[command(flatten)]
     pub spectral: super::SpectralArgs,
+    /// The subject's body for every file (K_P/mgh and K_D/mgh in the table use it).
+    #[command(flatten)]
+    pub subject: super::SubjectArgs,
     #[command(flatten)]
     pub recording: RecordingArgs,
     #[command(flatten)]
     pub options: super::OptionArgs,
 }
 
-/// The files to fit: every regular, non-hidden file of each folder (sorted), and the files named.
-fn expand(inputs: &[PathBuf]) -> Result<Vec<PathBuf>> {
+/// A file to fit and the name its row and report go by.
+struct Input {
+    path: PathBuf,
+    name: String,
+}
+
+/// The files to fit: every regular, non-hidden file of each folder and its
+/// sub-folders, named by their path relative to it (sorted), and the files
+/// named; two inputs of one name are told apart by their path as given.
+fn expand(inputs: &[PathBuf]) -> Result<Vec<Input>> {
     let mut out = Vec::new();
     for p in inputs {
         if p.is_dir() {
-            let mut in_dir: Vec<PathBuf> = std::fs::read_dir(p)
-                .with_context(|| format!("cannot list {}", p.display()))?
-                .filter_map(|e| e.ok().map(|e| e.path()))
-                .filter(|f| f.is_file() && !file_name(f).starts_with('.'))
-                .collect();
-            in_dir.sort();
+            let mut in_dir = Vec::new();
+            walk(p, p, &mut in_dir)?;
+            in_dir.sort_by(|a: &Input, b: &Input| a.name.cmp(&b.name));
             out.extend(in_dir);
         } else {
-            out.push(p.clone());
+            out.push(Input {
+                path: p.clone(),
+                name: file_name(p),
+            });
         }
     }
     if out.is_empty() {
         bail!("no files to fit in {:?}", inputs);
     }
+    let names: Vec<String> = out.iter().map(|i| i.name.clone()).collect();
+    for input in &mut out {
+        if names.iter().filter(|n| **n == input.name).count() > 1 {
+            input.name = input.path.display().to_string();
+        }
+    }
     Ok(out)
+}
+
+/// Every non-hidden file under `dir`, named relative to `root` with `/`.
+fn walk(root: &Path, dir: &Path, out: &mut Vec<Input>) -> Result<()> {
+    let entries =
+        std::fs::read_dir(dir).with_context(|| format!("cannot list {}", dir.display()))?;
+    for entry in entries.filter_map(|e| e.ok()) {
+        let path = entry.path();
+        if file_name(&path).starts_with('.') {
+            continue;
+        }
+        // A symbolic link to a folder is not followed (it could loop).
+        let kind = entry
+            .file_type()
+            .with_context(|| format!("cannot read {}", path.display()))?;
+        if kind.is_dir() {
+            walk(root, &path, out)?;
+        } else if path.is_file() {
+            let relative = path.strip_prefix(root).unwrap_or(&path);
+            let name = relative
+                .components()
+                .map(|c| c.as_os_str().to_string_lossy().into_owned())
+                .collect::<Vec<_>>()
+                .join("/");
+            out.push(Input { path, name });
+        }
+    }
+    Ok(())
 }
 
 /// One file's outcome.
@@ -75,18 +127,23 @@ struct Outcome {
 }
 
 /// One file fitted on its own; its warnings, named by the file, go to `warn`.
-fn fit_one(path: &Path, a: &BatchArgs, warn: &dyn Fn(&str)) -> Outcome {
-    let file = file_name(path);
+fn fit_one(input: &Input, a: &BatchArgs, warn: &dyn Fn(&str)) -> Outcome {
+    let (path, file) = (&input.path, input.name.clone());
     let fitted = (|| -> Result<(Trial, Option<RecordingSummary>, FitReport)> {
         let (reading, overrides) = a.options.over(
             a.recording.options(ProtocolKind::Matched, None, None),
             FitOverrides {
                 method: a.method,
+                subject: a.subject.subject(),
                 ..a.spectral.overrides()
             },
         )?;
+        let mut trials = uploads(std::slice::from_ref(path))?;
+        for t in &mut trials {
+            t.name = file.clone();
+        }
         let request = FitRequest {
-            source: FitSource::Recordings(uploads(std::slice::from_ref(&path.to_path_buf()))?),
+            source: FitSource::Recordings(trials),
             reading,
             overrides,
         };
@@ -119,7 +176,12 @@ fn fit_one(path: &Path, a: &BatchArgs, warn: &dyn Fn(&str)) -> Outcome {
     }
 }
 
-fn write_report(dir: &Path, o: &Outcome, label: Option<&str>) -> Result<()> {
+fn write_report(
+    dir: &Path,
+    o: &Outcome,
+    label: Option<&str>,
+    subject: &super::SubjectArgs,
+) -> Result<()> {
     let (Some(report), Some(trial)) = (&o.report, &o.trial) else {
         return Ok(());
     };
@@ -128,11 +190,29 @@ fn write_report(dir: &Path, o: &Outcome, label: Option<&str>) -> Result<()> {
         trials: std::slice::from_ref(trial),
         label: Some(label.unwrap_or(&o.file)),
         created_at: None,
-        subject: None,
+        subject: subject.height.zip(subject.mass),
         recording: o.recording.as_ref(),
     })?;
-    let path = dir.join(format!("{}.html", o.file));
+    let path = report_path(dir, &o.file);
+    if let Some(parent) = path.parent() {
+        std::fs::create_dir_all(parent)
+            .with_context(|| format!("cannot create {}", parent.display()))?;
+    }
     std::fs::write(&path, html).with_context(|| format!("cannot write {}", path.display()))
+}
+
+/// Where a row's report goes: its name under `dir` (its sub-folders kept;
+/// a name given as a path outside keeps only its normal components).
+fn report_path(dir: &Path, name: &str) -> PathBuf {
+    let mut path = dir.to_path_buf();
+    for part in Path::new(name).components() {
+        if let std::path::Component::Normal(p) = part {
+            path.push(p);
+        }
+    }
+    let file = format!("{}.html", file_name(&path));
+    path.set_file_name(file);
+    path
 }
 
 pub fn run(a: BatchArgs) -> Result<()> {
@@ -158,10 +238,10 @@ pub fn run(a: BatchArgs) -> Result<()> {
             scope.spawn(|| {
                 loop {
                     let i = next.fetch_add(1, Ordering::SeqCst);
-                    let Some(path) = files.get(i) else { break };
-                    let o = fit_one(path, &a, &|w| bar.println(w));
+                    let Some(input) = files.get(i) else { break };
+                    let o = fit_one(input, &a, &|w| bar.println(w));
                     if let Some(d) = &a.report_dir
-                        && let Err(e) = write_report(d, &o, a.label.as_deref())
+                        && let Err(e) = write_report(d, &o, a.label.as_deref(), &a.subject)
                     {
                         bar.println(format!("{}: report not written: {e:#}", o.file));
                     }
@@ -202,7 +282,12 @@ pub fn run(a: BatchArgs) -> Result<()> {
             error: o.error.as_deref(),
         })
         .collect();
-    std::fs::write(&a.out, to_csv(&rows)?)
+    let style = if a.semicolons {
+        CsvStyle::SemicolonDecimalComma
+    } else {
+        CsvStyle::Comma
+    };
+    std::fs::write(&a.out, to_csv_styled(&rows, style)?)
         .with_context(|| format!("cannot write {}", a.out.display()))?;
     let failed = rows.iter().filter(|r| r.error.is_some()).count();
     eprintln!(

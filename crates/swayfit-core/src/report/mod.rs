@@ -11,4 +11,4 @@ mod table;
 
 pub use figures::FigureError;
 pub use page::{ReportInput, render};
-pub use table::{ResultRow, to_csv};
+pub use table::{CsvStyle, ResultRow, to_csv, to_csv_styled};

@@ -41,7 +41,17 @@ pub fn header() -> Vec<String> {
         let name = p.as_str();
         h.extend([name.to_string(), format!("{name}_lo"), format!("{name}_hi")]);
     }
-    h.extend(["quality", "whitened_variance", "rms_mm", "mv_mm_s"].map(String::from));
+    h.extend(
+        [
+            "kp_over_mgh",
+            "kd_over_mgh_s",
+            "quality",
+            "whitened_variance",
+            "rms_mm",
+            "mv_mm_s",
+        ]
+        .map(String::from),
+    );
     h.extend(
         [
             "axis",
@@ -104,6 +114,8 @@ pub fn cells(row: &ResultRow<'_>) -> Vec<String> {
                 .map(|x| x.target)
         })
     };
+    c.push(number(r.map(|r| r.kp_over_mgh)));
+    c.push(number(r.map(|r| r.kd_over_mgh)));
     c.push(r.map_or(String::new(), |r| {
         serde_json::to_value(r.quality)
             .ok()
@@ -138,12 +150,45 @@ fn recording_cells(recording: Option<&RecordingSummary>) -> Vec<String> {
     ]
 }
 
+/// How the table is spelled: `,` and decimal points, or the `;` and
+/// decimal commas of spreadsheets set to most European locales.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum CsvStyle {
+    #[default]
+    Comma,
+    SemicolonDecimalComma,
+}
+
 /// The whole table as CSV text.
 pub fn to_csv(rows: &[ResultRow<'_>]) -> Result<String, csv::Error> {
-    let mut w = csv::Writer::from_writer(Vec::new());
-    w.write_record(header())?;
+    to_csv_styled(rows, CsvStyle::Comma)
+}
+
+/// The whole table as CSV text in `style`.
+pub fn to_csv_styled(rows: &[ResultRow<'_>], style: CsvStyle) -> Result<String, csv::Error> {
+    let delimiter = match style {
+        CsvStyle::Comma => b',',
+        CsvStyle::SemicolonDecimalComma => b';',
+    };
+    let mut w = csv::WriterBuilder::new()
+        .delimiter(delimiter)
+        .from_writer(Vec::new());
+    let names = header();
+    /// The columns of text, whose dots stay (a file `1.5.txt`, a label `v2.1`).
+    const TEXT: [&str; 9] = [
+        "file", "label", "status", "method", "engine", "quality", "axis", "column", "error",
+    ];
+    w.write_record(&names)?;
     for row in rows {
-        w.write_record(cells(row))?;
+        let mut c = cells(row);
+        if style == CsvStyle::SemicolonDecimalComma {
+            for (cell, name) in c.iter_mut().zip(&names) {
+                if !TEXT.contains(&name.as_str()) {
+                    *cell = cell.replace('.', ",");
+                }
+            }
+        }
+        w.write_record(c)?;
     }
     let bytes = w.into_inner().map_err(|e| e.into_error())?;
     Ok(String::from_utf8_lossy(&bytes).into_owned())
@@ -183,6 +228,33 @@ mod tests {
         for unsafe_start in ["+1", "\tx", "\rx"] {
             assert!(text_cell(unsafe_start).starts_with('\''));
         }
+    }
+
+    #[test]
+    fn european_spreadsheets_get_semicolons_and_decimal_commas() {
+        let row = ResultRow {
+            file: "S01/EO1.txt",
+            label: Some("v2.1; b"),
+            status: "failed",
+            duration_s: Some(60.5),
+            rate_hz: Some(100.0),
+            report: None,
+            recording: None,
+            error: Some("3.5 is out of range"),
+        };
+        let text = to_csv_styled(&[row], CsvStyle::SemicolonDecimalComma).unwrap();
+        let line = text.lines().nth(1).unwrap();
+        assert!(
+            line.starts_with("S01/EO1.txt;\"v2.1; b\";failed;60,5;100;"),
+            "{line}"
+        );
+        assert!(line.ends_with(";3.5 is out of range"), "{line}");
+        assert!(
+            text.lines()
+                .next()
+                .unwrap()
+                .starts_with("file;label;status;")
+        );
     }
 
     #[test]
