@@ -58,6 +58,16 @@ fn ezc3d_cop(name: &str) -> Vec<(f64, f64)> {
         .collect()
 }
 
+/// The largest distance on either axis between a COP and ezc3d's, mm.
+fn worst_mm(cop: &swayfit::recording::c3d::PlateCop, reference: &[(f64, f64)]) -> f64 {
+    cop.x_mm
+        .iter()
+        .zip(&cop.y_mm)
+        .zip(reference)
+        .map(|((x, y), (rx, ry))| (x - rx).abs().max((y - ry).abs()))
+        .fold(0.0, f64::max)
+}
+
 #[test]
 fn every_plate_type_gives_ezc3ds_cop() {
     for name in ["type1", "type2", "type3", "type4", "rotated"] {
@@ -66,13 +76,7 @@ fn every_plate_type_gives_ezc3ds_cop() {
         let cop = plate_cop(&c3d, 1).unwrap();
         let reference = ezc3d_cop(name);
         assert_eq!(cop.x_mm.len(), reference.len(), "{name}");
-        let worst = cop
-            .x_mm
-            .iter()
-            .zip(&cop.y_mm)
-            .zip(&reference)
-            .map(|((x, y), (rx, ry))| (x - rx).abs().max((y - ry).abs()))
-            .fold(0.0, f64::max);
+        let worst = worst_mm(&cop, &reference);
         assert!(worst < 0.01, "{name}: {worst} mm from ezc3d");
     }
 }
@@ -142,13 +146,7 @@ fn a_foot_on_each_plate_reads_their_net_cop() {
     let plates = [plate_cop(&c3d, 1).unwrap(), plate_cop(&c3d, 2).unwrap()];
     let net = net_cop(&c3d, &plates).unwrap();
     let reference = ezc3d_cop("two_plates");
-    let worst = net
-        .x_mm
-        .iter()
-        .zip(&net.y_mm)
-        .zip(&reference)
-        .map(|((x, y), (rx, ry))| (x - rx).abs().max((y - ry).abs()))
-        .fold(0.0, f64::max);
+    let worst = worst_mm(&net, &reference);
     assert!(worst < 0.01, "net COP {worst} mm from ezc3d's");
     // Read by default: both plates carry weight, so the net COP, said so;
     // the same AP measures as the text trial it was made from.

@@ -74,12 +74,13 @@ pub(super) fn run_simulate(a: SimulateArgs) -> Result<()> {
 }
 
 pub(super) fn run_expected(a: ExpectedArgs) -> Result<()> {
-    print_measures(&expected_measures(
+    let expected = expected_measures(
         &a.params.overrides().resolve(),
         &a.subject.body()?,
         &a.protocol(),
         a.duration,
-    )?)
+    )?;
+    print_measures(&expected, None)
 }
 
 pub(super) fn run_sensitivity(a: SensitivityArgs) -> Result<()> {

@@ -102,19 +102,22 @@ pub(super) fn run_measures(a: MeasuresArgs) -> Result<()> {
         std::slice::from_ref(&rec),
     );
     let report = compute_measures(&rec.cop_ap_mm, rec.rate_hz, &protocol)?;
-    print_json(&serde_json::json!({
-        "protocol": report.protocol.name,
-        "segments": report.segments,
-        "measures": report.measures,
-        "recording": rec,
-    }))
+    print_measures(&report, Some(&rec))
 }
 
-/// `{"protocol", "segments", "measures"}`: what `measures` and `expected` print.
-pub(super) fn print_measures(report: &swayfit::measures::MeasureReport) -> Result<()> {
-    print_json(&serde_json::json!({
+/// `{"protocol", "segments", "measures"}`: what `measures` and `expected`
+/// print, with `"recording"` (what was read) for a recording.
+pub(super) fn print_measures(
+    report: &swayfit::measures::MeasureReport,
+    recording: Option<&Recording>,
+) -> Result<()> {
+    let mut out = serde_json::json!({
         "protocol": report.protocol.name,
         "segments": report.segments,
         "measures": report.measures,
-    }))
+    });
+    if let Some(rec) = recording {
+        out["recording"] = serde_json::to_value(rec)?;
+    }
+    print_json(&out)
 }

@@ -78,8 +78,11 @@ pub fn plate_cop(c3d: &C3dFile, plate: usize) -> Result<PlateCop, String> {
         None
     };
     let poly = cop_polynomial(c3d, idx);
+    let mut ch = vec![0.0; n_channels];
     for i in 0..n {
-        let ch: Vec<f64> = channels.iter().map(|c| c[i]).collect();
+        for (value, channel) in ch.iter_mut().zip(&channels) {
+            *value = channel[i];
+        }
         let (x, y, fz) = match plate_type {
             1 => (ch[3], ch[4], ch[2]),
             3 => kistler_cop(&ch, origin, poly.as_ref()),
