@@ -96,7 +96,12 @@ fn log_range(values: impl Iterator<Item = f64>) -> (f64, f64) {
 }
 
 /// (a) The COP trace over time (at most ~4,000 points drawn).
-pub fn cop_trace(name: &str, cop_mm: &[f64], rate_hz: f64) -> Result<String, FigureError> {
+pub fn cop_trace(
+    name: &str,
+    axis: crate::recording::Axis,
+    cop_mm: &[f64],
+    rate_hz: f64,
+) -> Result<String, FigureError> {
     let step = (cop_mm.len() / 4000).max(1);
     let mean = cop_mm.iter().sum::<f64>() / cop_mm.len().max(1) as f64;
     let points: Vec<(f64, f64)> = cop_mm
@@ -112,7 +117,10 @@ pub fn cop_trace(name: &str, cop_mm: &[f64], rate_hz: f64) -> Result<String, Fig
         chart
             .configure_mesh()
             .x_desc("time (s)")
-            .y_desc("AP COP, mean removed (mm)")
+            .y_desc(format!(
+                "{} COP, mean removed (mm)",
+                axis.as_str().to_uppercase()
+            ))
             .label_style(FONT)
             .draw()?;
         chart
@@ -387,7 +395,7 @@ mod tests {
     #[test]
     fn a_trace_has_axes_labels_and_a_path() {
         let x: Vec<f64> = (0..6000).map(|i| (i as f64 * 0.01).sin()).collect();
-        let s = cop_trace("t.csv", &x, 100.0).unwrap();
+        let s = cop_trace("t.csv", crate::recording::Axis::Ap, &x, 100.0).unwrap();
         assert!(s.starts_with("<svg"), "{}", &s[..40]);
         assert!(s.contains("time (s)") && s.contains("AP COP"));
         assert!(s.contains("<polyline") || s.contains("<path"));

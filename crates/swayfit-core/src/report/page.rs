@@ -280,7 +280,7 @@ fn figure_list(input: ReportInput<'_>) -> Result<Vec<(&'static str, String, Stri
         out.push((
             "figure-cop",
             format!("COP trace of {} ({}).", t.name, t.axis.words()),
-            figures::cop_trace(&t.name, &t.cop_ap_mm, t.rate_hz)?,
+            figures::cop_trace(&t.name, t.axis, &t.cop_ap_mm, t.rate_hz)?,
         ));
     }
     if let (Some(s), Some(band)) = (r.spectra.first(), r.band_hz) {
