@@ -38,6 +38,10 @@ pub struct MeasuresResponse {
     pub recording: RecordingSummary,
     /// Each trial's own measures, in upload order.
     pub trials: Vec<TrialMeasures>,
+    /// The 2-D panel placed against people like the subject (options
+    /// `age`, `sex`, `vision`, `surface`; absent when none is given).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub norms: Option<crate::norms::Standing>,
 }
 
 /// One trial's measures.

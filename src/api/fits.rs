@@ -333,6 +333,7 @@ fn results_table(rows: &[FitRecord]) -> Result<String, Problem> {
             rate_hz: p.trial.map(|t| t.1),
             report: p.report.as_ref(),
             recording: p.recording.as_ref(),
+            subject: None,
             error: p.error.as_deref(),
         })
         .collect();

@@ -7,6 +7,7 @@ use super::problem::kind;
 use super::{AppState, blocking};
 use crate::fit::{TrialUpload, read_trials};
 use crate::measures::{ProtocolKind, compute_measures_trials};
+use crate::norms::{NormsTable, Placeable};
 use axum::Json;
 use axum::extract::{Request, State};
 
@@ -79,12 +80,22 @@ pub async fn post_measures(
                 })
             })
             .collect::<Result<Vec<_>, _>>()?;
+        let norms = NormsTable::bundled().standing(
+            &opts.reference(),
+            &Placeable {
+                planar: summary.planar.as_ref(),
+                fit: None,
+                trials: recs.len(),
+                duration_s: Some(summary.duration_s / recs.len() as f64),
+            },
+        );
         Ok(MeasuresResponse {
             protocol: m.protocol.name,
             segments: m.segments,
             measures: m.measures,
             recording: summary,
             trials: per_trial,
+            norms,
         })
     })
     .await?;

@@ -1,19 +1,27 @@
 //! `swayfit batch`: a session's recordings, each fitted on its own, into one
-//! table (and optionally one report per file). A file that cannot be read
-//! or fitted gets its error in the table; the batch goes on.
+//! table (and optionally one report per file and one session page per
+//! subject). A subjects table says who and which condition each file is. A
+//! file that cannot be read or fitted gets its error in the table; the
+//! batch goes on.
 
 use super::{RecordingArgs, file_name, plan, uploads};
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use swayfit::fit::{
-    CancelToken, FitOverrides, FitReport, FitRequest, FitSource, Method, RecordingSummary, Trial,
+    CancelToken, FitOverrides, FitReport, FitRequest, FitSource, Method, RecordingOptions,
+    RecordingSummary, Subject, Trial,
 };
 use swayfit::measures::ProtocolKind;
-use swayfit::report::{CsvStyle, ReportInput, ResultRow, render, to_csv_styled};
+use swayfit::norms::{NormsTable, SubjectRow, read_subjects, row_for};
+use swayfit::report::{
+    CsvStyle, ReportInput, ResultRow, SessionTrial, render, render_session, session,
+    to_csv_styled,
+};
 
 #[derive(Debug, Args)]
 pub struct BatchArgs {
@@ -42,6 +50,18 @@ pub struct BatchArgs {
     /// A label for every row and report.
     #[arg(long)]
     pub label: Option<String>,
+    /// Which subject and condition each file is: a CSV with the header
+    /// file,subject,age,sex,height_m,mass_kg,vision,surface,trial (`file`
+    /// relative to the folder, or a pattern with * ? **/; any other cell may
+    /// be empty), or the BDS database's info table. Its values override the
+    /// flags for the files it names.
+    #[arg(long, value_name = "FILE")]
+    pub subjects: Option<PathBuf>,
+    /// Write one session page per subject of the subjects table here
+    /// (`<subject>.html`): the conditions side by side, Romberg and foam /
+    /// firm ratios against the repeat spread.
+    #[arg(long, value_name = "DIR")]
+    pub session_dir: Option<PathBuf>,
     #[command(flatten)]
     pub spectral: super::SpectralArgs,
     /// The subject's body for every file (K_P/mgh and K_D/mgh in the table use it).
@@ -54,15 +74,15 @@ pub struct BatchArgs {
 }
 
 /// A file to fit and the name its row and report go by.
-struct Input {
-    path: PathBuf,
-    name: String,
+pub(super) struct Input {
+    pub path: PathBuf,
+    pub name: String,
 }
 
 /// The files to fit: every regular, non-hidden file of each folder and its
 /// sub-folders, named by their path relative to it (sorted), and the files
 /// named; two inputs of one name are told apart by their path as given.
-fn expand(inputs: &[PathBuf]) -> Result<Vec<Input>> {
+pub(super) fn expand(inputs: &[PathBuf]) -> Result<Vec<Input>> {
     let mut out = Vec::new();
     for p in inputs {
         if p.is_dir() {
@@ -118,26 +138,26 @@ fn walk(root: &Path, dir: &Path, out: &mut Vec<Input>) -> Result<()> {
 }
 
 /// One file's outcome.
-struct Outcome {
-    file: String,
-    trial: Option<Trial>,
-    recording: Option<RecordingSummary>,
-    report: Option<FitReport>,
-    error: Option<String>,
+pub(super) struct Outcome {
+    pub file: String,
+    pub subject: Option<SubjectRow>,
+    pub trial: Option<Trial>,
+    pub recording: Option<RecordingSummary>,
+    pub report: Option<FitReport>,
+    pub error: Option<String>,
 }
 
-/// One file fitted on its own; its warnings, named by the file, go to `warn`.
-fn fit_one(input: &Input, a: &BatchArgs, warn: &dyn Fn(&str)) -> Outcome {
+/// One file fitted on its own under `reading` and `overrides`; its
+/// warnings, named by the file, go to `warn`.
+pub(super) fn fit_file(
+    input: &Input,
+    subject: Option<SubjectRow>,
+    reading: RecordingOptions,
+    overrides: FitOverrides,
+    warn: &dyn Fn(&str),
+) -> Outcome {
     let (path, file) = (&input.path, input.name.clone());
     let fitted = (|| -> Result<(Trial, Option<RecordingSummary>, FitReport)> {
-        let (reading, overrides) = a.options.over(
-            a.recording.options(ProtocolKind::Matched, None, None),
-            FitOverrides {
-                method: a.method,
-                subject: a.subject.subject(),
-                ..a.spectral.overrides()
-            },
-        )?;
         let mut trials = uploads(std::slice::from_ref(path))?;
         for t in &mut trials {
             t.name = file.clone();
@@ -161,6 +181,7 @@ fn fit_one(input: &Input, a: &BatchArgs, warn: &dyn Fn(&str)) -> Outcome {
     match fitted {
         Ok((trial, recording, report)) => Outcome {
             file,
+            subject,
             trial: Some(trial),
             recording,
             report: Some(report),
@@ -168,12 +189,90 @@ fn fit_one(input: &Input, a: &BatchArgs, warn: &dyn Fn(&str)) -> Outcome {
         },
         Err(e) => Outcome {
             file,
+            subject,
             trial: None,
             recording: None,
             report: None,
             error: Some(format!("{e:#}")),
         },
     }
+}
+
+/// The flags' options with what the subjects table says of this file over them.
+fn file_options(
+    a: &BatchArgs,
+    row: Option<&SubjectRow>,
+) -> Result<(RecordingOptions, FitOverrides)> {
+    let (mut reading, mut overrides) = a.options.over(
+        a.recording.options(ProtocolKind::Matched, None, None),
+        FitOverrides {
+            method: a.method,
+            subject: a.subject.subject(),
+            ..a.spectral.overrides()
+        },
+    )?;
+    if let Some(r) = row {
+        reading.age = r.age.or(reading.age);
+        reading.sex = r.sex.or(reading.sex);
+        reading.vision = r.vision.or(reading.vision);
+        reading.surface = r.surface.or(reading.surface);
+        if let (Some(height_m), Some(mass_kg)) = (r.height_m, r.mass_kg) {
+            overrides.subject = Some(Subject { height_m, mass_kg });
+        }
+    }
+    Ok((reading, overrides))
+}
+
+/// `f` over `items` on `jobs` threads, results in the items' order.
+pub(super) fn in_parallel<T: Sync, R: Send>(
+    items: &[T],
+    jobs: usize,
+    f: impl Fn(&T) -> R + Sync,
+) -> Vec<R> {
+    let next = AtomicUsize::new(0);
+    let slots: Vec<Mutex<Option<R>>> = items.iter().map(|_| Mutex::new(None)).collect();
+    std::thread::scope(|scope| {
+        for _ in 0..jobs.clamp(1, items.len().max(1)) {
+            scope.spawn(|| {
+                loop {
+                    let i = next.fetch_add(1, Ordering::SeqCst);
+                    let Some(item) = items.get(i) else { break };
+                    let r = f(item);
+                    if let Ok(mut slot) = slots[i].lock() {
+                        *slot = Some(r);
+                    }
+                }
+            });
+        }
+    });
+    slots
+        .into_iter()
+        .filter_map(|m| m.into_inner().ok().flatten())
+        .collect()
+}
+
+/// Threads to use: as asked, else the machine's cores.
+pub(super) fn job_count(asked: Option<usize>) -> usize {
+    asked.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+}
+
+/// A bar over `len` files.
+pub(super) fn progress_bar(len: usize) -> ProgressBar {
+    let bar = ProgressBar::new(len as u64);
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{bar:40} {pos}/{len} files, {elapsed} elapsed, ~{eta} left  {msg}",
+        )
+        .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    bar
+}
+
+/// The subjects table of `path`.
+pub(super) fn read_subjects_file(path: &Path) -> Result<Vec<SubjectRow>> {
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("cannot read {}", path.display()))?;
+    read_subjects(&text).with_context(|| format!("{}", path.display()))
 }
 
 fn write_report(
@@ -190,7 +289,11 @@ fn write_report(
         trials: std::slice::from_ref(trial),
         label: Some(label.unwrap_or(&o.file)),
         created_at: None,
-        subject: subject.height.zip(subject.mass),
+        subject: o
+            .subject
+            .as_ref()
+            .and_then(|r| r.height_m.zip(r.mass_kg))
+            .or(subject.height.zip(subject.mass)),
         recording: o.recording.as_ref(),
     })?;
     let path = report_path(dir, &o.file);
@@ -217,51 +320,47 @@ fn report_path(dir: &Path, name: &str) -> PathBuf {
 
 pub fn run(a: BatchArgs) -> Result<()> {
     let files = expand(&a.inputs)?;
+    let table = a
+        .subjects
+        .as_deref()
+        .map(read_subjects_file)
+        .transpose()?
+        .unwrap_or_default();
     if let Some(d) = &a.report_dir {
         std::fs::create_dir_all(d).with_context(|| format!("cannot create {}", d.display()))?;
     }
-    let jobs = a
-        .jobs
-        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
-        .clamp(1, files.len());
-    let bar = ProgressBar::new(files.len() as u64);
-    bar.set_style(
-        ProgressStyle::with_template(
-            "{bar:40} {pos}/{len} files, {elapsed} elapsed, ~{eta} left  {msg}",
-        )
-        .unwrap_or_else(|_| ProgressStyle::default_bar()),
-    );
-    let next = AtomicUsize::new(0);
-    let outcomes: Vec<Mutex<Option<Outcome>>> = files.iter().map(|_| Mutex::new(None)).collect();
-    std::thread::scope(|scope| {
-        for _ in 0..jobs {
-            scope.spawn(|| {
-                loop {
-                    let i = next.fetch_add(1, Ordering::SeqCst);
-                    let Some(input) = files.get(i) else { break };
-                    let o = fit_one(input, &a, &|w| bar.println(w));
-                    if let Some(d) = &a.report_dir
-                        && let Err(e) = write_report(d, &o, a.label.as_deref(), &a.subject)
-                    {
-                        bar.println(format!("{}: report not written: {e:#}", o.file));
-                    }
-                    if let Some(e) = &o.error {
-                        bar.println(format!("{}: {e}", o.file));
-                    }
-                    bar.set_message(o.file.clone());
-                    bar.inc(1);
-                    if let Ok(mut slot) = outcomes[i].lock() {
-                        *slot = Some(o);
-                    }
-                }
-            });
+    let bar = progress_bar(files.len());
+    let outcomes = in_parallel(&files, job_count(a.jobs), |input| {
+        let row = row_for(&table, &input.name).cloned();
+        if a.subjects.is_some() && row.is_none() {
+            bar.println(format!("{}: not in the subjects table", input.name));
         }
+        let o = match file_options(&a, row.as_ref()) {
+            Ok((reading, overrides)) => {
+                fit_file(input, row, reading, overrides, &|w| bar.println(w))
+            }
+            Err(e) => Outcome {
+                file: input.name.clone(),
+                subject: row,
+                trial: None,
+                recording: None,
+                report: None,
+                error: Some(format!("{e:#}")),
+            },
+        };
+        if let Some(d) = &a.report_dir
+            && let Err(e) = write_report(d, &o, a.label.as_deref(), &a.subject)
+        {
+            bar.println(format!("{}: report not written: {e:#}", o.file));
+        }
+        if let Some(e) = &o.error {
+            bar.println(format!("{}: {e}", o.file));
+        }
+        bar.set_message(o.file.clone());
+        bar.inc(1);
+        o
     });
     bar.finish_with_message("done");
-    let outcomes: Vec<Outcome> = outcomes
-        .into_iter()
-        .filter_map(|m| m.into_inner().ok().flatten())
-        .collect();
     let rows: Vec<ResultRow<'_>> = outcomes
         .iter()
         .map(|o| ResultRow {
@@ -279,6 +378,7 @@ pub fn run(a: BatchArgs) -> Result<()> {
             rate_hz: o.trial.as_ref().map(|t| t.rate_hz),
             report: o.report.as_ref(),
             recording: o.recording.as_ref(),
+            subject: o.subject.as_ref(),
             error: o.error.as_deref(),
         })
         .collect();
@@ -289,6 +389,9 @@ pub fn run(a: BatchArgs) -> Result<()> {
     };
     std::fs::write(&a.out, to_csv_styled(&rows, style)?)
         .with_context(|| format!("cannot write {}", a.out.display()))?;
+    if let Some(dir) = &a.session_dir {
+        write_sessions(dir, &outcomes, a.label.as_deref())?;
+    }
     let failed = rows.iter().filter(|r| r.error.is_some()).count();
     eprintln!(
         "{} files: {} fitted, {failed} failed; table in {}",
@@ -297,4 +400,55 @@ pub fn run(a: BatchArgs) -> Result<()> {
         a.out.display()
     );
     Ok(())
+}
+
+/// One session page per subject named in the subjects table.
+fn write_sessions(dir: &Path, outcomes: &[Outcome], label: Option<&str>) -> Result<()> {
+    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    let mut by_subject: BTreeMap<&str, Vec<SessionTrial<'_>>> = BTreeMap::new();
+    for o in outcomes {
+        let (Some(row), Some(report)) = (&o.subject, &o.report) else {
+            continue;
+        };
+        let Some(subject) = row.subject.as_deref() else {
+            continue;
+        };
+        by_subject.entry(subject).or_default().push(SessionTrial {
+            file: &o.file,
+            vision: row.vision,
+            surface: row.surface,
+            report,
+            planar: o.recording.as_ref().and_then(|r| r.planar.as_ref()),
+        });
+    }
+    if by_subject.is_empty() {
+        eprintln!("no session pages: the subjects table names no subject of a fitted file");
+    }
+    let table = NormsTable::bundled();
+    for (subject, trials) in by_subject {
+        let html = render_session(subject, label, &session(&trials, table), table);
+        let path = dir.join(format!("{}.html", file_safe(subject)));
+        std::fs::write(&path, html).with_context(|| format!("cannot write {}", path.display()))?;
+    }
+    Ok(())
+}
+
+/// A subject's name as a file name: letters, digits, `-`, `_` and `.` kept,
+/// anything else `_` (a name of `..` or `/` cannot leave the folder).
+fn file_safe(name: &str) -> String {
+    let s: String = name
+        .chars()
+        .map(|c| {
+            if c.is_alphanumeric() || matches!(c, '-' | '_' | '.') {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect();
+    if s.chars().all(|c| c == '.') {
+        format!("subject_{}", s.len())
+    } else {
+        s
+    }
 }

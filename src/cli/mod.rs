@@ -4,6 +4,7 @@
 mod batch;
 mod fit;
 mod model;
+mod norms;
 mod recording;
 mod serve;
 
@@ -56,6 +57,13 @@ pub enum Command {
     /// Fit every recording of a folder (or the files given), each on its
     /// own: one CSV row per file, optional HTML reports.
     Batch(batch::BatchArgs),
+    /// The reference table: build it from the public BDS database, or check
+    /// its P5–P95 ranges by leaving one subject out.
+    #[command(subcommand)]
+    Norms(norms::NormsCommand),
+    /// The repeat study of a folder of repeated trials: within-subject SD,
+    /// ICC and minimal detectable change per parameter and measure.
+    Repeatability(norms::RepeatabilityArgs),
     /// Run the HTTP service.
     Serve(ServeArgs),
     /// Print the OpenAPI document.
@@ -100,6 +108,8 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Expected(a) => run_expected(a),
         Command::Sensitivity(a) => run_sensitivity(a),
         Command::Batch(a) => batch::run(a),
+        Command::Norms(c) => norms::run(c),
+        Command::Repeatability(a) => norms::run_repeatability(a),
         Command::Serve(a) => run_serve(a),
         Command::Openapi => {
             println!("{}", swayfit::api::openapi_json());

@@ -80,7 +80,7 @@ pub(super) fn run_expected(a: ExpectedArgs) -> Result<()> {
         &a.protocol(),
         a.duration,
     )?;
-    print_measures(&expected, None)
+    print_measures(&expected, None, None)
 }
 
 pub(super) fn run_sensitivity(a: SensitivityArgs) -> Result<()> {

@@ -1,6 +1,7 @@
 //! `swayfit measures` and how a recording file is read.
 
 use super::*;
+use swayfit::norms::{NormsTable, Placeable, Sex, Standing, Surface, Vision};
 use swayfit::recording::{Axis, RecordingLimits};
 
 /// How to read a recording file.
@@ -34,6 +35,27 @@ pub struct RecordingArgs {
     /// that share it).
     #[arg(long)]
     pub plate: Option<usize>,
+    /// Who stood and how: the result is placed against people like them.
+    #[command(flatten)]
+    pub reference: ReferenceArgs,
+}
+
+/// The person and condition a result is placed against the norms with
+/// (docs/norms.md); none given: no percentiles.
+#[derive(Debug, Args, Clone, Default)]
+pub struct ReferenceArgs {
+    /// The subject's age, years.
+    #[arg(long, value_name = "YEARS")]
+    pub age: Option<f64>,
+    /// female or male (a reference of one sex where its group is large enough).
+    #[arg(long)]
+    pub sex: Option<Sex>,
+    /// Eyes open or closed.
+    #[arg(long)]
+    pub vision: Option<Vision>,
+    /// firm or foam.
+    #[arg(long)]
+    pub surface: Option<Surface>,
 }
 
 impl RecordingArgs {
@@ -56,6 +78,10 @@ impl RecordingArgs {
             axis: self.axis,
             plate_origin_z_mm: self.plate_origin_z_mm,
             plate: self.plate,
+            age: self.reference.age,
+            sex: self.reference.sex,
+            vision: self.reference.vision,
+            surface: self.reference.surface,
         }
     }
 
@@ -102,7 +128,21 @@ pub(super) fn run_measures(a: MeasuresArgs) -> Result<()> {
         std::slice::from_ref(&rec),
     );
     let report = compute_measures(&rec.cop_ap_mm, rec.rate_hz, &protocol)?;
-    print_measures(&report, Some(&rec))
+    let query = a
+        .recording
+        .options(a.protocol, None, None)
+        .reference();
+    query.check().map_err(anyhow::Error::msg)?;
+    let standing = NormsTable::bundled().standing(
+        &query,
+        &Placeable {
+            planar: rec.planar.as_ref(),
+            fit: None,
+            trials: 1,
+            duration_s: Some(rec.duration_s),
+        },
+    );
+    print_measures(&report, Some(&rec), standing.as_ref())
 }
 
 /// `{"protocol", "segments", "measures"}`: what `measures` and `expected`
@@ -110,6 +150,7 @@ pub(super) fn run_measures(a: MeasuresArgs) -> Result<()> {
 pub(super) fn print_measures(
     report: &swayfit::measures::MeasureReport,
     recording: Option<&Recording>,
+    norms: Option<&Standing>,
 ) -> Result<()> {
     let mut out = serde_json::json!({
         "protocol": report.protocol.name,
@@ -118,6 +159,9 @@ pub(super) fn print_measures(
     });
     if let Some(rec) = recording {
         out["recording"] = serde_json::to_value(rec)?;
+    }
+    if let Some(n) = norms {
+        out["norms"] = serde_json::to_value(n)?;
     }
     print_json(&out)
 }

@@ -40,6 +40,7 @@
 pub mod fit;
 pub mod measures;
 pub mod model;
+pub mod norms;
 pub mod recording;
 pub mod report;
 pub mod spectral;

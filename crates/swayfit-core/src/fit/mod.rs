@@ -40,9 +40,9 @@ pub use report::{
 };
 pub use request::{
     FitLimits, FitOverrides, FitPlan, FitRequest, FitSource, FitSummary, MAX_LABEL_CHARS,
-    PlanError, PlannedFit, RecordingOptions, RecordingSummary, Subject, TrialUpload, read_trials,
+    PlanError, PlanReference, PlannedFit, RecordingOptions, RecordingSummary, Subject, TrialUpload, read_trials,
 };
-pub use spectral::{REPEAT_SD_LOG, validate_spectral};
+pub use spectral::validate_spectral;
 pub use target::{Target, TargetError, TargetMeasure};
 pub use whittle::{
     CONFIDENCE_LEVEL, DEBIASED_BAND_HZ, DEFAULT_BAND_HZ, Likelihood, LineModel, MIN_BAND_LINES,

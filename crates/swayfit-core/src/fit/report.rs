@@ -185,6 +185,11 @@ pub struct FitReport {
     /// `ml` is the same model in the frontal plane, descriptive there.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub axis: Option<crate::recording::Axis>,
+    /// Where the result stands against people like this subject (their age,
+    /// sex, vision and surface, when given): percentile and z per measure
+    /// and parameter that has a reference (docs/norms.md).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub norms: Option<crate::norms::Standing>,
 }
 
 /// Longest lag of the SDF a report draws, s (spec §6: the long region ends at 10 s).
@@ -258,6 +263,7 @@ impl FitReport {
             confidence: None,
             correlation: None,
             goodness_of_fit: None,
+            norms: None,
             spectra: Vec::new(),
             trials: Vec::new(),
             at_bound: c.at_bound,

@@ -19,6 +19,7 @@ use crate::recording::{
     Axis, ReadOptions, Recording, RecordingError, RecordingLimits, TimeUnits, Units, UnitsSource,
     read_recording_bytes,
 };
+use crate::norms::{NormsTable, Placeable, ReferenceQuery, Sex, Surface, Vision};
 use serde::{Deserialize, Deserializer, Serialize};
 use std::collections::BTreeMap;
 
@@ -107,9 +108,29 @@ pub struct RecordingOptions {
     /// COP of all (default: the one that carries the weight, or the net COP
     /// of those that share it).
     pub plate: Option<usize>,
+    /// The subject's age, years: with `vision` and `surface`, the result is
+    /// placed against people like them (percentiles, z-scores; docs/norms.md).
+    pub age: Option<f64>,
+    /// The subject's sex (`female`, `male`): a reference of one sex where
+    /// its group is large enough.
+    pub sex: Option<Sex>,
+    /// Eyes `open` (default for the reference) or `closed`.
+    pub vision: Option<Vision>,
+    /// `firm` (default for the reference) or `foam`.
+    pub surface: Option<Surface>,
 }
 
 impl RecordingOptions {
+    /// Who stood and how, for the reference (empty when nothing was said).
+    pub fn reference(&self) -> ReferenceQuery {
+        ReferenceQuery {
+            age: self.age,
+            sex: self.sex,
+            vision: self.vision,
+            surface: self.surface,
+        }
+    }
+
     /// The reader's options under `limits`.
     pub fn read_options(&self, limits: RecordingLimits) -> ReadOptions {
         ReadOptions {
@@ -287,6 +308,19 @@ pub struct FitPlan {
     pub trials: Vec<Trial>,
     /// The library options (threads are set by whoever runs it).
     pub options: FitOptions,
+    /// Who stood and how, and the recordings' 2-D panel: the report places
+    /// its result against the reference (none when nothing was said).
+    pub reference: Option<PlanReference>,
+}
+
+/// What a fit's result is placed against the norms with.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PlanReference {
+    pub query: ReferenceQuery,
+    /// The recordings' 2-D panel (mean over trials), when they had both axes.
+    pub planar: Option<PlanarMeasures>,
+    /// Mean length of the trials, s.
+    pub duration_s: Option<f64>,
 }
 
 /// A checked request: its plan and what is shown of it.
@@ -424,10 +458,12 @@ impl FitRequest {
             }
         };
         let options = o.resolve(!trials.is_empty(), limits)?;
+        let reference = plan_reference(&self.reading, recording.as_ref())?;
         let plan = FitPlan {
             target,
             trials,
             options,
+            reference,
         };
         validate_fit(plan.input(), &plan.options)?;
         let summary = FitSummary {
@@ -438,6 +474,23 @@ impl FitRequest {
         };
         Ok(PlannedFit { plan, summary })
     }
+}
+
+/// What the result will be placed against the norms with (none when
+/// nothing was said of the person).
+fn plan_reference(
+    reading: &RecordingOptions,
+    read: Option<&RecordingSummary>,
+) -> Result<Option<PlanReference>, PlanError> {
+    let query = reading.reference();
+    query
+        .check()
+        .map_err(|detail| invalid_option("age", detail))?;
+    Ok((!query.is_empty()).then(|| PlanReference {
+        query,
+        planar: read.and_then(|r| r.planar),
+        duration_s: read.map(|r| r.duration_s / r.trials.max(1) as f64),
+    }))
 }
 
 /// Reported measures are checked before anything else; `measures` selects
@@ -482,6 +535,9 @@ pub fn read_trials(
     if uploads.is_empty() {
         return Err(PlanError::NoTrials);
     }
+    opts.reference()
+        .check()
+        .map_err(|detail| invalid_option("age", detail))?;
     if uploads.len() > limits.max_trials {
         return Err(PlanError::TooManyTrials {
             max: limits.max_trials,
@@ -749,7 +805,23 @@ impl FitPlan {
         progress: &(dyn Fn(Progress) + Sync),
         cancel: &CancelToken,
     ) -> Result<FitReport, FitError> {
-        run_fit(self.input(), &self.options(threads), progress, cancel)
+        let mut report = run_fit(self.input(), &self.options(threads), progress, cancel)?;
+        report.norms = self.standing(&report, NormsTable::bundled());
+        Ok(report)
+    }
+
+    /// `report` placed against `table` in the group the request named.
+    pub fn standing(&self, report: &FitReport, table: &NormsTable) -> Option<crate::norms::Standing> {
+        let r = self.reference.as_ref()?;
+        table.standing(
+            &r.query,
+            &Placeable {
+                planar: r.planar.as_ref(),
+                fit: Some(report),
+                trials: self.trials.len().max(1),
+                duration_s: r.duration_s,
+            },
+        )
     }
 }
 
@@ -803,6 +875,8 @@ enum StoredPlan {
         #[serde(default)]
         trials: Vec<Trial>,
         options: FitOptions,
+        #[serde(default)]
+        reference: Option<PlanReference>,
     },
     Flat(FlatPlan),
 }
@@ -829,10 +903,12 @@ impl<'de> Deserialize<'de> for FitPlan {
                 target,
                 trials,
                 options,
+                reference,
             } => FitPlan {
                 target,
                 trials,
                 options,
+                reference,
             },
             StoredPlan::Flat(f) => FitPlan {
                 target: f.target,
@@ -849,6 +925,7 @@ impl<'de> Deserialize<'de> for FitPlan {
                     max_evaluations: f.max_evaluations,
                     ..FitOptions::default()
                 },
+                reference: None,
             },
         })
     }

@@ -12,6 +12,8 @@ use super::report::{
     Verdict, default_body_note, honest_verdict, params_at_bound, residual_rows,
 };
 use super::target::Target;
+use crate::norms::{NormsTable, Quantity, Scale};
+use std::collections::BTreeMap;
 use super::whittle::{
     MIN_BAND_LINES, SpectralLikelihood, UNIDENTIFIABLE, WhittleEstimate, WhittleLikelihood,
     whittle_fit, whittle_fit_on,
@@ -113,26 +115,38 @@ fn trial_fit(
     })
 }
 
-/// The within-subject SD of log estimates over repeats of one person in one
-/// condition, debiased fit (docs/methods.md, "Repeatability on real recordings":
-/// `cargo run --release --example real_repeatability`).
-pub const REPEAT_SD_LOG: [(ParamName, f64); 5] = [
-    (ParamName::Kp, 0.067),
-    (ParamName::Kd, 0.069),
-    (ParamName::Delay, 0.065),
-    (ParamName::Ki, 1.23),
-    (ParamName::Kn, 0.127),
-];
-
-fn repeat_spread(free: &[ParamName]) -> RepeatSpread {
-    RepeatSpread {
-        sd_log: REPEAT_SD_LOG
-            .iter()
-            .filter(|(p, _)| free.contains(p))
-            .copied()
-            .collect(),
-        source: "within-subject SD of repeated trials (14 young adults × 4 conditions × 3 repeats of the public BDS database; docs/methods.md, repeat study)".into(),
+/// The norms table's name for a parameter's repeat spread.
+fn repeat_quantity(p: ParamName) -> Option<Quantity> {
+    match p {
+        ParamName::Kp => Some(Quantity::KpOverMgh),
+        ParamName::Kd => Some(Quantity::KdOverMghS),
+        ParamName::Delay => Some(Quantity::DelayS),
+        ParamName::Ki => Some(Quantity::Ki),
+        ParamName::Kn => Some(Quantity::Kn),
+        ParamName::Kpas | ParamName::Bpas => None,
     }
+}
+
+/// The within-subject SD of log estimates over repeats of one person in one
+/// condition, from the repeat study in the bundled norms table (`swayfit
+/// repeatability`, docs/norms.md); none when the table has no study.
+fn repeat_spread(free: &[ParamName]) -> Option<RepeatSpread> {
+    let table = NormsTable::bundled();
+    let sd_log: BTreeMap<ParamName, f64> = free
+        .iter()
+        .filter_map(|&p| {
+            let r = table.repeat(repeat_quantity(p)?)?;
+            (r.scale == Scale::Log).then_some((p, r.within_sd))
+        })
+        .collect();
+    let study = table.repeat(Quantity::KpOverMgh)?;
+    (!sd_log.is_empty()).then(|| RepeatSpread {
+        sd_log,
+        source: format!(
+            "within-subject SD of repeated trials ({} subjects, {} subject × condition cells, {} trials of the public BDS database; norms table {}, docs/norms.md)",
+            study.n_subjects, study.n_cells, study.n_trials, table.id()
+        ),
+    })
 }
 
 /// The debiased fit's comparison with K_I held at its start value (spec §13):
@@ -272,7 +286,7 @@ pub(crate) fn fit_spectral(
         lines: fitted_lines(&periodograms, opts),
         ki_comparison,
         lab_filter,
-        repeat_spread: Some(repeat_spread(&opts.free)),
+        repeat_spread: repeat_spread(&opts.free),
         model_sdf,
         ..FitReport::new(FitCore {
             params: joint.params,

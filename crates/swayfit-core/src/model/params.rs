@@ -217,6 +217,17 @@ impl ParamName {
             ParamName::Kn => "Nm",
         }
     }
+
+    /// The unit as a column name's suffix (`kp_nm_per_deg`).
+    pub fn unit_suffix(self) -> &'static str {
+        match self {
+            ParamName::Kp | ParamName::Kpas => "nm_per_deg",
+            ParamName::Kd | ParamName::Bpas => "nms_per_deg",
+            ParamName::Ki => "nm_per_deg_s",
+            ParamName::Delay => "s",
+            ParamName::Kn => "nm",
+        }
+    }
 }
 
 impl fmt::Display for ParamName {

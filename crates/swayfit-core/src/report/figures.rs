@@ -284,29 +284,30 @@ pub fn residual_bars(rows: &[(String, f64)]) -> Result<String, FigureError> {
     })
 }
 
-/// One parameter's estimate, interval and reference values, all divided by
-/// the young reference (so every parameter shares one axis).
+/// One quantity placed in its reference group: the person's value and the
+/// group's predictive P5, P50 and P95 for a value of as many trials.
 #[derive(Debug, Clone)]
-pub struct ParamMark {
+pub struct NormMark {
     pub name: String,
-    pub estimate: f64,
-    pub interval: Option<(f64, f64)>,
-    pub young: f64,
-    pub elderly: f64,
+    pub value: f64,
+    pub p5: f64,
+    pub p50: f64,
+    pub p95: f64,
 }
 
-/// (e) Estimates with their intervals against the young and elderly sets.
-pub fn parameters(marks: &[ParamMark]) -> Result<String, FigureError> {
-    let ratio = |v: f64, m: &ParamMark| v / m.young;
-    let all = marks.iter().flat_map(|m| {
-        let (lo, hi) = m.interval.unwrap_or((m.estimate, m.estimate));
-        [m.estimate, lo, hi, m.elderly, m.young].map(|v| ratio(v, m))
-    });
-    let (y0, y1) = log_range(all);
+/// (e) The person inside the group's P5–P95 band, every quantity divided
+/// by its group's median (so each shares one log axis; 1 is the median).
+pub fn norms(marks: &[NormMark]) -> Result<String, FigureError> {
+    let ratio = |v: f64, m: &NormMark| v / m.p50;
+    let (y0, y1) = log_range(
+        marks
+            .iter()
+            .flat_map(|m| [m.value, m.p5, m.p95].map(|v| ratio(v, m))),
+    );
     let n = marks.len().max(1) as i32;
     let labels: Vec<String> = marks.iter().map(|m| m.name.clone()).collect();
     let at = |i: usize| SegmentValue::CenterOf(i as i32);
-    svg("parameters", |root| {
+    svg("norms", |root| {
         let mut chart = frame(root, 70).build_cartesian_2d(
             (0..n).into_segmented(),
             (y0.min(0.5)..y1.max(2.0)).log_scale(),
@@ -315,45 +316,38 @@ pub fn parameters(marks: &[ParamMark]) -> Result<String, FigureError> {
             .configure_mesh()
             .x_labels(n as usize + 1)
             .x_label_formatter(&|v| segment_label(&labels, v))
-            .x_desc("parameter")
-            .y_desc("relative to the young reference")
+            .x_desc("quantity")
+            .y_desc("relative to the group's median")
             .label_style(FONT)
             .disable_x_mesh()
             .draw()?;
+        let grey = RGBColor(150, 150, 150);
         chart
-            .draw_series(
-                (0..marks.len()).map(|i| Cross::new((at(i), 1.0), 6, BLACK.stroke_width(2))),
-            )?
-            .label("young (centre-normal)")
-            .legend(|(x, y)| Cross::new((x + 10, y), 5, BLACK.stroke_width(2)));
-        let grey = RGBColor(120, 120, 120);
-        chart
-            .draw_series(
-                marks.iter().enumerate().map(|(i, m)| {
-                    TriangleMarker::new((at(i), ratio(m.elderly, m)), 6, grey.filled())
-                }),
-            )?
-            .label("elderly")
-            .legend(move |(x, y)| TriangleMarker::new((x + 10, y), 5, grey.filled()));
-        chart.draw_series(marks.iter().enumerate().filter_map(|(i, m)| {
-            let (lo, hi) = m.interval?;
-            Some(ErrorBar::new_vertical(
-                at(i),
-                ratio(lo, m),
-                ratio(m.estimate, m),
-                ratio(hi, m),
-                MODEL.stroke_width(2),
-                12,
-            ))
-        }))?;
+            .draw_series(marks.iter().enumerate().map(|(i, m)| {
+                ErrorBar::new_vertical(
+                    at(i),
+                    ratio(m.p5, m),
+                    1.0,
+                    ratio(m.p95, m),
+                    grey.stroke_width(6),
+                    16,
+                )
+            }))?
+            .label("group P5–P95 (tick: median)")
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], grey.stroke_width(6))
+            });
+        chart.draw_series(
+            (0..marks.len()).map(|i| Cross::new((at(i), 1.0), 5, BLACK.stroke_width(1))),
+        )?;
         chart
             .draw_series(
                 marks
                     .iter()
                     .enumerate()
-                    .map(|(i, m)| Circle::new((at(i), ratio(m.estimate, m)), 5, MODEL.filled())),
+                    .map(|(i, m)| Circle::new((at(i), ratio(m.value, m)), 6, MODEL.filled())),
             )?
-            .label("this subject (95 % interval)")
+            .label("this subject")
             .legend(|(x, y)| Circle::new((x + 10, y), 4, MODEL.filled()));
         legend(&mut chart, SeriesLabelPosition::UpperRight)?;
         Ok(())

@@ -1,14 +1,17 @@
 //! A fit's report as one self-contained HTML page: the parameters with
-//! their intervals beside the paper's reference sets, and the figures as
+//! their intervals, where the subject stands against the norms, and the figures as
 //! inline SVG (no external assets: it works on a closed hospital network and
 //! prints on A4). Plain synchronous code over a [`FitReport`]; the API and
 //! the CLI both call [`render`]. [`to_csv`] is the one-row-per-fit table of
-//! a session (`swayfit batch`, `GET /v1/fits?format=csv`).
+//! a session (`swayfit batch`, `GET /v1/fits?format=csv`); [`render_session`]
+//! one subject's conditions side by side.
 
 mod figures;
 mod page;
+mod session;
 mod table;
 
 pub use figures::FigureError;
 pub use page::{ReportInput, render};
+pub use session::{Condition, ConditionValue, Contrast, Session, SessionTrial, render_session, session};
 pub use table::{CsvStyle, ResultRow, to_csv, to_csv_styled};

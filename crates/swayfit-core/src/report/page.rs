@@ -1,12 +1,13 @@
 //! The report page: header, parameter table, figures, notes (maud escapes
 //! every string it inserts; the SVG figures are inserted as they are).
 
-use super::figures::{self, FigureError, ParamMark, SdfLine};
+use super::figures::{self, FigureError, NormMark, SdfLine};
 use crate::fit::{
     FitReport, Method, RecordingSummary, SDF_MAX_LAG_S, SpectralLikelihood, Trial, Verdict,
 };
 use crate::measures::{LabFilterSource, LineWeights, Protocol, sdf_fast};
-use crate::model::{ANALYSIS_RATE_HZ, ControlParams, ParamName};
+use crate::model::{ANALYSIS_RATE_HZ, ParamName};
+use crate::norms::Standing;
 use crate::recording::Axis;
 use maud::{DOCTYPE, Markup, PreEscaped, html};
 
@@ -27,7 +28,7 @@ pub struct ReportInput<'a> {
 }
 
 /// A4 page, figures kept whole, tables readable in print.
-const STYLE: &str = r#"
+pub(super) const STYLE: &str = r#"
 body { font-family: system-ui, sans-serif; margin: 2em auto; max-width: 60em; color: #222; }
 h1 { font-size: 1.5em; margin-bottom: 0.2em; }
 h2 { font-size: 1.15em; margin-top: 1.6em; border-bottom: 1px solid #ccc; }
@@ -73,6 +74,8 @@ pub fn render(input: ReportInput<'_>) -> Result<String, FigureError> {
                     h2 { "Clinical 2-D measures" }
                     (planar_table(&p))
                 }
+                h2 { "Against people like this subject" }
+                (norms_section(r.norms.as_ref()))
                 h2 { "Figures" }
                 @for (id, caption, svg) in &figures {
                     figure id=(id) {
@@ -200,7 +203,6 @@ fn interval(r: &FitReport, p: ParamName) -> Option<(f64, f64)> {
 }
 
 fn parameter_table(r: &FitReport) -> Markup {
-    let (young, elderly) = (ControlParams::center_normal(), ControlParams::elderly());
     let poorly = |p: ParamName| {
         r.confidence
             .as_ref()
@@ -212,7 +214,7 @@ fn parameter_table(r: &FitReport) -> Markup {
             thead { tr {
                 th { "parameter" } th { "estimate" } th { "95 % interval (within-trial)" }
                 @if r.repeat_spread.is_some() { th { "repeat spread" } }
-                th { "unit" } th { "young reference" } th { "elderly reference" } th { "" }
+                th { "unit" } th { "" }
             } }
             tbody {
                 @for p in ParamName::ALL {
@@ -225,8 +227,6 @@ fn parameter_table(r: &FitReport) -> Markup {
                             td { @if let Some(sd) = spread.sd_log.get(&p) { (format!("±{:.0} %", 100.0 * sd)) } }
                         }
                         td { (p.unit()) }
-                        td { (format!("{}", young.get(p))) }
-                        td { (format!("{}", elderly.get(p))) }
                         td { @if poorly(p) { span.flag { "poorly determined" } } }
                     }
                 }
@@ -239,6 +239,47 @@ fn parameter_table(r: &FitReport) -> Markup {
         @if let Some(c) = r.ki_comparison {
             p { (format!("K_I free against K_I held at {:.2}: 2ΔL = {:.1}, χ²₁ p = {:.2e} ({}).", c.fixed_ki, c.two_delta_log_likelihood, c.p_value,
                 if c.p_value < 0.05 { "the recording rejects the held value" } else { "the recording does not distinguish them" })) }
+        }
+    }
+}
+
+/// The percentile and z-score of each placed quantity, with its group,
+/// or what to give for them.
+fn norms_section(n: Option<&Standing>) -> Markup {
+    html! {
+        @match n {
+            None => p.hint { "Give the subject's age, and the trial's vision and surface (options age, vision, surface; sex optional), to see where this person stands against the reference of the public Human Balance Evaluation Database (docs/norms.md)." },
+            Some(n) => {
+                p { "Group: " (n.group) " — reference " (n.table) ", " (n.source) "." }
+                @if !n.entries.is_empty() {
+                    table #norms {
+                        thead { tr {
+                            th { "quantity" } th { "this subject" } th { "P5" } th { "P50" } th { "P95" }
+                            th { "percentile" } th { "z" } th { "n subjects" } th { "reference group" }
+                        } }
+                        tbody {
+                            @for e in &n.entries {
+                                tr {
+                                    td { (e.quantity.label()) }
+                                    td { (format!("{:.4}", e.value)) }
+                                    td { (format!("{:.4}", e.p5)) }
+                                    td { (format!("{:.4}", e.p50)) }
+                                    td { (format!("{:.4}", e.p95)) }
+                                    td { (format!("{:.0}", e.percentile))
+                                        @if !(5.0..=95.0).contains(&e.percentile) { " " span.flag { "outside P5–P95" } } }
+                                    td { (format!("{:+.2}", e.z)) }
+                                    td { (e.n_subjects) }
+                                    td { (e.group) }
+                                }
+                            }
+                        }
+                    }
+                    p.hint { "Percentiles are predictive: of a new subject's value from as many trials as this one, in the group (log scale for skewed quantities). Measures: " (n.entries.iter().find(|e| !e.quantity.is_parameter()).map_or("", |e| e.basis.as_str())) " Parameters: " (n.entries.iter().find(|e| e.quantity.is_parameter()).map_or("", |e| e.basis.as_str())) }
+                }
+                @if !n.notes.is_empty() {
+                    ul { @for note in &n.notes { li { (note) } } }
+                }
+            }
         }
     }
 }
@@ -303,23 +344,21 @@ fn figure_list(input: ReportInput<'_>) -> Result<Vec<(&'static str, String, Stri
         out.push(("figure-residuals", format!("Each measure's ln(model / target), {model}: 0 is a perfect match; red bars are more than 25 % off."),
             figures::residual_bars(&residuals)?));
     }
-    let marks: Vec<ParamMark> = [
-        ParamName::Kp,
-        ParamName::Kd,
-        ParamName::Delay,
-        ParamName::Kn,
-    ]
-    .into_iter()
-    .map(|p| ParamMark {
-        name: p.as_str().to_string(),
-        estimate: r.params.get(p),
-        interval: interval(r, p).filter(|(lo, _)| *lo > 0.0),
-        young: ControlParams::center_normal().get(p),
-        elderly: ControlParams::elderly().get(p),
-    })
-    .collect();
-    out.push(("figure-parameters", "Estimates (with 95 % intervals where the method gives them) against the young and elderly reference sets, each divided by the young value.".into(),
-        figures::parameters(&marks)?));
+    if let Some(n) = r.norms.as_ref().filter(|n| !n.entries.is_empty()) {
+        let marks: Vec<NormMark> = n
+            .entries
+            .iter()
+            .map(|e| NormMark {
+                name: e.quantity.as_str().to_string(),
+                value: e.value,
+                p5: e.p5,
+                p50: e.p50,
+                p95: e.p95,
+            })
+            .collect();
+        out.push(("figure-norms", format!("This subject inside the P5–P95 band of {} ({}), each quantity divided by the group's median; the gains normalised by the body (K_P/mgh, K_D/mgh).", n.group, n.table),
+            figures::norms(&marks)?));
+    }
     if r.method == Method::Measures {
         let rows: Vec<(String, f64, f64)> = r
             .residuals

@@ -4,6 +4,7 @@
 use crate::fit::{FitReport, Method, RecordingSummary};
 use crate::measures::MeasureName;
 use crate::model::ParamName;
+use crate::norms::{Quantity, SubjectRow};
 
 /// One fit (or one file that could not be fitted).
 #[derive(Debug, Clone, Copy)]
@@ -19,27 +20,32 @@ pub struct ResultRow<'a> {
     pub report: Option<&'a FitReport>,
     /// What was read: the axis, the column and the 2-D panel.
     pub recording: Option<&'a RecordingSummary>,
+    /// Who and which condition, from a session's subjects table.
+    pub subject: Option<&'a SubjectRow>,
     /// Why there is no report.
     pub error: Option<&'a str>,
 }
 
-/// The header: identification, every parameter with its 95 % interval,
-/// the fit's quality, two measures of the recording, the error.
+/// The subject's columns, after the label.
+const SUBJECT_COLUMNS: [&str; 6] = ["subject", "age_years", "sex", "vision", "surface", "trial"];
+
+/// The header: identification (file, label, the subject and condition),
+/// every parameter with its 95 % interval (units in the names), the fit's
+/// quality, measures of the recording, the 2-D panel, the standing against
+/// the norms (`percentile_*`, `z_*`), the error last.
 pub fn header() -> Vec<String> {
-    let mut h: Vec<String> = [
-        "file",
-        "label",
-        "status",
-        "duration_s",
-        "rate_hz",
-        "method",
-        "engine",
-    ]
-    .map(String::from)
-    .to_vec();
+    let mut h: Vec<String> = ["file", "label"].map(String::from).to_vec();
+    h.extend(SUBJECT_COLUMNS.map(String::from));
+    h.extend(
+        ["status", "duration_s", "rate_hz", "method", "engine"].map(String::from),
+    );
     for p in ParamName::ALL {
-        let name = p.as_str();
-        h.extend([name.to_string(), format!("{name}_lo"), format!("{name}_hi")]);
+        let (name, unit) = (p.as_str(), p.unit_suffix());
+        h.extend([
+            format!("{name}_{unit}"),
+            format!("{name}_lo_{unit}"),
+            format!("{name}_hi_{unit}"),
+        ]);
     }
     h.extend(
         [
@@ -64,11 +70,41 @@ pub fn header() -> Vec<String> {
             "range_ap_mm",
             "range_ml_mm",
             "mean_frequency_hz",
-            "error",
         ]
         .map(String::from),
     );
+    h.push("norms_group".into());
+    for q in Quantity::REFERENCED {
+        h.extend([format!("percentile_{q}"), format!("z_{q}")]);
+    }
+    h.push("error".into());
     h
+}
+
+/// The subject's cells (empty without a subjects table).
+fn subject_cells(s: Option<&SubjectRow>) -> Vec<String> {
+    let text = |v: Option<&String>| text_cell(v.map_or("", |s| s.as_str()));
+    vec![
+        text(s.and_then(|s| s.subject.as_ref())),
+        number(s.and_then(|s| s.age)),
+        s.and_then(|s| s.sex).map_or(String::new(), |x| x.to_string()),
+        s.and_then(|s| s.vision).map_or(String::new(), |x| x.to_string()),
+        s.and_then(|s| s.surface).map_or(String::new(), |x| x.to_string()),
+        text(s.and_then(|s| s.trial.as_ref())),
+    ]
+}
+
+/// The group and each referenced quantity's percentile and z (empty where
+/// the result was not placed).
+fn norms_cells(r: Option<&FitReport>) -> Vec<String> {
+    let standing = r.and_then(|r| r.norms.as_ref());
+    let mut c = vec![text_cell(standing.map_or("", |s| s.group.as_str()))];
+    for q in Quantity::REFERENCED {
+        let e = standing.and_then(|s| s.get(q));
+        c.push(number(e.map(|e| e.percentile)));
+        c.push(number(e.map(|e| e.z)));
+    }
+    c
 }
 
 fn number(v: Option<f64>) -> String {
@@ -90,16 +126,16 @@ pub fn text_cell(s: &str) -> String {
 /// The cells of `row`, in [`header`]'s order.
 pub fn cells(row: &ResultRow<'_>) -> Vec<String> {
     let r = row.report;
-    let mut c = vec![
-        text_cell(row.file),
-        text_cell(row.label.unwrap_or("")),
+    let mut c = vec![text_cell(row.file), text_cell(row.label.unwrap_or(""))];
+    c.extend(subject_cells(row.subject));
+    c.extend([
         row.status.to_string(),
         number(row.duration_s),
         number(row.rate_hz),
         r.map_or(String::new(), |r| r.method.as_str().to_string()),
         r.and_then(|r| r.engine)
             .map_or(String::new(), |e| e.as_str().to_string()),
-    ];
+    ]);
     for p in ParamName::ALL {
         let interval = r.and_then(|r| r.confidence.as_ref()?.params.get(&p).copied());
         c.push(number(r.map(|r| r.params.get(p))));
@@ -128,6 +164,7 @@ pub fn cells(row: &ResultRow<'_>) -> Vec<String> {
     c.push(number(measure(MeasureName::RMS)));
     c.push(number(measure(MeasureName::MV)));
     c.extend(recording_cells(row.recording));
+    c.extend(norms_cells(r));
     c.push(text_cell(row.error.unwrap_or("")));
     c
 }
@@ -175,8 +212,9 @@ pub fn to_csv_styled(rows: &[ResultRow<'_>], style: CsvStyle) -> Result<String, 
         .from_writer(Vec::new());
     let names = header();
     /// The columns of text, whose dots stay (a file `1.5.txt`, a label `v2.1`).
-    const TEXT: [&str; 9] = [
-        "file", "label", "status", "method", "engine", "quality", "axis", "column", "error",
+    const TEXT: [&str; 15] = [
+        "file", "label", "subject", "sex", "vision", "surface", "trial", "status", "method",
+        "engine", "quality", "axis", "column", "norms_group", "error",
     ];
     w.write_record(&names)?;
     for row in rows {
@@ -208,6 +246,7 @@ mod tests {
             rate_hz: Some(100.0),
             report: None,
             recording: None,
+            subject: None,
             error: Some("-1+1"),
         }])
         .unwrap();
@@ -240,12 +279,13 @@ mod tests {
             rate_hz: Some(100.0),
             report: None,
             recording: None,
+            subject: None,
             error: Some("3.5 is out of range"),
         };
         let text = to_csv_styled(&[row], CsvStyle::SemicolonDecimalComma).unwrap();
         let line = text.lines().nth(1).unwrap();
         assert!(
-            line.starts_with("S01/EO1.txt;\"v2.1; b\";failed;60,5;100;"),
+            line.starts_with("S01/EO1.txt;\"v2.1; b\";;;;;;;failed;60,5;100;"),
             "{line}"
         );
         assert!(line.ends_with(";3.5 is out of range"), "{line}");
@@ -253,7 +293,7 @@ mod tests {
             text.lines()
                 .next()
                 .unwrap()
-                .starts_with("file;label;status;")
+                .starts_with("file;label;subject;")
         );
     }
 
@@ -267,16 +307,17 @@ mod tests {
             rate_hz: None,
             report: None,
             recording: None,
+            subject: None,
             error: Some("line 3, column 2: 'x' is not a number"),
         }])
         .unwrap();
         let mut lines = text.lines();
         let head = lines.next().unwrap();
         assert!(
-            head.starts_with("file,label,status,duration_s,rate_hz,method,engine,kp,kp_lo,kp_hi")
+            head.starts_with("file,label,subject,age_years,sex,vision,surface,trial,status,duration_s,rate_hz,method,engine,kp_nm_per_deg,kp_lo_nm_per_deg,kp_hi_nm_per_deg")
         );
         let row = lines.next().unwrap();
-        assert!(row.starts_with("\"a, b.csv\",,failed,"), "{row}");
+        assert!(row.starts_with("\"a, b.csv\",,,,,,,,failed,"), "{row}");
         assert!(
             row.ends_with("\"line 3, column 2: 'x' is not a number\""),
             "{row}"
@@ -291,6 +332,7 @@ mod tests {
                 rate_hz: None,
                 report: None,
                 recording: None,
+                subject: None,
                 error: None
             })
             .len()

@@ -1,0 +1,393 @@
+//! Norms: where a person stands against people like them.
+//!
+//! A versioned reference table ([`NormsTable`], the bundled one built by
+//! `swayfit norms build` from the public Human Balance Evaluation Database,
+//! Santos & Duarte 2016, CC BY 4.0) holds, per quantity and group (age
+//! group × vision × surface, and sex where the group stays large), the
+//! distribution of per-subject means: mean and SD on the quantity's scale
+//! (log where it is skewed), the within-subject SD of single trials, and
+//! P5/P50/P95. [`NormsTable::standing`] places a value from `k` trials in
+//! its group: a percentile and a z-score under the group's predictive
+//! distribution for a value of that many trials (a single trial varies more
+//! than a mean of three, so its band is wider). The gains are compared
+//! normalised by the body (K_P/mgh, K_D/mgh) so that size is not mistaken
+//! for control. The table also carries the repeat study's within-subject
+//! spread ([`Repeatability`]), which the reports and the session read as
+//! "the repeat spread".
+
+mod build;
+mod stats;
+mod subjects;
+
+pub use build::{
+    BuildInput, Coverage, Observation, build_table, leave_one_subject_out, repeatability,
+};
+pub use subjects::{COLUMNS as SUBJECT_COLUMNS, SubjectRow, SubjectsError, read_bds_panel, read_subjects, row_for};
+
+use serde::{Deserialize, Serialize};
+use std::fmt;
+use std::sync::OnceLock;
+use thiserror::Error;
+
+/// A quantity a reference can hold: the clinical 2-D panel (from the
+/// authors' values) and the model's parameters (from swayfit's own fits).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub enum Quantity {
+    /// Area of the 95 % prediction ellipse of the 2-D COP, mm².
+    #[serde(rename = "ellipse_area_95_mm2")]
+    EllipseArea95Mm2,
+    /// Resultant mean COP velocity, mm/s.
+    #[serde(rename = "mean_velocity_mm_s")]
+    MeanVelocityMmS,
+    /// Mean frequency of the 2-D COP, Hz.
+    #[serde(rename = "mean_frequency_hz")]
+    MeanFrequencyHz,
+    /// K_P per m g h (dimensionless; must exceed 1 to stand).
+    #[serde(rename = "kp_over_mgh")]
+    KpOverMgh,
+    /// K_D per m g h, s.
+    #[serde(rename = "kd_over_mgh_s")]
+    KdOverMghS,
+    /// Time delay τ_d, s.
+    #[serde(rename = "delay_s")]
+    DelayS,
+    /// K_I, N·m/deg/s (repeatability only: not identifiable from spontaneous sway).
+    #[serde(rename = "ki")]
+    Ki,
+    /// Noise gain K_N (repeatability only: it scales with the body).
+    #[serde(rename = "kn")]
+    Kn,
+}
+
+impl Quantity {
+    pub const ALL: [Quantity; 8] = [
+        Quantity::EllipseArea95Mm2,
+        Quantity::MeanVelocityMmS,
+        Quantity::MeanFrequencyHz,
+        Quantity::KpOverMgh,
+        Quantity::KdOverMghS,
+        Quantity::DelayS,
+        Quantity::Ki,
+        Quantity::Kn,
+    ];
+    /// The quantities a result is placed against (the others have a repeat
+    /// spread only).
+    pub const REFERENCED: [Quantity; 6] = [
+        Quantity::EllipseArea95Mm2,
+        Quantity::MeanVelocityMmS,
+        Quantity::MeanFrequencyHz,
+        Quantity::KpOverMgh,
+        Quantity::KdOverMghS,
+        Quantity::DelayS,
+    ];
+
+    /// The name results and tables use (`percentile_<name>`, `z_<name>`).
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Quantity::EllipseArea95Mm2 => "ellipse_area_95_mm2",
+            Quantity::MeanVelocityMmS => "mean_velocity_mm_s",
+            Quantity::MeanFrequencyHz => "mean_frequency_hz",
+            Quantity::KpOverMgh => "kp_over_mgh",
+            Quantity::KdOverMghS => "kd_over_mgh_s",
+            Quantity::DelayS => "delay_s",
+            Quantity::Ki => "ki",
+            Quantity::Kn => "kn",
+        }
+    }
+
+    /// How a reader names it, with its unit.
+    pub fn label(self) -> &'static str {
+        match self {
+            Quantity::EllipseArea95Mm2 => "95 % ellipse area, mm²",
+            Quantity::MeanVelocityMmS => "mean velocity, mm/s",
+            Quantity::MeanFrequencyHz => "mean frequency, Hz",
+            Quantity::KpOverMgh => "K_P/mgh",
+            Quantity::KdOverMghS => "K_D/mgh, s",
+            Quantity::DelayS => "time delay τ_d, s",
+            Quantity::Ki => "K_I, N·m/deg/s",
+            Quantity::Kn => "K_N",
+        }
+    }
+
+    /// A model parameter (from fits), not a measure of the trace.
+    pub fn is_parameter(self) -> bool {
+        !matches!(
+            self,
+            Quantity::EllipseArea95Mm2 | Quantity::MeanVelocityMmS | Quantity::MeanFrequencyHz
+        )
+    }
+}
+
+impl fmt::Display for Quantity {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+/// Defines a small named enum with its text spelling (serde, `FromStr`, `Display`).
+macro_rules! named_enum {
+    ($(#[$m:meta])* $name:ident { $($(#[$vm:meta])* $v:ident = $s:literal $(| $alias:literal)*),+ $(,)? }) => {
+        $(#[$m])*
+        #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+        #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+        #[serde(rename_all = "lowercase")]
+        pub enum $name { $($(#[$vm])* $v),+ }
+        impl $name {
+            pub fn as_str(self) -> &'static str { match self { $($name::$v => $s),+ } }
+        }
+        impl fmt::Display for $name {
+            fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result { f.write_str(self.as_str()) }
+        }
+        impl std::str::FromStr for $name {
+            type Err = String;
+            fn from_str(s: &str) -> Result<Self, String> {
+                match s.trim().to_ascii_lowercase().as_str() {
+                    $($s $(| $alias)* => Ok($name::$v),)+
+                    other => Err(format!("'{other}' is not one of {}", [$($s),+].join(", "))),
+                }
+            }
+        }
+    };
+}
+
+named_enum!(
+    /// Eyes open or closed.
+    Vision { Open = "open" | "eo" | "eyes-open", Closed = "closed" | "ec" | "eyes-closed" }
+);
+named_enum!(
+    /// Standing on the plate (firm) or on a foam pad.
+    Surface { Firm = "firm" | "rigid", Foam = "foam" }
+);
+named_enum!(
+    /// Sex, as the reference table records it.
+    Sex { Female = "female" | "f" | "woman", Male = "male" | "m" | "man" }
+);
+named_enum!(
+    /// The database's age groups: young 18–59 y, old 60 y and over.
+    AgeGroup { Young = "young", Old = "old" }
+);
+
+/// Youngest age the reference covers, years.
+pub const MIN_REFERENCE_AGE: f64 = 18.0;
+/// First age of the old group, years.
+pub const OLD_FROM_AGE: f64 = 60.0;
+/// Oldest age the reference covers, years (the database's oldest subject is 86).
+pub const MAX_REFERENCE_AGE: f64 = 90.0;
+/// Largest age accepted as an option, years.
+pub const MAX_AGE: f64 = 120.0;
+
+impl AgeGroup {
+    /// The group of an age, or none outside the reference's 18–90 y.
+    pub fn of_age(age: f64) -> Option<AgeGroup> {
+        if !(MIN_REFERENCE_AGE..=MAX_REFERENCE_AGE).contains(&age) {
+            None
+        } else if age < OLD_FROM_AGE {
+            Some(AgeGroup::Young)
+        } else {
+            Some(AgeGroup::Old)
+        }
+    }
+
+    fn describe(self) -> &'static str {
+        match self {
+            AgeGroup::Young => "young adults (18–59 y)",
+            AgeGroup::Old => "older adults (60 y and over)",
+        }
+    }
+}
+
+/// One reference group: age group × vision × surface, and sex when the
+/// entry is specific to one (none: both pooled).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct Group {
+    pub age_group: AgeGroup,
+    pub vision: Vision,
+    pub surface: Surface,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sex: Option<Sex>,
+}
+
+impl Group {
+    /// "young adults (18–59 y), women, eyes closed, foam".
+    pub fn describe(&self) -> String {
+        let mut s = self.age_group.describe().to_string();
+        match self.sex {
+            Some(Sex::Female) => s.push_str(", women"),
+            Some(Sex::Male) => s.push_str(", men"),
+            None => {}
+        }
+        s.push_str(match self.vision {
+            Vision::Open => ", eyes open",
+            Vision::Closed => ", eyes closed",
+        });
+        s.push_str(match self.surface {
+            Surface::Firm => ", firm surface",
+            Surface::Foam => ", foam",
+        });
+        s
+    }
+}
+
+/// The scale a quantity's distribution is summarised on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[serde(rename_all = "lowercase")]
+pub enum Scale {
+    Linear,
+    /// Natural logarithm: mean and SD are of ln(value).
+    Log,
+}
+
+impl Scale {
+    /// A value on this scale (none when it has no place there: ≤ 0 on log).
+    pub fn to_scale(self, v: f64) -> Option<f64> {
+        match self {
+            Scale::Linear if v.is_finite() => Some(v),
+            Scale::Log if v.is_finite() && v > 0.0 => Some(v.ln()),
+            _ => None,
+        }
+    }
+
+    pub fn from_scale(self, x: f64) -> f64 {
+        match self {
+            Scale::Linear => x,
+            Scale::Log => x.exp(),
+        }
+    }
+}
+
+/// The distribution of one quantity in one group: per-subject means of the
+/// subjects' trials in that condition.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct NormEntry {
+    pub quantity: Quantity,
+    pub group: Group,
+    pub scale: Scale,
+    pub n_subjects: usize,
+    pub n_trials: usize,
+    /// Trials per subject, on average (what `sd` is for).
+    pub trials_per_subject: f64,
+    /// Mean of the per-subject means, on `scale`.
+    pub mean: f64,
+    /// SD of the per-subject means, on `scale`.
+    pub sd: f64,
+    /// Pooled within-subject SD of single trials, on `scale`.
+    pub within_sd: f64,
+    /// Predictive 5th, 50th and 95th percentiles of a new subject's mean of
+    /// `trials_per_subject` trials, in the quantity's units.
+    pub p5: f64,
+    pub p50: f64,
+    pub p95: f64,
+}
+
+/// How much one person's values move between repeated trials of one
+/// condition (the repeat study, `swayfit repeatability`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct Repeatability {
+    pub quantity: Quantity,
+    pub scale: Scale,
+    pub n_subjects: usize,
+    /// Subject × condition cells with at least two trials.
+    pub n_cells: usize,
+    pub n_trials: usize,
+    /// Pooled within-cell SD of single trials, on `scale`.
+    pub within_sd: f64,
+    /// ICC(1) over the cells (one-way random effects).
+    pub icc: f64,
+    /// Minimal detectable change between two single trials, 95 %:
+    /// 1.96·√2·`within_sd`, on `scale` (log: a ratio of e^mdc95).
+    pub mdc95: f64,
+}
+
+/// A versioned reference table with its source.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct NormsTable {
+    pub name: String,
+    pub version: u32,
+    /// Where the values come from.
+    pub source: String,
+    pub licence: String,
+    /// The command that made it.
+    pub command: String,
+    /// What the measures and the parameters entries are based on.
+    pub measures_basis: String,
+    pub parameters_basis: String,
+    pub entries: Vec<NormEntry>,
+    pub repeatability: Vec<Repeatability>,
+}
+
+/// Why a table cannot be read.
+#[derive(Debug, Error)]
+pub enum NormsError {
+    #[error("the norms table is not valid JSON of its shape: {0}")]
+    Json(#[from] serde_json::Error),
+}
+
+/// The table swayfit ships (`crates/swayfit-core/norms/`), built by
+/// `swayfit norms build`.
+pub const BUNDLED_JSON: &str = include_str!("../../norms/bds-v1.json");
+
+impl NormsTable {
+    pub fn from_json(text: &str) -> Result<NormsTable, NormsError> {
+        Ok(serde_json::from_str(text)?)
+    }
+
+    /// The bundled table, parsed once.
+    pub fn bundled() -> &'static NormsTable {
+        static TABLE: OnceLock<NormsTable> = OnceLock::new();
+        TABLE.get_or_init(|| {
+            // The bundled file is checked by a test; an unreadable one is a
+            // build defect, shown as an empty table rather than a panic.
+            NormsTable::from_json(BUNDLED_JSON).unwrap_or_else(|_| NormsTable {
+                name: "unreadable".into(),
+                version: 0,
+                source: String::new(),
+                licence: String::new(),
+                command: String::new(),
+                measures_basis: String::new(),
+                parameters_basis: String::new(),
+                entries: Vec::new(),
+                repeatability: Vec::new(),
+            })
+        })
+    }
+
+    /// `name vN`.
+    pub fn id(&self) -> String {
+        format!("{} v{}", self.name, self.version)
+    }
+
+    /// The entry for `quantity` in `group` (a sex-specific one when `sex`
+    /// is given and the table has it, else both sexes pooled).
+    pub fn entry(&self, quantity: Quantity, group: Group) -> Option<&NormEntry> {
+        let exact = |g: Group| {
+            self.entries
+                .iter()
+                .find(|e| e.quantity == quantity && e.group == g)
+        };
+        group
+            .sex
+            .and_then(|_| exact(group))
+            .or_else(|| exact(Group { sex: None, ..group }))
+    }
+
+    /// The repeat study's figures for `quantity`.
+    pub fn repeat(&self, quantity: Quantity) -> Option<&Repeatability> {
+        self.repeatability.iter().find(|r| r.quantity == quantity)
+    }
+}
+
+mod standing;
+pub use standing::{Placeable, REFERENCE_TRIAL_S, ReferenceQuery, Standing, StandingEntry};
+
+impl NormEntry {
+    /// The predictive band and the standing of a value that is the mean of
+    /// `trials` trials (spec: per-subject means, widened or narrowed by the
+    /// within-subject spread for a different number of trials).
+    pub fn place(&self, value: f64, trials: usize) -> Option<stats::Placement> {
+        stats::place(self, value, trials)
+    }
+}

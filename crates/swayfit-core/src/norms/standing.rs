@@ -1,0 +1,247 @@
+//! A result placed in its reference group: percentile and z-score per
+//! quantity, with the group, its size and the table named.
+
+use super::{AgeGroup, Group, MAX_AGE, NormsTable, Quantity, Sex, Surface, Vision};
+use crate::fit::{FitReport, Method};
+use crate::measures::PlanarMeasures;
+use crate::recording::Axis;
+use serde::{Deserialize, Serialize};
+
+/// Length of the reference's trials, s (the database records 60 s).
+pub const REFERENCE_TRIAL_S: f64 = 60.0;
+
+/// Who the person is and how they stood, as far as a reference needs it.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct ReferenceQuery {
+    /// Age, years.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub age: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sex: Option<Sex>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub vision: Option<Vision>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub surface: Option<Surface>,
+}
+
+impl ReferenceQuery {
+    /// Nothing was said: no standing is computed.
+    pub fn is_empty(&self) -> bool {
+        *self == ReferenceQuery::default()
+    }
+
+    /// An age that is no age is refused (`None`: fine).
+    pub fn check(&self) -> Result<(), String> {
+        match self.age {
+            Some(a) if !(a.is_finite() && (0.0..=MAX_AGE).contains(&a)) => Err(format!(
+                "age must be in years, 0 to {MAX_AGE}; got {a}"
+            )),
+            _ => Ok(()),
+        }
+    }
+}
+
+/// Where a result stands in its reference group.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[cfg_attr(feature = "openapi", schema(example = json!({
+    "group": "young adults (18–59 y), women, eyes open, firm surface", "table": "bds v1",
+    "source": "Human Balance Evaluation Database (Santos & Duarte 2016)",
+    "entries": [{"quantity": "kp_over_mgh", "value": 1.49, "trials": 1, "percentile": 41.0, "z": -0.2,
+        "p5": 1.21, "p50": 1.52, "p95": 1.91, "n_subjects": 14,
+        "group": "young adults (18–59 y), eyes open, firm surface", "basis": "swayfit spectral fits"}],
+    "notes": []})))]
+pub struct Standing {
+    /// The group asked for.
+    pub group: String,
+    /// The table, `name vN`.
+    pub table: String,
+    pub source: String,
+    /// One per quantity that has a reference for this group.
+    pub entries: Vec<StandingEntry>,
+    /// What was assumed, and what has no reference here and why.
+    pub notes: Vec<String>,
+}
+
+/// One quantity placed in its group.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct StandingEntry {
+    pub quantity: Quantity,
+    /// The person's value, in the quantity's units.
+    pub value: f64,
+    /// Trials the value is the mean (or joint fit) of.
+    pub trials: usize,
+    /// Predictive percentile in the group, 0–100.
+    pub percentile: f64,
+    /// (value − group mean) / group SD, on the reference's scale (log for
+    /// skewed quantities), for a value of `trials` trials.
+    pub z: f64,
+    /// The group's predictive 5th, 50th and 95th percentiles for a value of
+    /// `trials` trials, in the quantity's units.
+    pub p5: f64,
+    pub p50: f64,
+    pub p95: f64,
+    /// Subjects in the reference group.
+    pub n_subjects: usize,
+    /// The reference group it was placed in (sexes pooled when the group
+    /// of one sex is too small; young adults only for parameters).
+    pub group: String,
+    /// What the reference values are.
+    pub basis: String,
+}
+
+/// The values a result offers for placing.
+pub struct Placeable<'a> {
+    pub planar: Option<&'a PlanarMeasures>,
+    /// The fit, when there is one.
+    pub fit: Option<&'a FitReport>,
+    pub trials: usize,
+    /// Mean length of the trials, s.
+    pub duration_s: Option<f64>,
+}
+
+fn panel_values(p: &PlanarMeasures) -> [(Quantity, f64); 3] {
+    [
+        (Quantity::EllipseArea95Mm2, p.ellipse_area_95_mm2),
+        (Quantity::MeanVelocityMmS, p.mean_velocity_mm_s),
+        (Quantity::MeanFrequencyHz, p.mean_frequency_hz),
+    ]
+}
+
+fn parameter_values(r: &FitReport) -> [(Quantity, f64); 3] {
+    [
+        (Quantity::KpOverMgh, r.kp_over_mgh),
+        (Quantity::KdOverMghS, r.kd_over_mgh),
+        (Quantity::DelayS, r.params.delay),
+    ]
+}
+
+impl NormsTable {
+    /// `what` placed in the group `query` names; none when nothing was said
+    /// of the person.
+    pub fn standing(&self, query: &ReferenceQuery, what: &Placeable<'_>) -> Option<Standing> {
+        if query.is_empty() {
+            return None;
+        }
+        let mut notes = Vec::new();
+        let vision = query.vision.unwrap_or_else(|| {
+            notes.push("vision not given: eyes open assumed (pass vision=closed for eyes closed)".into());
+            Vision::Open
+        });
+        let surface = query.surface.unwrap_or_else(|| {
+            notes.push("surface not given: firm assumed (pass surface=foam for a foam pad)".into());
+            Surface::Firm
+        });
+        let Some(age) = query.age else {
+            notes.push("age not given: pass age (years) to be placed against people of that age".into());
+            return Some(self.empty_standing("no group (age not given)".into(), notes));
+        };
+        let Some(age_group) = AgeGroup::of_age(age) else {
+            notes.push(format!(
+                "no reference for age {age} y: the reference covers {}–{} y",
+                super::MIN_REFERENCE_AGE,
+                super::MAX_REFERENCE_AGE
+            ));
+            return Some(self.empty_standing(format!("age {age} y"), notes));
+        };
+        let group = Group {
+            age_group,
+            vision,
+            surface,
+            sex: query.sex,
+        };
+        let mut values: Vec<(Quantity, f64)> = Vec::new();
+        if let Some(p) = what.planar {
+            values.extend(panel_values(p));
+            if let Some(d) = what.duration_s
+                && (d - REFERENCE_TRIAL_S).abs() > 0.2 * REFERENCE_TRIAL_S
+            {
+                notes.push(format!(
+                    "the reference trials last {REFERENCE_TRIAL_S} s; area and velocity depend on the record's length, so a {d:.0}-s recording compares only roughly"
+                ));
+            }
+        }
+        if let Some(r) = what.fit {
+            self.parameters_placeable(r, group, &mut values, &mut notes);
+        }
+        let entries = values
+            .into_iter()
+            .filter_map(|(q, v)| self.place(q, v, group, what.trials))
+            .collect();
+        Some(Standing {
+            group: group.describe(),
+            table: self.id(),
+            source: self.source.clone(),
+            entries,
+            notes,
+        })
+    }
+
+    /// The fit's parameters, when they are comparable with the reference's
+    /// (AP, with a reference for this age), with notes where not.
+    fn parameters_placeable(
+        &self,
+        r: &FitReport,
+        group: Group,
+        values: &mut Vec<(Quantity, f64)>,
+        notes: &mut Vec<String>,
+    ) {
+        if r.axis == Some(Axis::Ml) {
+            notes.push("the parameter reference is of anterior–posterior fits: an ML fit's parameters are not placed".into());
+            return;
+        }
+        if self.entry(Quantity::KpOverMgh, group).is_none() {
+            notes.push(format!(
+                "no model-parameter reference for {}: {}",
+                group.describe(),
+                self.parameters_basis
+            ));
+            return;
+        }
+        if r.method != Method::Spectral {
+            notes.push("the parameter reference comes from spectral fits: a measures-method estimate compares only roughly".into());
+        }
+        values.extend(parameter_values(r));
+    }
+
+    fn place(&self, q: Quantity, value: f64, group: Group, trials: usize) -> Option<StandingEntry> {
+        let e = self.entry(q, group)?;
+        let p = e.place(value, trials.max(1))?;
+        Some(StandingEntry {
+            quantity: q,
+            value,
+            trials: trials.max(1),
+            percentile: p.percentile,
+            z: p.z,
+            p5: p.p5,
+            p50: p.p50,
+            p95: p.p95,
+            n_subjects: e.n_subjects,
+            group: e.group.describe(),
+            basis: if q.is_parameter() {
+                self.parameters_basis.clone()
+            } else {
+                self.measures_basis.clone()
+            },
+        })
+    }
+
+    fn empty_standing(&self, group: String, notes: Vec<String>) -> Standing {
+        Standing {
+            group,
+            table: self.id(),
+            source: self.source.clone(),
+            entries: Vec::new(),
+            notes,
+        }
+    }
+}
+
+impl Standing {
+    /// The entry of `q`, if placed.
+    pub fn get(&self, q: Quantity) -> Option<&StandingEntry> {
+        self.entries.iter().find(|e| e.quantity == q)
+    }
+}
