@@ -2,7 +2,9 @@
 
 1. The upload page: choose a real recording, fit it, and the report appears
    in the page with its figures.
-2. The report on its own: every figure has labelled axes and drawn data.
+2. The report on its own: every figure has labelled axes and drawn data;
+   with the subject's age, sex, vision and surface from the form, the
+   report places them against their group (percentiles and the band figure).
 3. A bad file: the problem is shown beside it; its remove button takes it
    out, and a cm file without units fits once the units field says cm.
 4. Swagger UI at /docs loads the document and lists every operation.
@@ -29,13 +31,15 @@ FIGURES = {
     "figure-spectrum": ["frequency (Hz)", "PSD"],
     "figure-diffusion": ["lag (s)", "mean squared displacement"],
     "figure-residuals": ["measure", "ln(model / target)"],
-    "figure-parameters": ["parameter", "relative to the young reference"],
 }
+# Drawn when the form gives the subject's age, vision and surface.
+NORMS_FIGURE = {"figure-norms": ["quantity", "relative to the group's median"]}
 
 
-def check_figures(frame):
+def check_figures(frame, norms=False):
     """Every expected figure is an SVG with its axis titles, tick labels and data."""
-    for fid, titles in FIGURES.items():
+    expected = {**FIGURES, **(NORMS_FIGURE if norms else {})}
+    for fid, titles in expected.items():
         fig = frame.locator(f"figure#{fid} svg")
         assert fig.count() == 1, f"{fid}: no SVG"
         texts = fig.locator("text").all_text_contents()
@@ -109,6 +113,10 @@ def main():
         page.set_input_files("#file-input", recording)
         page.fill("#height", "1.75")
         page.fill("#mass", "72")
+        page.fill("#age", "33")
+        page.select_option("#sex", "female")
+        page.select_option("#vision", "open")
+        page.select_option("#surface", "firm")
         fit_until_report(page, "browser check")
         status = page.inner_text("#status")
         assert "succeeded" in status, status
@@ -118,7 +126,11 @@ def main():
         url = page.get_attribute("#report-href", "href")
         report = browser.new_page(viewport={"width": 1000, "height": 1400})
         report.goto(base + url)
-        check_figures(report)
+        check_figures(report, norms=True)
+        placed = report.locator("table#norms tbody tr").count()
+        assert placed == 6, f"{placed} rows placed against the norms"
+        group = report.locator("body").inner_text()
+        assert "young adults (18–59 y), women, eyes open, firm surface" in group, "no group named"
         rows = report.locator("table#parameters tbody tr").count()
         assert rows == 7, f"{rows} parameter rows"
         panel = report.locator("table#planar-measures tbody tr").count()

@@ -54,7 +54,10 @@ fn a_nested_session_names_rows_by_their_relative_paths() {
         assert!((1.0..4.0).contains(&kp_mgh), "{kp_mgh}");
         assert_eq!(&r[col("axis")], "ap");
     }
-    assert_ne!(records[0][col("kp")], records[1][col("kp")]);
+    assert_ne!(
+        records[0][col("kp_nm_per_deg")],
+        records[1][col("kp_nm_per_deg")]
+    );
     for name in [
         "S01/EO1.txt.html",
         "S02/EO1.txt.html",
@@ -63,4 +66,172 @@ fn a_nested_session_names_rows_by_their_relative_paths() {
         let html = std::fs::read_to_string(reports.join(name)).unwrap();
         assert!(html.contains("1.57 m, 54.2 kg"), "{name}: no subject");
     }
+}
+
+/// Runs `swayfit batch` with `args`; the command's stderr on failure.
+fn batch(args: &[&std::ffi::OsStr]) -> String {
+    let run = Command::new(env!("CARGO_BIN_EXE_swayfit"))
+        .arg("batch")
+        .args(args)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&run.stderr).into_owned();
+    assert!(run.status.success(), "{stderr}");
+    stderr
+}
+
+fn read_table(path: &Path) -> (csv::StringRecord, Vec<csv::StringRecord>) {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut rows = csv::Reader::from_reader(text.as_bytes());
+    let header = rows.headers().unwrap().clone();
+    (header, rows.records().map(Result::unwrap).collect())
+}
+
+#[test]
+fn a_subjects_table_names_each_file_and_gives_session_pages() {
+    let dir = tempfile::tempdir().unwrap();
+    let session = dir.path().join("session");
+    put(&session.join("S01/EO1.txt"), &real("BDS00001.txt"));
+    put(&session.join("S01/EC1.txt"), &real("BDS00004.txt"));
+    put(&session.join("S01/foam/EO1.txt"), &real("BDS00007.txt"));
+    put(&session.join("S02/EO1.txt"), &real("BDS00037.txt"));
+    let subjects = dir.path().join("subjects.csv");
+    std::fs::write(
+        &subjects,
+        "file,subject,age,sex,height_m,mass_kg,vision,surface,trial\n\
+         S01/EO1.txt,S01,33,female,1.575,54.2,open,firm,1\n\
+         S01/EC1.txt,S01,33,female,1.575,54.2,closed,firm,1\n\
+         S01/foam/*.txt,S01,33,female,1.575,54.2,open,foam,1\n\
+         S02/EO1.txt,S02,61.75,male,1.64,68.35,open,firm,1\n",
+    )
+    .unwrap();
+    let (out, sessions) = (dir.path().join("table.csv"), dir.path().join("sessions"));
+    batch(&[
+        "--jobs".as_ref(),
+        "2".as_ref(),
+        "--subjects".as_ref(),
+        subjects.as_os_str(),
+        "--session-dir".as_ref(),
+        sessions.as_os_str(),
+        "--out".as_ref(),
+        out.as_os_str(),
+        session.as_os_str(),
+    ]);
+    let (header, records) = read_table(&out);
+    let col = |name: &str| header.iter().position(|h| h == name).unwrap();
+    let ids: Vec<(&str, &str, &str, &str)> = records
+        .iter()
+        .map(|r| {
+            (
+                &r[col("file")],
+                &r[col("subject")],
+                &r[col("vision")],
+                &r[col("surface")],
+            )
+        })
+        .collect();
+    assert_eq!(
+        ids,
+        [
+            ("S01/EC1.txt", "S01", "closed", "firm"),
+            ("S01/EO1.txt", "S01", "open", "firm"),
+            ("S01/foam/EO1.txt", "S01", "open", "foam"),
+            ("S02/EO1.txt", "S02", "open", "firm"),
+        ]
+    );
+    for r in &records[..3] {
+        assert_eq!(&r[col("status")], "succeeded");
+        assert!(&r[col("norms_group")].starts_with("young adults (18–59 y), women"));
+        for q in ["ellipse_area_95_mm2", "kp_over_mgh", "delay_s"] {
+            let p: f64 = r[col(&format!("percentile_{q}"))].parse().unwrap();
+            assert!((0.0..=100.0).contains(&p), "{q} {p}");
+        }
+    }
+    // The older man: his 2-D panel has a reference, the parameters none.
+    let old = &records[3];
+    assert_eq!(&old[col("age_years")], "61.75");
+    assert!(
+        old[col("percentile_mean_velocity_mm_s")]
+            .parse::<f64>()
+            .is_ok()
+    );
+    assert_eq!(&old[col("percentile_kp_over_mgh")], "");
+    // The body from the table: K_P/mgh of S02's own height and mass.
+    let kp_mgh: f64 = old[col("kp_over_mgh")].parse().unwrap();
+    assert!((1.0..4.0).contains(&kp_mgh), "{kp_mgh}");
+
+    let s01 = std::fs::read_to_string(sessions.join("S01.html")).unwrap();
+    for text in [
+        "Session of subject S01",
+        "eyes open, firm",
+        "eyes closed, firm",
+        "eyes open, foam",
+        "Romberg quotient (eyes closed / open), firm surface",
+        "Foam / firm, eyes open",
+    ] {
+        assert!(s01.contains(text), "S01's session page lacks '{text}'");
+    }
+    // Foam raises the 2-D area far beyond trial-to-trial noise.
+    assert!(s01.contains("exceeds the repeat spread"));
+    assert!(sessions.join("S02.html").is_file());
+}
+
+#[test]
+fn the_bds_info_table_is_a_subjects_table() {
+    let dir = tempfile::tempdir().unwrap();
+    let session = dir.path().join("session");
+    put(&session.join("firm/BDS00001.txt"), &real("BDS00001.txt"));
+    put(&session.join("firm/BDS00004.txt"), &real("BDS00004.txt"));
+    let info = format!(
+        "{}/tests/data/real/BDSinfo_subset.tsv",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    let out = dir.path().join("table.csv");
+    batch(&[
+        "--subjects".as_ref(),
+        info.as_ref(),
+        "--semicolons".as_ref(),
+        "--out".as_ref(),
+        out.as_os_str(),
+        session.as_os_str(),
+    ]);
+    let text = std::fs::read_to_string(&out).unwrap();
+    let mut rows = csv::ReaderBuilder::new()
+        .delimiter(b';')
+        .from_reader(text.as_bytes());
+    let header = rows.headers().unwrap().clone();
+    let col = |name: &str| header.iter().position(|h| h == name).unwrap();
+    let records: Vec<csv::StringRecord> = rows.records().map(Result::unwrap).collect();
+    assert_eq!(records.len(), 2);
+    assert_eq!(&records[0][col("subject")], "1");
+    assert_eq!(&records[0][col("trial")], "BDS00001");
+    assert_eq!(&records[1][col("vision")], "closed");
+    assert_eq!(&records[0][col("age_years")], "33");
+    // Decimal commas in the numbers, the group's text unchanged.
+    assert!(records[0][col("percentile_kp_over_mgh")].contains(','));
+    assert!(records[0][col("norms_group")].contains("women, eyes open"));
+}
+
+#[test]
+fn a_bad_subjects_table_says_where() {
+    let dir = tempfile::tempdir().unwrap();
+    let subjects = dir.path().join("subjects.csv");
+    std::fs::write(&subjects, "file,age\nEO1.txt,33\nEC1.txt,old\n").unwrap();
+    let run = Command::new(env!("CARGO_BIN_EXE_swayfit"))
+        .args(["batch", "--out"])
+        .arg(dir.path().join("t.csv"))
+        .arg("--subjects")
+        .arg(&subjects)
+        .arg(format!(
+            "{}/tests/data/real/BDS00001.txt",
+            env!("CARGO_MANIFEST_DIR")
+        ))
+        .output()
+        .unwrap();
+    assert!(!run.status.success());
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(
+        stderr.contains("line 3, column 2 ('age'): 'old' is not a number (years)"),
+        "{stderr}"
+    );
 }

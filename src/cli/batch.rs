@@ -19,8 +19,7 @@ use swayfit::fit::{
 use swayfit::measures::ProtocolKind;
 use swayfit::norms::{NormsTable, SubjectRow, read_subjects, row_for};
 use swayfit::report::{
-    CsvStyle, ReportInput, ResultRow, SessionTrial, render, render_session, session,
-    to_csv_styled,
+    CsvStyle, ReportInput, ResultRow, SessionTrial, render, render_session, session, to_csv_styled,
 };
 
 #[derive(Debug, Args)]
@@ -270,8 +269,8 @@ pub(super) fn progress_bar(len: usize) -> ProgressBar {
 
 /// The subjects table of `path`.
 pub(super) fn read_subjects_file(path: &Path) -> Result<Vec<SubjectRow>> {
-    let text = std::fs::read_to_string(path)
-        .with_context(|| format!("cannot read {}", path.display()))?;
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
     read_subjects(&text).with_context(|| format!("{}", path.display()))
 }
 
@@ -319,7 +318,14 @@ fn report_path(dir: &Path, name: &str) -> PathBuf {
 }
 
 pub fn run(a: BatchArgs) -> Result<()> {
-    let files = expand(&a.inputs)?;
+    let files: Vec<Input> = expand(&a.inputs)?
+        .into_iter()
+        .filter(|i| {
+            a.subjects
+                .as_deref()
+                .is_none_or(|s| !super::norms::same_file(&i.path, s))
+        })
+        .collect();
     let table = a
         .subjects
         .as_deref()

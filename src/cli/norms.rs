@@ -12,8 +12,8 @@ use std::path::{Path, PathBuf};
 use swayfit::fit::{FitOverrides, RecordingOptions, Subject};
 use swayfit::measures::ProtocolKind;
 use swayfit::norms::{
-    AgeGroup, BuildInput, Observation, Quantity, Repeatability, Scale, SubjectRow,
-    build_table, leave_one_subject_out, read_bds_panel, read_subjects, repeatability, row_for,
+    AgeGroup, BuildInput, Observation, Quantity, Repeatability, Scale, SubjectRow, build_table,
+    leave_one_subject_out, read_bds_panel, read_subjects, repeatability, row_for,
 };
 
 #[derive(Debug, Subcommand)]
@@ -54,7 +54,7 @@ pub struct RepeatabilityArgs {
     #[arg(required = true)]
     pub inputs: Vec<PathBuf>,
     /// Which subject and condition each file is (as `batch --subjects`):
-    /// files without a subject, vision and surface are left out.
+    /// only files with a subject, vision and surface there are fitted.
     #[arg(long, value_name = "FILE")]
     pub subjects: PathBuf,
     /// Also write the study as JSON here.
@@ -164,8 +164,8 @@ fn bds_input(source: &NormsSource) -> Result<BuildInput> {
         .map(|d| d.join(BDS_INFO))
         .find(|p| p.is_file())
         .with_context(|| format!("no {BDS_INFO} in {:?}", source.from))?;
-    let text =
-        std::fs::read_to_string(&info).with_context(|| format!("cannot read {}", info.display()))?;
+    let text = std::fs::read_to_string(&info)
+        .with_context(|| format!("cannot read {}", info.display()))?;
     let rows = read_subjects(&text).with_context(|| info.display().to_string())?;
     let panel: BTreeMap<String, [f64; 3]> = read_bds_panel(&text)
         .with_context(|| info.display().to_string())?
@@ -193,7 +193,11 @@ fn bds_input(source: &NormsSource) -> Result<BuildInput> {
         .iter()
         .filter_map(|r| {
             let name = format!("{}.txt", r.trial.as_ref()?);
-            let path = source.from.iter().map(|d| d.join(&name)).find(|p| p.is_file())?;
+            let path = source
+                .from
+                .iter()
+                .map(|d| d.join(&name))
+                .find(|p| p.is_file())?;
             Some((Input { path, name }, Some(r.clone())))
         })
         .collect();
@@ -237,7 +241,9 @@ fn bds_input(source: &NormsSource) -> Result<BuildInput> {
 }
 
 fn print_calibration(input: &BuildInput) {
-    println!("| quantity | from | held-out subject means inside P5–P95 | held-out single trials inside P5–P95 |");
+    println!(
+        "| quantity | from | held-out subject means inside P5–P95 | held-out single trials inside P5–P95 |"
+    );
     println!("|---|---|---|---|");
     for c in leave_one_subject_out(input) {
         let Some(q) = c.quantity else { continue };
@@ -263,21 +269,29 @@ pub fn run_repeatability(a: RepeatabilityArgs) -> Result<()> {
     let rows = read_subjects_file(&a.subjects)?;
     let files: Vec<(Input, Option<SubjectRow>)> = expand(&a.inputs)?
         .into_iter()
-        .map(|i| {
-            let row = row_for(&rows, &i.name).cloned();
-            (i, row)
+        .filter(|i| !same_file(&i.path, &a.subjects))
+        .filter_map(|i| {
+            let row = row_for(&rows, &i.name)
+                .filter(|r| r.subject.is_some() && r.vision.is_some() && r.surface.is_some())?
+                .clone();
+            Some((i, Some(row)))
         })
         .collect();
-    let outcomes = fit_all(&files, a.jobs);
-    let obs: Vec<Observation> = outcomes.iter().filter_map(observation).collect();
-    let left_out = outcomes.len() - obs.len();
-    if left_out > 0 {
-        eprintln!(
-            "{left_out} of {} files left out (not fitted, or no subject, vision and surface in {})",
-            outcomes.len(),
+    if files.is_empty() {
+        bail!(
+            "no file of {:?} has a subject, vision and surface in {}",
+            a.inputs,
             a.subjects.display()
         );
     }
+    let outcomes = fit_all(&files, a.jobs);
+    let obs: Vec<Observation> = outcomes.iter().filter_map(observation).collect();
+    eprintln!(
+        "{} files of a subject and condition in {}: {} fitted",
+        files.len(),
+        a.subjects.display(),
+        obs.len()
+    );
     let scales = BuildInput {
         name: String::new(),
         version: 0,
@@ -298,6 +312,15 @@ pub fn run_repeatability(a: RepeatabilityArgs) -> Result<()> {
     Ok(())
 }
 
+/// Whether two paths name one file (the subjects table inside the folder
+/// it describes is not a recording).
+pub(super) fn same_file(a: &Path, b: &Path) -> bool {
+    match (a.canonicalize(), b.canonicalize()) {
+        (Ok(x), Ok(y)) => x == y,
+        _ => false,
+    }
+}
+
 fn write_json(path: &Path, v: &impl serde::Serialize) -> Result<()> {
     std::fs::write(path, serde_json::to_string_pretty(v)? + "\n")
         .with_context(|| format!("cannot write {}", path.display()))
@@ -306,12 +329,14 @@ fn write_json(path: &Path, v: &impl serde::Serialize) -> Result<()> {
 /// The study as a Markdown table: SDs on the log scale also as percentages,
 /// the MDC95 as the ratio two single trials must differ by.
 pub fn print_repeatability(study: &[Repeatability]) {
-    println!("| quantity | scale | subjects | cells | trials | within-subject SD | ICC(1) | MDC95 (two single trials) |");
+    println!(
+        "| quantity | scale | subjects | cells | trials | within-subject SD | ICC(1) | MDC95 (two single trials) |"
+    );
     println!("|---|---|---|---|---|---|---|---|");
     for r in study {
         let (sd, mdc) = match r.scale {
             Scale::Log => (
-                format!("{:.3} (≈ {:.0} %)", r.within_sd, 100.0 * (r.within_sd.exp() - 1.0)),
+                format!("{:.3} (of ln)", r.within_sd),
                 format!("×/÷ {:.2}", r.mdc95.exp()),
             ),
             Scale::Linear => (format!("{:.4}", r.within_sd), format!("± {:.4}", r.mdc95)),
@@ -330,4 +355,3 @@ pub fn print_repeatability(study: &[Repeatability]) {
         );
     }
 }
-

@@ -128,10 +128,7 @@ pub(super) fn run_measures(a: MeasuresArgs) -> Result<()> {
         std::slice::from_ref(&rec),
     );
     let report = compute_measures(&rec.cop_ap_mm, rec.rate_hz, &protocol)?;
-    let query = a
-        .recording
-        .options(a.protocol, None, None)
-        .reference();
+    let query = a.recording.options(a.protocol, None, None).reference();
     query.check().map_err(anyhow::Error::msg)?;
     let standing = NormsTable::bundled().standing(
         &query,

@@ -12,6 +12,7 @@ mod lab;
 mod limits;
 mod measures;
 mod meta;
+mod norms;
 mod report;
 mod spectral;
 

@@ -13,7 +13,8 @@ async fn a_finished_fit_has_a_report_and_a_row_in_the_table() {
         )
         .text(
             "options",
-            r#"{"label": "session 3, eyes open", "subject": {"height_m": 1.72, "mass_kg": 70}}"#,
+            r#"{"label": "session 3, eyes open", "subject": {"height_m": 1.72, "mass_kg": 70},
+                "recording": {"age": 33, "sex": "female", "vision": "open", "surface": "firm"}}"#,
         );
     let r = app.post_multipart("/v1/fits", form).await;
     assert_eq!(r.status(), 202);
@@ -29,12 +30,21 @@ async fn a_finished_fit_has_a_report_and_a_row_in_the_table() {
         .await;
     assert!(html.contains("session 3, eyes open") && html.contains("BDS00001.txt"));
     assert!(html.contains("1.72 m, 70.0 kg"), "the subject is shown");
+    assert!(
+        html.contains("young adults (18–59 y), women, eyes open, firm surface"),
+        "the reference group is named"
+    );
+    assert_eq!(
+        html.matches("<tr><td>K_P/mgh</td>").count(),
+        1,
+        "K_P/mgh placed"
+    );
     for id in [
         "figure-cop",
         "figure-spectrum",
         "figure-diffusion",
         "figure-residuals",
-        "figure-parameters",
+        "figure-norms",
     ] {
         assert!(html.contains(&format!("id=\"{id}\"")), "{id} missing");
     }
@@ -58,11 +68,19 @@ async fn a_finished_fit_has_a_report_and_a_row_in_the_table() {
     assert_eq!(&row[col("status")], "succeeded");
     assert_eq!(&row[col("duration_s")], "60");
     let (kp, lo, hi): (f64, f64, f64) = (
-        row[col("kp")].parse().unwrap(),
-        row[col("kp_lo")].parse().unwrap(),
-        row[col("kp_hi")].parse().unwrap(),
+        row[col("kp_nm_per_deg")].parse().unwrap(),
+        row[col("kp_lo_nm_per_deg")].parse().unwrap(),
+        row[col("kp_hi_nm_per_deg")].parse().unwrap(),
     );
     assert!(lo < kp && kp < hi, "{lo} {kp} {hi}");
+    let percentile: f64 = row[col("percentile_kp_over_mgh")].parse().unwrap();
+    assert!((0.0..=100.0).contains(&percentile), "{percentile}");
+    let z: f64 = row[col("z_mean_velocity_mm_s")].parse().unwrap();
+    assert!(z.is_finite() && z.abs() < 5.0, "{z}");
+    assert_eq!(
+        &row[col("norms_group")],
+        "young adults (18–59 y), women, eyes open, firm surface"
+    );
     assert_eq!(
         app.get_typed("/v1/fits", Some("text/csv"), "text/csv")
             .await,

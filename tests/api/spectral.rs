@@ -56,7 +56,16 @@ async fn a_recording_is_fitted_by_its_spectrum_with_intervals() {
         .find(|x| x["measure"] == "RMS")
         .unwrap();
     assert!((rms["ratio"].as_f64().unwrap() - 1.0).abs() < 0.1, "{rms}");
-    assert_eq!(r["repeat_spread"]["sd_log"]["kp"], 0.067);
+    // The repeat spread is the bundled norms table's repeat study (≈ 7 %).
+    let study = swayfit::norms::NormsTable::bundled()
+        .repeat(swayfit::norms::Quantity::KpOverMgh)
+        .unwrap();
+    assert_eq!(r["repeat_spread"]["sd_log"]["kp"], study.within_sd);
+    assert!(
+        (study.within_sd - 0.067).abs() < 0.003,
+        "{}",
+        study.within_sd
+    );
 
     // The plain Whittle fit stays reachable, unchanged.
     let done = fit_csv(&app, "?likelihood=whittle", real_recording("BDS00001.txt")).await;

@@ -15,11 +15,11 @@ use crate::measures::{
     ProtocolKind, compute_measures_trials,
 };
 use crate::model::{Body, ControlParams, ParamName, ParamOverrides};
+use crate::norms::{NormsTable, Placeable, ReferenceQuery, Sex, Surface, Vision};
 use crate::recording::{
     Axis, ReadOptions, Recording, RecordingError, RecordingLimits, TimeUnits, Units, UnitsSource,
     read_recording_bytes,
 };
-use crate::norms::{NormsTable, Placeable, ReferenceQuery, Sex, Surface, Vision};
 use serde::{Deserialize, Deserializer, Serialize};
 use std::collections::BTreeMap;
 
@@ -811,7 +811,11 @@ impl FitPlan {
     }
 
     /// `report` placed against `table` in the group the request named.
-    pub fn standing(&self, report: &FitReport, table: &NormsTable) -> Option<crate::norms::Standing> {
+    pub fn standing(
+        &self,
+        report: &FitReport,
+        table: &NormsTable,
+    ) -> Option<crate::norms::Standing> {
         let r = self.reference.as_ref()?;
         table.standing(
             &r.query,
@@ -876,7 +880,7 @@ enum StoredPlan {
         trials: Vec<Trial>,
         options: FitOptions,
         #[serde(default)]
-        reference: Option<PlanReference>,
+        reference: Option<Box<PlanReference>>,
     },
     Flat(FlatPlan),
 }
@@ -908,7 +912,7 @@ impl<'de> Deserialize<'de> for FitPlan {
                 target,
                 trials,
                 options,
-                reference,
+                reference: reference.map(|r| *r),
             },
             StoredPlan::Flat(f) => FitPlan {
                 target: f.target,

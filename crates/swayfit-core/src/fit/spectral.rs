@@ -12,8 +12,6 @@ use super::report::{
     Verdict, default_body_note, honest_verdict, params_at_bound, residual_rows,
 };
 use super::target::Target;
-use crate::norms::{NormsTable, Quantity, Scale};
-use std::collections::BTreeMap;
 use super::whittle::{
     MIN_BAND_LINES, SpectralLikelihood, UNIDENTIFIABLE, WhittleEstimate, WhittleLikelihood,
     whittle_fit, whittle_fit_on,
@@ -22,7 +20,9 @@ use crate::measures::{
     LabFilter, LabFilterSource, MeasureName, Protocol, ProtocolKind, SwayMeasures,
 };
 use crate::model::{ANALYSIS_RATE_HZ, Body, ControlParams, NOISE_TAU_S, ParamName, SimConfig};
+use crate::norms::{NormsTable, Quantity, Scale};
 use crate::spectral::{ExpectedEngine, LinearLoop, stability};
+use std::collections::BTreeMap;
 use std::time::Instant;
 
 /// Everything the spectral method checks before it starts.

@@ -179,10 +179,9 @@ pub fn repeatability(
         let scale = scales.get(&q).copied().unwrap_or(Scale::Log);
         let c = cells(obs, q, scale, None);
         let repeated: Vec<&Vec<f64>> = c.values().filter(|v| v.len() >= 2).collect();
-        let (Some(within), Some(icc)) = (
-            stats::pooled_within_sd(&repeated),
-            stats::icc1(&repeated),
-        ) else {
+        let (Some(within), Some(icc)) =
+            (stats::pooled_within_sd(&repeated), stats::icc1(&repeated))
+        else {
             continue;
         };
         let subjects: std::collections::BTreeSet<&String> = c
@@ -319,7 +318,10 @@ fn build_table_shell(input: &BuildInput) -> NormsTable {
 fn place_held_out(table: &NormsTable, q: Quantity, held: &[&Observation], cov: &mut Coverage) {
     let mut by_condition: BTreeMap<(Vision, Surface), Vec<&Observation>> = BTreeMap::new();
     for o in held {
-        by_condition.entry((o.vision, o.surface)).or_default().push(o);
+        by_condition
+            .entry((o.vision, o.surface))
+            .or_default()
+            .push(o);
     }
     for ((vision, surface), trials) in by_condition {
         let first = trials[0];
@@ -424,7 +426,13 @@ mod tests {
         assert!((e.sd - 0.416).abs() < 0.04, "{}", e.sd);
         assert!((e.within_sd - 0.2).abs() < 0.015, "{}", e.within_sd);
         // Sex groups of 200 are tabulated on their own.
-        let women = table.entry(Quantity::EllipseArea95Mm2, Group { sex: Some(Sex::Female), ..g });
+        let women = table.entry(
+            Quantity::EllipseArea95Mm2,
+            Group {
+                sex: Some(Sex::Female),
+                ..g
+            },
+        );
         assert_eq!(women.unwrap().group.sex, Some(Sex::Female));
         let r = table.repeat(Quantity::EllipseArea95Mm2).unwrap();
         // ICC = 0.16 / (0.16 + 0.04) = 0.8.
@@ -441,7 +449,11 @@ mod tests {
             .unwrap();
         assert_eq!(c.means, 600);
         assert!((c.means_share() - 0.9).abs() < 0.035, "{}", c.means_share());
-        assert!((c.trials_share() - 0.9).abs() < 0.025, "{}", c.trials_share());
+        assert!(
+            (c.trials_share() - 0.9).abs() < 0.025,
+            "{}",
+            c.trials_share()
+        );
     }
 
     #[test]

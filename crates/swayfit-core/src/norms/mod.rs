@@ -22,7 +22,9 @@ mod subjects;
 pub use build::{
     BuildInput, Coverage, Observation, build_table, leave_one_subject_out, repeatability,
 };
-pub use subjects::{COLUMNS as SUBJECT_COLUMNS, SubjectRow, SubjectsError, read_bds_panel, read_subjects, row_for};
+pub use subjects::{
+    COLUMNS as SUBJECT_COLUMNS, SubjectRow, SubjectsError, read_bds_panel, read_subjects, row_for,
+};
 
 use serde::{Deserialize, Serialize};
 use std::fmt;
@@ -33,6 +35,7 @@ use thiserror::Error;
 /// authors' values) and the model's parameters (from swayfit's own fits).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[cfg_attr(feature = "openapi", schema(example = "kp_over_mgh"))]
 pub enum Quantity {
     /// Area of the 95 % prediction ellipse of the 2-D COP, mm².
     #[serde(rename = "ellipse_area_95_mm2")]
@@ -110,6 +113,20 @@ impl Quantity {
         }
     }
 
+    /// A figure's tick label.
+    pub fn short_label(self) -> &'static str {
+        match self {
+            Quantity::EllipseArea95Mm2 => "area",
+            Quantity::MeanVelocityMmS => "velocity",
+            Quantity::MeanFrequencyHz => "mean freq.",
+            Quantity::KpOverMgh => "K_P/mgh",
+            Quantity::KdOverMghS => "K_D/mgh",
+            Quantity::DelayS => "τ_d",
+            Quantity::Ki => "K_I",
+            Quantity::Kn => "K_N",
+        }
+    }
+
     /// A model parameter (from fits), not a measure of the trace.
     pub fn is_parameter(self) -> bool {
         !matches!(
@@ -128,9 +145,9 @@ impl fmt::Display for Quantity {
 /// Defines a small named enum with its text spelling (serde, `FromStr`, `Display`).
 macro_rules! named_enum {
     ($(#[$m:meta])* $name:ident { $($(#[$vm:meta])* $v:ident = $s:literal $(| $alias:literal)*),+ $(,)? }) => {
-        $(#[$m])*
         #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
         #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+        $(#[$m])*
         #[serde(rename_all = "lowercase")]
         pub enum $name { $($(#[$vm])* $v),+ }
         impl $name {
@@ -153,18 +170,22 @@ macro_rules! named_enum {
 
 named_enum!(
     /// Eyes open or closed.
+    #[cfg_attr(feature = "openapi", schema(example = "open"))]
     Vision { Open = "open" | "eo" | "eyes-open", Closed = "closed" | "ec" | "eyes-closed" }
 );
 named_enum!(
     /// Standing on the plate (firm) or on a foam pad.
+    #[cfg_attr(feature = "openapi", schema(example = "firm"))]
     Surface { Firm = "firm" | "rigid", Foam = "foam" }
 );
 named_enum!(
     /// Sex, as the reference table records it.
+    #[cfg_attr(feature = "openapi", schema(example = "female"))]
     Sex { Female = "female" | "f" | "woman", Male = "male" | "m" | "man" }
 );
 named_enum!(
     /// The database's age groups: young 18–59 y, old 60 y and over.
+    #[cfg_attr(feature = "openapi", schema(example = "young"))]
     AgeGroup { Young = "young", Old = "old" }
 );
 
@@ -389,5 +410,145 @@ impl NormEntry {
     /// within-subject spread for a different number of trials).
     pub fn place(&self, value: f64, trials: usize) -> Option<stats::Placement> {
         stats::place(self, value, trials)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::measures::PlanarMeasures;
+
+    fn panel(area: f64) -> PlanarMeasures {
+        PlanarMeasures {
+            ellipse_area_95_mm2: area,
+            mean_velocity_mm_s: 8.0,
+            path_length_mm: 480.0,
+            rms_ap_mm: 4.0,
+            rms_ml_mm: 2.0,
+            range_ap_mm: 20.0,
+            range_ml_mm: 10.0,
+            mean_frequency_hz: 0.22,
+        }
+    }
+
+    #[test]
+    fn the_bundled_table_covers_every_group_and_reads_in_order() {
+        let t = NormsTable::from_json(BUNDLED_JSON).unwrap();
+        assert_eq!(t.id(), "bds v1");
+        assert_eq!(NormsTable::bundled().entries.len(), t.entries.len());
+        for q in Quantity::REFERENCED {
+            for vision in [Vision::Open, Vision::Closed] {
+                for surface in [Surface::Firm, Surface::Foam] {
+                    let g = Group {
+                        age_group: AgeGroup::Young,
+                        vision,
+                        surface,
+                        sex: None,
+                    };
+                    let e = t.entry(q, g).unwrap_or_else(|| panic!("{q} {g:?}"));
+                    assert!(e.p5 < e.p50 && e.p50 < e.p95, "{q}");
+                    assert!(e.n_subjects >= 10 && e.sd > 0.0 && e.within_sd > 0.0);
+                }
+            }
+        }
+        for q in Quantity::ALL {
+            assert!(t.repeat(q).is_some(), "{q}: no repeat study");
+        }
+        // Older adults: the 2-D panel only.
+        let old = Group {
+            age_group: AgeGroup::Old,
+            vision: Vision::Open,
+            surface: Surface::Firm,
+            sex: Some(Sex::Male),
+        };
+        assert!(t.entry(Quantity::MeanVelocityMmS, old).is_some());
+        assert!(t.entry(Quantity::KpOverMgh, old).is_none());
+        // Old men are too few for their own group: the pooled one answers.
+        assert_eq!(
+            t.entry(Quantity::MeanVelocityMmS, old).unwrap().group.sex,
+            None
+        );
+    }
+
+    #[test]
+    fn a_value_at_the_groups_median_is_at_the_50th_percentile() {
+        let t = NormsTable::bundled();
+        let g = Group {
+            age_group: AgeGroup::Young,
+            vision: Vision::Open,
+            surface: Surface::Firm,
+            sex: None,
+        };
+        let e = t.entry(Quantity::EllipseArea95Mm2, g).unwrap();
+        let query = ReferenceQuery {
+            age: Some(30.0),
+            ..ReferenceQuery::default()
+        };
+        let p = panel(e.p50);
+        let s = t
+            .standing(
+                &query,
+                &Placeable {
+                    planar: Some(&p),
+                    fit: None,
+                    trials: 3,
+                    duration_s: Some(60.0),
+                },
+            )
+            .unwrap();
+        let area = s.get(Quantity::EllipseArea95Mm2).unwrap();
+        assert!((area.percentile - 50.0).abs() < 0.1, "{}", area.percentile);
+        // With three trials, the stated P5–P95 is the table's.
+        assert!((area.p95 / e.p95 - 1.0).abs() < 1e-3);
+        assert!(s.notes.iter().any(|n| n.contains("eyes open assumed")));
+        assert!(s.group.contains("young adults"));
+    }
+
+    #[test]
+    fn no_age_or_an_age_outside_the_reference_places_nothing_and_says_why() {
+        let t = NormsTable::bundled();
+        let p = panel(200.0);
+        let what = Placeable {
+            planar: Some(&p),
+            fit: None,
+            trials: 1,
+            duration_s: Some(30.0),
+        };
+        assert!(t.standing(&ReferenceQuery::default(), &what).is_none());
+        let child = ReferenceQuery {
+            age: Some(9.0),
+            vision: Some(Vision::Open),
+            surface: Some(Surface::Firm),
+            sex: None,
+        };
+        let s = t.standing(&child, &what).unwrap();
+        assert!(s.entries.is_empty());
+        assert!(s.notes[0].contains("covers 18–90 y"), "{:?}", s.notes);
+        let adult = ReferenceQuery {
+            age: Some(40.0),
+            ..child
+        };
+        let s = t.standing(&adult, &what).unwrap();
+        assert!(
+            s.notes.iter().any(|n| n.contains("30-s recording")),
+            "{:?}",
+            s.notes
+        );
+        assert!(
+            ReferenceQuery {
+                age: Some(-1.0),
+                ..adult
+            }
+            .check()
+            .is_err()
+        );
+        assert!(
+            ReferenceQuery {
+                age: Some(f64::NAN),
+                ..adult
+            }
+            .check()
+            .is_err()
+        );
     }
 }

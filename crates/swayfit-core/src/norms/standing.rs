@@ -34,9 +34,9 @@ impl ReferenceQuery {
     /// An age that is no age is refused (`None`: fine).
     pub fn check(&self) -> Result<(), String> {
         match self.age {
-            Some(a) if !(a.is_finite() && (0.0..=MAX_AGE).contains(&a)) => Err(format!(
-                "age must be in years, 0 to {MAX_AGE}; got {a}"
-            )),
+            Some(a) if !(a.is_finite() && (0.0..=MAX_AGE).contains(&a)) => {
+                Err(format!("age must be in years, 0 to {MAX_AGE}; got {a}"))
+            }
             _ => Ok(()),
         }
     }
@@ -67,6 +67,10 @@ pub struct Standing {
 /// One quantity placed in its group.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[cfg_attr(feature = "openapi", schema(example = json!({"quantity": "mean_velocity_mm_s", "value": 6.2, "trials": 1,
+    "percentile": 21.5, "z": -0.80, "p5": 4.83, "p50": 7.78, "p95": 12.5, "n_subjects": 56,
+    "group": "young adults (18–59 y), women, eyes open, firm surface",
+    "basis": "the database authors' COParea, COPvelo and COPmfreq"})))]
 pub struct StandingEntry {
     pub quantity: Quantity,
     /// The person's value, in the quantity's units.
@@ -127,7 +131,9 @@ impl NormsTable {
         }
         let mut notes = Vec::new();
         let vision = query.vision.unwrap_or_else(|| {
-            notes.push("vision not given: eyes open assumed (pass vision=closed for eyes closed)".into());
+            notes.push(
+                "vision not given: eyes open assumed (pass vision=closed for eyes closed)".into(),
+            );
             Vision::Open
         });
         let surface = query.surface.unwrap_or_else(|| {
@@ -135,7 +141,9 @@ impl NormsTable {
             Surface::Firm
         });
         let Some(age) = query.age else {
-            notes.push("age not given: pass age (years) to be placed against people of that age".into());
+            notes.push(
+                "age not given: pass age (years) to be placed against people of that age".into(),
+            );
             return Some(self.empty_standing("no group (age not given)".into(), notes));
         };
         let Some(age_group) = AgeGroup::of_age(age) else {

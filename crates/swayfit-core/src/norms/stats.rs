@@ -60,7 +60,7 @@ fn quantile(e: &NormEntry, t: &StudentsT, pred_sd: f64, p: f64) -> f64 {
 pub fn place(e: &NormEntry, value: f64, trials: usize) -> Option<Placement> {
     let x = e.scale.to_scale(value)?;
     let sd_k = sd_for_trials(e, trials);
-    if e.n_subjects < 2 || !(sd_k > 0.0) {
+    if e.n_subjects < 2 || sd_k.is_nan() || sd_k <= 0.0 {
         return None;
     }
     let pred_sd = sd_k * (1.0 + 1.0 / e.n_subjects as f64).sqrt();
@@ -200,7 +200,11 @@ mod tests {
         assert_eq!(p.z, 0.0);
         assert!((p.p95 - 10.0 - (10.0 - p.p5)).abs() < 1e-9);
         // t₂₉(0.95) = 1.6991, √(1 + 1/30) = 1.01653.
-        assert!((p.p95 - (10.0 + 1.6991 * 2.0 * 1.01653)).abs() < 1e-3, "{}", p.p95);
+        assert!(
+            (p.p95 - (10.0 + 1.6991 * 2.0 * 1.01653)).abs() < 1e-3,
+            "{}",
+            p.p95
+        );
         let at = place(&e, p.p95, 3).unwrap();
         assert!((at.percentile - 95.0).abs() < 1e-6);
     }

@@ -37,7 +37,9 @@ pub enum SubjectsError {
         "the subjects table's header has no 'file' column (swayfit's: file,subject,age,sex,height_m,mass_kg,vision,surface,trial; or the BDS info table's Trial, Subject, Vision, Surface…)"
     )]
     NoFileColumn,
-    #[error("the subjects table's header names '{0}', which is not one of file, subject, age, sex, height_m, mass_kg, vision, surface, trial")]
+    #[error(
+        "the subjects table's header names '{0}', which is not one of file, subject, age, sex, height_m, mass_kg, vision, surface, trial"
+    )]
     UnknownColumn(String),
     #[error("line {line}, column {column} ('{name}'): '{value}' {reason}")]
     Cell {
@@ -165,7 +167,8 @@ fn read_swayfit(text: &str) -> Result<Vec<SubjectRow>, SubjectsError> {
             }
             return Err(SubjectsError::Line {
                 line,
-                reason: "its 'file' is empty: name the file (relative to the folder) or a pattern".into(),
+                reason: "its 'file' is empty: name the file (relative to the folder) or a pattern"
+                    .into(),
             });
         }
         rows.push(row);
@@ -211,12 +214,32 @@ fn read_bds_info(text: &str) -> Result<Vec<SubjectRow>, SubjectsError> {
         }
         rows.push(SubjectRow {
             file: format!("**/{name}.*"),
-            subject: cell(line, at(subject), "Subject", get(subject), |s| Ok(s.to_string()))?,
-            age: cell(line, at(age), "Age", get(age), number_in(0.0, 120.0, "years"))?,
+            subject: cell(line, at(subject), "Subject", get(subject), |s| {
+                Ok(s.to_string())
+            })?,
+            age: cell(
+                line,
+                at(age),
+                "Age",
+                get(age),
+                number_in(0.0, 120.0, "years"),
+            )?,
             sex: cell(line, at(sex), "Gender", get(sex), str::parse)?,
-            height_m: cell(line, at(height), "Height", get(height), number_in(100.0, 250.0, "cm"))?
-                .map(|cm| cm / 100.0),
-            mass_kg: cell(line, at(weight), "Weight", get(weight), number_in(20.0, 250.0, "kg"))?,
+            height_m: cell(
+                line,
+                at(height),
+                "Height",
+                get(height),
+                number_in(100.0, 250.0, "cm"),
+            )?
+            .map(|cm| cm / 100.0),
+            mass_kg: cell(
+                line,
+                at(weight),
+                "Weight",
+                get(weight),
+                number_in(20.0, 250.0, "kg"),
+            )?,
             vision: cell(line, at(vision), "Vision", get(vision), str::parse)?,
             surface: cell(line, at(surface), "Surface", get(surface), str::parse)?,
             trial: Some(name),
@@ -245,11 +268,22 @@ pub fn read_bds_panel(text: &str) -> Result<Vec<(String, [f64; 3])>, SubjectsErr
                 reason: format!("the BDS info table has no column {name}"),
             })
     };
-    let (trial, area, velo, mfreq) = (col("Trial")?, col("COParea")?, col("COPvelo")?, col("COPmfreq")?);
+    let (trial, area, velo, mfreq) = (
+        col("Trial")?,
+        col("COParea")?,
+        col("COPvelo")?,
+        col("COPmfreq")?,
+    );
     Ok(lines
         .filter_map(|l| {
             let c: Vec<&str> = l.split('\t').collect();
-            let v = |i: usize| c.get(i)?.trim().parse::<f64>().ok().filter(|x| x.is_finite());
+            let v = |i: usize| {
+                c.get(i)?
+                    .trim()
+                    .parse::<f64>()
+                    .ok()
+                    .filter(|x| x.is_finite())
+            };
             Some((
                 c.get(trial)?.trim().to_string(),
                 [v(area)? * 100.0, v(velo)? * 10.0, v(mfreq)?],
@@ -310,16 +344,26 @@ mod tests {
         assert_eq!(rows[1].vision, Some(Vision::Closed));
         assert!(rows[1].matches("S02/EC2.txt"));
         assert!(!rows[1].matches("S02/x/EC2.txt"));
-        assert_eq!(row_for(&rows, "S01/EO1.txt").unwrap().subject.as_deref(), Some("S01"));
+        assert_eq!(
+            row_for(&rows, "S01/EO1.txt").unwrap().subject.as_deref(),
+            Some("S01")
+        );
     }
 
     #[test]
     fn a_bad_cell_names_its_line_column_and_range() {
         let t = "file,age,height_m\na.txt,33,1.7\nb.txt,40,175\n";
         let e = read_subjects(t).unwrap_err();
-        assert_eq!(e.to_string(), "line 3, column 3 ('height_m'): '175' is outside 1–2.5 m");
+        assert_eq!(
+            e.to_string(),
+            "line 3, column 3 ('height_m'): '175' is outside 1–2.5 m"
+        );
         let e = read_subjects("file,vision\na.txt,blurred\n").unwrap_err();
-        assert!(e.to_string().contains("'blurred' is not one of open, closed"), "{e}");
+        assert!(
+            e.to_string()
+                .contains("'blurred' is not one of open, closed"),
+            "{e}"
+        );
         assert_eq!(
             read_subjects("file,weight\n").unwrap_err(),
             SubjectsError::UnknownColumn("weight".into())

@@ -13,5 +13,7 @@ mod table;
 
 pub use figures::FigureError;
 pub use page::{ReportInput, render};
-pub use session::{Condition, ConditionValue, Contrast, Session, SessionTrial, render_session, session};
+pub use session::{
+    Condition, ConditionValue, Contrast, Session, SessionTrial, render_session, session,
+};
 pub use table::{CsvStyle, ResultRow, to_csv, to_csv_styled};

@@ -269,7 +269,7 @@ fn norms_section(n: Option<&Standing>) -> Markup {
                                         @if !(5.0..=95.0).contains(&e.percentile) { " " span.flag { "outside P5–P95" } } }
                                     td { (format!("{:+.2}", e.z)) }
                                     td { (e.n_subjects) }
-                                    td { (e.group) }
+                                    td { @if e.group == n.group { "as above" } @else { (e.group) } }
                                 }
                             }
                         }
@@ -349,7 +349,7 @@ fn figure_list(input: ReportInput<'_>) -> Result<Vec<(&'static str, String, Stri
             .entries
             .iter()
             .map(|e| NormMark {
-                name: e.quantity.as_str().to_string(),
+                name: e.quantity.short_label().to_string(),
                 value: e.value,
                 p5: e.p5,
                 p50: e.p50,

@@ -95,8 +95,11 @@ fn scaled_mean(trials: &[&SessionTrial<'_>], q: Quantity, scale: Scale) -> Optio
     (!x.is_empty()).then(|| (x.iter().sum::<f64>() / x.len() as f64, x.len()))
 }
 
+/// A condition: vision and surface.
+type ConditionKey = (Vision, Surface);
+
 /// The four conditions in the order they are read: EO firm, EC firm, EO foam, EC foam.
-const CONDITIONS: [(Vision, Surface); 4] = [
+const CONDITIONS: [ConditionKey; 4] = [
     (Vision::Open, Surface::Firm),
     (Vision::Closed, Surface::Firm),
     (Vision::Open, Surface::Foam),
@@ -104,12 +107,28 @@ const CONDITIONS: [(Vision, Surface); 4] = [
 ];
 
 /// The contrasts: (name, numerator, denominator).
-fn contrast_pairs() -> [(&'static str, (Vision, Surface), (Vision, Surface)); 4] {
+fn contrast_pairs() -> [(&'static str, ConditionKey, ConditionKey); 4] {
     [
-        ("Romberg quotient (eyes closed / open), firm surface", (Vision::Closed, Surface::Firm), (Vision::Open, Surface::Firm)),
-        ("Romberg quotient (eyes closed / open), foam", (Vision::Closed, Surface::Foam), (Vision::Open, Surface::Foam)),
-        ("Foam / firm, eyes open", (Vision::Open, Surface::Foam), (Vision::Open, Surface::Firm)),
-        ("Foam / firm, eyes closed", (Vision::Closed, Surface::Foam), (Vision::Closed, Surface::Firm)),
+        (
+            "Romberg quotient (eyes closed / open), firm surface",
+            (Vision::Closed, Surface::Firm),
+            (Vision::Open, Surface::Firm),
+        ),
+        (
+            "Romberg quotient (eyes closed / open), foam",
+            (Vision::Closed, Surface::Foam),
+            (Vision::Open, Surface::Foam),
+        ),
+        (
+            "Foam / firm, eyes open",
+            (Vision::Open, Surface::Foam),
+            (Vision::Open, Surface::Firm),
+        ),
+        (
+            "Foam / firm, eyes closed",
+            (Vision::Closed, Surface::Foam),
+            (Vision::Closed, Surface::Firm),
+        ),
     ]
 }
 
@@ -125,7 +144,7 @@ pub fn session(trials: &[SessionTrial<'_>], table: &NormsTable) -> Session {
             "{unplaced} file(s) without vision and surface in the subjects table are not compared"
         ));
     }
-    let in_condition = |c: (Vision, Surface)| -> Vec<&SessionTrial<'_>> {
+    let in_condition = |c: ConditionKey| -> Vec<&SessionTrial<'_>> {
         trials
             .iter()
             .filter(|t| t.vision == Some(c.0) && t.surface == Some(c.1))
@@ -213,8 +232,13 @@ fn value_cell(v: Option<&ConditionValue>) -> Markup {
 }
 
 /// The subject's page.
-pub fn render_session(subject: &str, label: Option<&str>, s: &Session, table: &NormsTable) -> String {
-    let title = format!("Session of {subject}");
+pub fn render_session(
+    subject: &str,
+    label: Option<&str>,
+    s: &Session,
+    table: &NormsTable,
+) -> String {
+    let title = format!("Session of subject {subject}");
     let page = html! {
         (DOCTYPE)
         html lang="en" {

@@ -36,9 +36,7 @@ const SUBJECT_COLUMNS: [&str; 6] = ["subject", "age_years", "sex", "vision", "su
 pub fn header() -> Vec<String> {
     let mut h: Vec<String> = ["file", "label"].map(String::from).to_vec();
     h.extend(SUBJECT_COLUMNS.map(String::from));
-    h.extend(
-        ["status", "duration_s", "rate_hz", "method", "engine"].map(String::from),
-    );
+    h.extend(["status", "duration_s", "rate_hz", "method", "engine"].map(String::from));
     for p in ParamName::ALL {
         let (name, unit) = (p.as_str(), p.unit_suffix());
         h.extend([
@@ -87,9 +85,12 @@ fn subject_cells(s: Option<&SubjectRow>) -> Vec<String> {
     vec![
         text(s.and_then(|s| s.subject.as_ref())),
         number(s.and_then(|s| s.age)),
-        s.and_then(|s| s.sex).map_or(String::new(), |x| x.to_string()),
-        s.and_then(|s| s.vision).map_or(String::new(), |x| x.to_string()),
-        s.and_then(|s| s.surface).map_or(String::new(), |x| x.to_string()),
+        s.and_then(|s| s.sex)
+            .map_or(String::new(), |x| x.to_string()),
+        s.and_then(|s| s.vision)
+            .map_or(String::new(), |x| x.to_string()),
+        s.and_then(|s| s.surface)
+            .map_or(String::new(), |x| x.to_string()),
         text(s.and_then(|s| s.trial.as_ref())),
     ]
 }
@@ -213,8 +214,21 @@ pub fn to_csv_styled(rows: &[ResultRow<'_>], style: CsvStyle) -> Result<String, 
     let names = header();
     /// The columns of text, whose dots stay (a file `1.5.txt`, a label `v2.1`).
     const TEXT: [&str; 15] = [
-        "file", "label", "subject", "sex", "vision", "surface", "trial", "status", "method",
-        "engine", "quality", "axis", "column", "norms_group", "error",
+        "file",
+        "label",
+        "subject",
+        "sex",
+        "vision",
+        "surface",
+        "trial",
+        "status",
+        "method",
+        "engine",
+        "quality",
+        "axis",
+        "column",
+        "norms_group",
+        "error",
     ];
     w.write_record(&names)?;
     for row in rows {
