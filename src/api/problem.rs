@@ -260,13 +260,7 @@ impl From<RecordingError> for Problem {
 
 impl From<MeasureError> for Problem {
     fn from(e: MeasureError) -> Self {
-        let code = match &e {
-            MeasureError::TooShort { .. } => "recording-too-short",
-            MeasureError::InvalidSetting { .. } => "invalid-protocol",
-            MeasureError::NonFinite { .. } => "not-finite",
-            MeasureError::NoSway => "no-sway",
-        };
-        let mut p = Problem::unprocessable(code, "Measures cannot be computed", e.to_string());
+        let mut p = Problem::unprocessable(e.code(), "Measures cannot be computed", e.to_string());
         if let MeasureError::InvalidSetting { name, .. } = &e {
             p.field = Some((*name).to_string());
         }
@@ -336,6 +330,55 @@ impl From<FitError> for Problem {
             }
             FitError::Trial { .. } => {
                 Problem::of(kind::INVALID_RECORDING, e.to_string()).with_field("recording")
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::fit::FitError;
+
+    /// The core names each refusal's code and field (the Python package's
+    /// exception carries them); the service's problem says the same.
+    #[test]
+    fn the_cores_codes_and_fields_are_the_services() {
+        let cases = [
+            PlanError::NoTrials,
+            PlanError::TooManyTrials { max: 2 },
+            PlanError::DuplicateTrials {
+                first: "a".into(),
+                second: "b".into(),
+            },
+            PlanError::TooLong {
+                max_s: 1.0,
+                reached_at: "a".into(),
+            },
+            PlanError::Option {
+                field: "age".into(),
+                detail: "x".into(),
+            },
+            PlanError::Measures(MeasureError::NoSway),
+            PlanError::Fit(FitError::Options {
+                field: "free",
+                reason: "x".into(),
+            }),
+            PlanError::Fit(FitError::UnstableStart {
+                fell_at_s: 1.0,
+                min_kp: 9.0,
+            }),
+            PlanError::Fit(FitError::Trial {
+                trial: "a".into(),
+                reason: "x".into(),
+            }),
+        ];
+        for e in cases {
+            let (code, field) = (e.code(), e.field());
+            let p = Problem::from(e);
+            assert_eq!(p.kind, format!("urn:swayfit:problem:{code}"));
+            if field.is_some() {
+                assert_eq!(p.field, field);
             }
         }
     }

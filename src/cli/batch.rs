@@ -4,8 +4,8 @@
 //! file that cannot be read or fitted gets its error in the table; the
 //! batch goes on.
 
-use super::{RecordingArgs, file_name, plan, uploads};
-use anyhow::{Context, Result, bail};
+use super::{RecordingArgs, plan, uploads};
+use anyhow::{Context, Result};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::collections::BTreeMap;
@@ -14,12 +14,13 @@ use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use swayfit::fit::{
     CancelToken, FitOverrides, FitReport, FitRequest, FitSource, Method, RecordingOptions,
-    RecordingSummary, Subject, Trial,
+    RecordingSummary, Trial,
 };
 use swayfit::measures::ProtocolKind;
 use swayfit::norms::{NormsTable, SubjectRow, read_subjects, row_for};
 use swayfit::report::{
-    CsvStyle, ReportInput, ResultRow, SessionTrial, render, render_session, session, to_csv_styled,
+    CsvStyle, ReportInput, ResultRow, SessionTrial, file_name, render, render_session, session,
+    session_files, to_csv_styled,
 };
 
 #[derive(Debug, Args)]
@@ -73,78 +74,15 @@ pub struct BatchArgs {
 }
 
 /// A file to fit and the name its row and report go by.
-pub(super) struct Input {
-    pub path: PathBuf,
-    pub name: String,
-}
+pub(super) use swayfit::report::SessionFile as Input;
 
-/// The files to fit: every regular, non-hidden file of each folder and its
-/// sub-folders, named by their path relative to it (sorted), and the files
-/// named; two inputs of one name are told apart by their path as given.
+/// The files to fit (the core's walk of the folders).
 pub(super) fn expand(inputs: &[PathBuf]) -> Result<Vec<Input>> {
-    let mut out = Vec::new();
-    for p in inputs {
-        if p.is_dir() {
-            let mut in_dir = Vec::new();
-            walk(p, p, &mut in_dir)?;
-            in_dir.sort_by(|a: &Input, b: &Input| a.name.cmp(&b.name));
-            out.extend(in_dir);
-        } else {
-            out.push(Input {
-                path: p.clone(),
-                name: file_name(p),
-            });
-        }
-    }
-    if out.is_empty() {
-        bail!("no files to fit in {:?}", inputs);
-    }
-    let names: Vec<String> = out.iter().map(|i| i.name.clone()).collect();
-    for input in &mut out {
-        if names.iter().filter(|n| **n == input.name).count() > 1 {
-            input.name = input.path.display().to_string();
-        }
-    }
-    Ok(out)
-}
-
-/// Every non-hidden file under `dir`, named relative to `root` with `/`.
-fn walk(root: &Path, dir: &Path, out: &mut Vec<Input>) -> Result<()> {
-    let entries =
-        std::fs::read_dir(dir).with_context(|| format!("cannot list {}", dir.display()))?;
-    for entry in entries.filter_map(|e| e.ok()) {
-        let path = entry.path();
-        if file_name(&path).starts_with('.') {
-            continue;
-        }
-        // A symbolic link to a folder is not followed (it could loop).
-        let kind = entry
-            .file_type()
-            .with_context(|| format!("cannot read {}", path.display()))?;
-        if kind.is_dir() {
-            walk(root, &path, out)?;
-        } else if path.is_file() {
-            let relative = path.strip_prefix(root).unwrap_or(&path);
-            let name = relative
-                .components()
-                .map(|c| c.as_os_str().to_string_lossy().into_owned())
-                .collect::<Vec<_>>()
-                .join("/");
-            out.push(Input { path, name });
-        }
-    }
-    Ok(())
+    Ok(session_files(inputs)?)
 }
 
 /// One file's outcome.
-pub(super) struct Outcome {
-    pub file: String,
-    pub subject: Option<SubjectRow>,
-    pub trial: Option<Trial>,
-    pub recording: Option<RecordingSummary>,
-    pub report: Option<FitReport>,
-    pub error: Option<String>,
-}
+pub(super) use swayfit::report::FileOutcome as Outcome;
 
 /// One file fitted on its own under `reading` and `overrides`; its
 /// warnings, named by the file, go to `warn`.
@@ -211,13 +149,7 @@ fn file_options(
         },
     )?;
     if let Some(r) = row {
-        reading.age = r.age.or(reading.age);
-        reading.sex = r.sex.or(reading.sex);
-        reading.vision = r.vision.or(reading.vision);
-        reading.surface = r.surface.or(reading.surface);
-        if let (Some(height_m), Some(mass_kg)) = (r.height_m, r.mass_kg) {
-            overrides.subject = Some(Subject { height_m, mass_kg });
-        }
+        r.apply(&mut reading, &mut overrides);
     }
     Ok((reading, overrides))
 }
@@ -367,27 +299,7 @@ pub fn run(a: BatchArgs) -> Result<()> {
         o
     });
     bar.finish_with_message("done");
-    let rows: Vec<ResultRow<'_>> = outcomes
-        .iter()
-        .map(|o| ResultRow {
-            file: &o.file,
-            label: a.label.as_deref(),
-            status: if o.error.is_some() {
-                "failed"
-            } else {
-                "succeeded"
-            },
-            duration_s: o
-                .trial
-                .as_ref()
-                .map(|t| t.cop_ap_mm.len() as f64 / t.rate_hz),
-            rate_hz: o.trial.as_ref().map(|t| t.rate_hz),
-            report: o.report.as_ref(),
-            recording: o.recording.as_ref(),
-            subject: o.subject.as_ref(),
-            error: o.error.as_deref(),
-        })
-        .collect();
+    let rows: Vec<ResultRow<'_>> = outcomes.iter().map(|o| o.row(a.label.as_deref())).collect();
     let style = if a.semicolons {
         CsvStyle::SemicolonDecimalComma
     } else {

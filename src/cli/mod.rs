@@ -118,13 +118,7 @@ pub fn run(cli: Cli) -> Result<()> {
     }
 }
 
-/// A path's file name (or the whole path when it has none).
-pub(crate) fn file_name(path: &std::path::Path) -> String {
-    path.file_name().map_or_else(
-        || path.display().to_string(),
-        |n| n.to_string_lossy().into_owned(),
-    )
-}
+pub(crate) use swayfit::report::file_name;
 
 /// Pretty JSON on stdout; a closed pipe (`| head`) is not an error.
 fn print_json(v: &impl serde::Serialize) -> Result<()> {

@@ -142,23 +142,13 @@ pub(super) fn run_measures(a: MeasuresArgs) -> Result<()> {
     print_measures(&report, Some(&rec), standing.as_ref())
 }
 
-/// `{"protocol", "segments", "measures"}`: what `measures` and `expected`
-/// print, with `"recording"` (what was read) for a recording.
+/// What `measures` and `expected` print: the core's measures document.
 pub(super) fn print_measures(
     report: &swayfit::measures::MeasureReport,
     recording: Option<&Recording>,
     norms: Option<&Standing>,
 ) -> Result<()> {
-    let mut out = serde_json::json!({
-        "protocol": report.protocol.name,
-        "segments": report.segments,
-        "measures": report.measures,
-    });
-    if let Some(rec) = recording {
-        out["recording"] = serde_json::to_value(rec)?;
-    }
-    if let Some(n) = norms {
-        out["norms"] = serde_json::to_value(n)?;
-    }
-    print_json(&out)
+    print_json(&swayfit::report::measures_document(
+        report, recording, norms,
+    )?)
 }

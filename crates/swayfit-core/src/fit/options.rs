@@ -33,6 +33,31 @@ pub enum FitError {
     Trial { trial: String, reason: String },
 }
 
+impl FitError {
+    /// The problem's code, as the service and the Python package name it.
+    pub fn code(&self) -> &'static str {
+        match self {
+            FitError::Target(_) => "invalid-target",
+            FitError::Options { .. } => "invalid-options",
+            FitError::UnstableStart { .. } | FitError::UnstableStartLoop { .. } => "unstable-start",
+            FitError::Trial { .. } => "invalid-recording",
+        }
+    }
+
+    /// The part of the request it is about, as the service names it.
+    pub fn field(&self) -> Option<String> {
+        Some(match self {
+            FitError::Target(TargetError::Measure { key, .. }) => format!("target.measures.{key}"),
+            FitError::Target(_) => "target".into(),
+            FitError::Options { field, .. } => format!("options.{field}"),
+            FitError::UnstableStart { .. } | FitError::UnstableStartLoop { .. } => {
+                "options.start".into()
+            }
+            FitError::Trial { .. } => "recording".into(),
+        })
+    }
+}
+
 /// Settings of a fit: the one home of every default (stored with queued fits).
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(default)]

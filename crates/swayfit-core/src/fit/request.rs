@@ -407,6 +407,38 @@ pub enum PlanError {
 }
 
 impl PlanError {
+    /// The problem's code: the last part of its type in the service
+    /// (`urn:swayfit:problem:<code>`), the Python package's `error.code`.
+    pub fn code(&self) -> &'static str {
+        match self {
+            PlanError::Reading { error, .. } => error.code(),
+            PlanError::NoTrials => "missing-recording",
+            PlanError::TooManyTrials { .. } => "too-many-trials",
+            PlanError::DuplicateTrials { .. } => "duplicate-trials",
+            PlanError::TooLong { .. } => "recordings-too-long",
+            PlanError::Option { .. } => "invalid-options",
+            PlanError::Measures(m) => m.code(),
+            PlanError::Fit(f) => f.code(),
+        }
+    }
+
+    /// The option or part of the request it is about, as the service names it.
+    pub fn field(&self) -> Option<String> {
+        match self {
+            PlanError::Option { field, .. } => Some(format!("options.{field}")),
+            PlanError::Fit(f) => f.field(),
+            _ => None,
+        }
+    }
+
+    /// Line and column in the recording, where the error has them.
+    pub fn location(&self) -> (Option<usize>, Option<usize>) {
+        match self {
+            PlanError::Reading { error, .. } => error.location(),
+            _ => (None, None),
+        }
+    }
+
     /// The budget a refusal is about, by its name in the service's limits.
     pub fn limit(&self) -> Option<&'static str> {
         match self {

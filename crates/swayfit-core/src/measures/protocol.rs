@@ -53,6 +53,18 @@ pub enum MeasureError {
     NoSway,
 }
 
+impl MeasureError {
+    /// The problem's code, as the service and the Python package name it.
+    pub fn code(&self) -> &'static str {
+        match self {
+            MeasureError::TooShort { .. } => "recording-too-short",
+            MeasureError::InvalidSetting { .. } => "invalid-protocol",
+            MeasureError::NonFinite { .. } => "not-finite",
+            MeasureError::NoSway => "no-sway",
+        }
+    }
+}
+
 /// The named measurement pipeline.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]

@@ -6,11 +6,15 @@
 //! a session (`swayfit batch`, `GET /v1/fits?format=csv`); [`render_session`]
 //! one subject's conditions side by side.
 
+mod batch;
+mod document;
 mod figures;
 mod page;
 mod session;
 mod table;
 
+pub use batch::{FileOutcome, SessionFile, SessionFilesError, file_name, session_files};
+pub use document::measures_document;
 pub use figures::FigureError;
 pub use page::{ReportInput, render};
 pub use session::{

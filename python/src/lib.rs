@@ -1,0 +1,547 @@
+//! `swayfit._swayfit`: swayfit's scientific core for Python. Each function
+//! takes what the command line's flags and the service's options carry (the
+//! flat `name=value` options of `fit::FlatOptions`, the recordings' bytes)
+//! and answers the same JSON the command line prints, so the Python package
+//! (`swayfit/__init__.py`) and `swayfit` agree exactly. The GIL is released
+//! while reading, measuring and fitting; `batch` fits its files in parallel.
+
+use numpy::{PyArray1, PyReadonlyArray1};
+use pyo3::create_exception;
+use pyo3::exceptions::PyException;
+use pyo3::prelude::*;
+use std::path::PathBuf;
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use swayfit_core::fit::{
+    CancelToken, FitError, FitLimits, FitOverrides, FitRequest, FitSource, FlatOptions, PlanError,
+    RecordingOptions, Target, TrialUpload,
+};
+use swayfit_core::measures::{MeasureError, Protocol, ProtocolKind, compute_measures};
+use swayfit_core::model::{Body, ModelError, ParamOverrides, SimConfig, simulate};
+use swayfit_core::norms::{NormsTable, Placeable, SubjectRow, read_subjects, row_for};
+use swayfit_core::recording::{Recording, RecordingError, RecordingLimits, read_recording_bytes};
+use swayfit_core::report::{FileOutcome, SessionFile, measures_document, session_files, to_csv};
+use swayfit_core::spectral::{ExpectedError, expected_measures};
+
+create_exception!(
+    _swayfit,
+    SwayfitError,
+    PyException,
+    "A refusal of swayfit's: `code` (as the service's problem type names it), `detail`, and `line`, `column`, `field` where they apply."
+);
+
+/// A refusal, built without the GIL and raised with it.
+struct Problem {
+    code: String,
+    detail: String,
+    line: Option<usize>,
+    column: Option<usize>,
+    field: Option<String>,
+}
+
+impl Problem {
+    fn new(code: &str, detail: impl Into<String>) -> Problem {
+        Problem {
+            code: code.to_string(),
+            detail: detail.into(),
+            line: None,
+            column: None,
+            field: None,
+        }
+    }
+
+    fn raise(self, py: Python<'_>) -> PyErr {
+        let err = SwayfitError::new_err(self.detail.clone());
+        let v = err.value(py);
+        let set = || -> PyResult<()> {
+            v.setattr("code", self.code)?;
+            v.setattr("detail", self.detail)?;
+            v.setattr("line", self.line)?;
+            v.setattr("column", self.column)?;
+            v.setattr("field", self.field)?;
+            Ok(())
+        };
+        match set() {
+            Ok(()) => err,
+            Err(e) => e,
+        }
+    }
+}
+
+impl From<PlanError> for Problem {
+    fn from(e: PlanError) -> Problem {
+        let (line, column) = e.location();
+        Problem {
+            code: e.code().to_string(),
+            field: e.field(),
+            detail: e.to_string(),
+            line,
+            column,
+        }
+    }
+}
+
+impl From<RecordingError> for Problem {
+    fn from(e: RecordingError) -> Problem {
+        PlanError::Reading {
+            trial: None,
+            error: e,
+        }
+        .into()
+    }
+}
+
+impl From<MeasureError> for Problem {
+    fn from(e: MeasureError) -> Problem {
+        PlanError::Measures(e).into()
+    }
+}
+
+impl From<FitError> for Problem {
+    fn from(e: FitError) -> Problem {
+        PlanError::Fit(e).into()
+    }
+}
+
+impl From<ModelError> for Problem {
+    fn from(e: ModelError) -> Problem {
+        Problem::new("invalid-parameters", e.to_string())
+    }
+}
+
+impl From<ExpectedError> for Problem {
+    fn from(e: ExpectedError) -> Problem {
+        match e {
+            ExpectedError::Measure(m) => m.into(),
+            ExpectedError::Unstable { .. } => Problem::new("unstable-parameters", e.to_string()),
+            other => Problem::new("invalid-parameters", other.to_string()),
+        }
+    }
+}
+
+impl From<serde_json::Error> for Problem {
+    fn from(e: serde_json::Error) -> Problem {
+        Problem::new("invalid-options", e.to_string())
+    }
+}
+
+type Answer<T> = Result<T, Problem>;
+
+/// Runs `f` without the GIL and raises its refusal with it.
+fn detached<T: Send>(py: Python<'_>, f: impl FnOnce() -> Answer<T> + Send) -> PyResult<T> {
+    py.detach(f).map_err(|p| p.raise(py))
+}
+
+/// The flat options (`name=value`, as the query string and `-o` spell
+/// them) and the options that are objects (`start`, `fixed`, `body`:
+/// FitOverrides' JSON), into the core's reading and fit options.
+fn options(
+    pairs: &[(String, String)],
+    objects: Option<&str>,
+) -> Answer<(RecordingOptions, FitOverrides)> {
+    let flat =
+        FlatOptions::parse(pairs.iter().map(|(k, v)| (k.as_str(), v.as_str()))).map_err(|e| {
+            let mut p = Problem::new("invalid-options", e.to_string());
+            p.field = Some(format!("options.{}", e.name));
+            p
+        })?;
+    let mut fit = flat.fit;
+    if let Some(text) = objects {
+        let o: FitOverrides = serde_json::from_str(text)?;
+        fit.start = o.start.or(fit.start);
+        fit.fixed = o.fixed.or(fit.fixed);
+        fit.body = o.body.or(fit.body);
+    }
+    Ok((flat.reading, fit))
+}
+
+fn json(v: &impl serde::Serialize) -> Answer<String> {
+    Ok(serde_json::to_string(v)?)
+}
+
+/// A recording's bytes read: what was read (JSON, as `swayfit measures`
+/// prints it under "recording") and the COP of the axis, mm at 100 Hz.
+#[pyfunction]
+#[pyo3(signature = (data, options))]
+fn read<'py>(
+    py: Python<'py>,
+    data: Vec<u8>,
+    options: Vec<(String, String)>,
+) -> PyResult<(String, Bound<'py, PyArray1<f64>>)> {
+    let (text, cop) = detached(py, || {
+        let rec = read_one(&data, &options)?;
+        Ok((json(&rec)?, rec.cop_ap_mm.clone()))
+    })?;
+    Ok((text, PyArray1::from_vec(py, cop)))
+}
+
+fn read_one(data: &[u8], pairs: &[(String, String)]) -> Answer<Recording> {
+    let (reading, _) = options(pairs, None)?;
+    reading.reference().check().map_err(|d| {
+        let mut p = Problem::new("invalid-options", d);
+        p.field = Some("options.age".into());
+        p
+    })?;
+    Ok(read_recording_bytes(
+        data,
+        &reading.read_options(RecordingLimits::default()),
+    )?)
+}
+
+/// The 15 measures of one recording, as `swayfit measures` prints them
+/// (protocol `full-record` unless the options say), with the recording and
+/// its standing against the norms when age is given.
+#[pyfunction]
+fn measures(py: Python<'_>, data: Vec<u8>, options: Vec<(String, String)>) -> PyResult<String> {
+    detached(py, || {
+        let rec = read_one(&data, &options)?;
+        let (reading, _) = self::options(&options, None)?;
+        let protocol = reading.protocol(ProtocolKind::FullRecord, std::slice::from_ref(&rec));
+        let report = compute_measures(&rec.cop_ap_mm, rec.rate_hz, &protocol)?;
+        let standing = NormsTable::bundled().standing(
+            &reading.reference(),
+            &Placeable {
+                planar: rec.planar.as_ref(),
+                fit: None,
+                trials: 1,
+                duration_s: Some(rec.duration_s),
+            },
+        );
+        json(&measures_document(&report, Some(&rec), standing.as_ref())?)
+    })
+}
+
+/// A fit of recordings (trials of one condition, fitted jointly), as
+/// `swayfit fit` prints it, and the reading's warnings.
+#[pyfunction]
+#[pyo3(signature = (uploads, options, objects=None, threads=1))]
+fn fit(
+    py: Python<'_>,
+    uploads: Vec<(String, Vec<u8>)>,
+    options: Vec<(String, String)>,
+    objects: Option<String>,
+    threads: usize,
+) -> PyResult<(String, Vec<String>)> {
+    detached(py, || {
+        let (reading, overrides) = self::options(&options, objects.as_deref())?;
+        let uploads = uploads
+            .into_iter()
+            .map(|(name, bytes)| TrialUpload { name, bytes })
+            .collect();
+        run_request(
+            FitRequest {
+                source: FitSource::Recordings(uploads),
+                reading,
+                overrides,
+            },
+            threads,
+        )
+    })
+}
+
+/// A fit of reported measures (`target`: the JSON the service takes).
+#[pyfunction]
+#[pyo3(signature = (target, options, objects=None, threads=1))]
+fn fit_measures(
+    py: Python<'_>,
+    target: String,
+    options: Vec<(String, String)>,
+    objects: Option<String>,
+    threads: usize,
+) -> PyResult<(String, Vec<String>)> {
+    detached(py, || {
+        let (reading, overrides) = self::options(&options, objects.as_deref())?;
+        let target: Target = serde_json::from_str(&target).map_err(|e| {
+            let mut p = Problem::new("invalid-target", e.to_string());
+            p.field = Some("target".into());
+            p
+        })?;
+        run_request(
+            FitRequest {
+                source: FitSource::Measures(target),
+                reading,
+                overrides,
+            },
+            threads,
+        )
+    })
+}
+
+fn run_request(request: FitRequest, threads: usize) -> Answer<(String, Vec<String>)> {
+    let planned = request.plan(&FitLimits::unbounded())?;
+    let warnings = planned
+        .summary
+        .recording
+        .iter()
+        .flat_map(|r| r.warnings.iter().cloned())
+        .chain(planned.summary.warnings.iter().flatten().cloned())
+        .collect();
+    let report = planned
+        .plan
+        .run(threads.max(1), &|_| {}, &CancelToken::new())?;
+    Ok((json(&report)?, warnings))
+}
+
+/// The model's expected measures for a parameter set (`params`: a preset
+/// and parameters, the service's JSON), as `swayfit expected` prints them.
+#[pyfunction]
+#[pyo3(signature = (params, duration_s, protocol, segment_s=None, lowpass_hz=None, height_m=None, mass_kg=None))]
+#[allow(clippy::too_many_arguments)]
+fn expected(
+    py: Python<'_>,
+    params: String,
+    duration_s: f64,
+    protocol: String,
+    segment_s: Option<f64>,
+    lowpass_hz: Option<f64>,
+    height_m: Option<f64>,
+    mass_kg: Option<f64>,
+) -> PyResult<String> {
+    detached(py, || {
+        let p: ParamOverrides = serde_json::from_str(&params)?;
+        let kind: ProtocolKind = serde_json::from_value(serde_json::Value::String(protocol))?;
+        let protocol = Protocol {
+            segment_s,
+            lowpass_hz,
+            ..Protocol::new(kind)
+        };
+        let body = body(height_m, mass_kg)?;
+        let report = expected_measures(&p.resolve(), &body, &protocol, duration_s)?;
+        json(&measures_document(&report, None, None)?)
+    })
+}
+
+fn body(height_m: Option<f64>, mass_kg: Option<f64>) -> Answer<Body> {
+    Ok(match (height_m, mass_kg) {
+        (Some(h), Some(m)) => Body::from_height_mass(h, m)?,
+        (None, None) => Body::default(),
+        _ => {
+            return Err(Problem::new(
+                "invalid-options",
+                "give both height_m and mass_kg for the subject's body, or neither for the default",
+            ));
+        }
+    })
+}
+
+/// A simulated trace: time (s), COP and COM (mm) at 100 Hz, and when the
+/// model fell (none when it stood), as `swayfit simulate` writes it.
+type Trace<'py> = (
+    Bound<'py, PyArray1<f64>>,
+    Bound<'py, PyArray1<f64>>,
+    Bound<'py, PyArray1<f64>>,
+    Option<f64>,
+);
+
+#[pyfunction]
+#[pyo3(signature = (params, duration_s, seed))]
+fn simulate_trace<'py>(
+    py: Python<'py>,
+    params: String,
+    duration_s: f64,
+    seed: u64,
+) -> PyResult<Trace<'py>> {
+    let sim = detached(py, || {
+        let p: ParamOverrides = serde_json::from_str(&params)?;
+        let cfg = SimConfig {
+            duration_s,
+            seed,
+            ..SimConfig::default()
+        };
+        Ok(simulate(&p.resolve(), &Body::default(), &cfg)?)
+    })?;
+    let time: Vec<f64> = (0..sim.cop_ap_mm.len())
+        .map(|i| i as f64 / sim.rate_hz)
+        .collect();
+    Ok((
+        PyArray1::from_vec(py, time),
+        PyArray1::from_vec(py, sim.cop_ap_mm),
+        PyArray1::from_vec(py, sim.com_ap_mm),
+        sim.fell_at_s,
+    ))
+}
+
+/// NumPy samples as the text a lab exports (`time_s,cop_ap_mm[,cop_ml_mm]`,
+/// shortest round-trip decimals), so arrays pass through the same reader,
+/// checks and resampling as files.
+#[pyfunction]
+#[pyo3(signature = (cop_mm, rate_hz, ml_mm=None))]
+fn samples_text(
+    cop_mm: PyReadonlyArray1<'_, f64>,
+    rate_hz: f64,
+    ml_mm: Option<PyReadonlyArray1<'_, f64>>,
+) -> PyResult<Vec<u8>> {
+    let ap = cop_mm.as_slice()?;
+    let ml = match &ml_mm {
+        Some(m) => Some(m.as_slice()?),
+        None => None,
+    };
+    let mut out = String::with_capacity(ap.len() * 24);
+    out.push_str(if ml.is_some() {
+        "time_s,cop_ap_mm,cop_ml_mm\n"
+    } else {
+        "time_s,cop_ap_mm\n"
+    });
+    for (i, x) in ap.iter().enumerate() {
+        let t = i as f64 / rate_hz;
+        match ml.and_then(|m| m.get(i)) {
+            Some(y) => out.push_str(&format!("{t},{x},{y}\n")),
+            None => out.push_str(&format!("{t},{x}\n")),
+        }
+    }
+    Ok(out.into_bytes())
+}
+
+/// `swayfit batch`: every file of the folders (and sub-folders) and the
+/// files given, each fitted on its own on `jobs` threads; the table as CSV
+/// text (the CLI's columns) and the per-file warnings.
+#[pyfunction]
+#[pyo3(signature = (paths, options, objects=None, subjects=None, label=None, jobs=1))]
+fn batch(
+    py: Python<'_>,
+    paths: Vec<PathBuf>,
+    options: Vec<(String, String)>,
+    objects: Option<String>,
+    subjects: Option<PathBuf>,
+    label: Option<String>,
+    jobs: usize,
+) -> PyResult<(String, Vec<String>)> {
+    detached(py, || {
+        let (reading, overrides) = self::options(&options, objects.as_deref())?;
+        let rows = match &subjects {
+            Some(p) => {
+                let text = std::fs::read_to_string(p).map_err(|e| {
+                    Problem::new(
+                        "invalid-subjects",
+                        format!("cannot read {}: {e}", p.display()),
+                    )
+                })?;
+                read_subjects(&text).map_err(|e| Problem::new("invalid-subjects", e.to_string()))?
+            }
+            None => Vec::new(),
+        };
+        let files = session_files(&paths).map_err(|e| Problem::new("no-files", e.to_string()))?;
+        let files: Vec<SessionFile> = files
+            .into_iter()
+            .filter(|f| subjects.as_ref().is_none_or(|s| !same_file(&f.path, s)))
+            .collect();
+        let warnings = Mutex::new(Vec::new());
+        let outcomes = in_parallel(&files, jobs, |f| {
+            let row = row_for(&rows, &f.name).cloned();
+            let (mut r, mut o) = (reading.clone(), overrides.clone());
+            if let Some(s) = &row {
+                s.apply(&mut r, &mut o);
+            }
+            fit_file(f, row, r, o, &warnings)
+        });
+        let table: Vec<_> = outcomes.iter().map(|o| o.row(label.as_deref())).collect();
+        let csv = to_csv(&table).map_err(|e| Problem::new("internal", e.to_string()))?;
+        Ok((csv, warnings.into_inner().unwrap_or_default()))
+    })
+}
+
+fn same_file(a: &std::path::Path, b: &std::path::Path) -> bool {
+    matches!((a.canonicalize(), b.canonicalize()), (Ok(x), Ok(y)) if x == y)
+}
+
+/// One file fitted as `swayfit batch` fits it; its warnings named by it.
+fn fit_file(
+    f: &SessionFile,
+    subject: Option<SubjectRow>,
+    reading: RecordingOptions,
+    overrides: FitOverrides,
+    warnings: &Mutex<Vec<String>>,
+) -> FileOutcome {
+    let fitted = (|| -> Result<_, String> {
+        let bytes =
+            std::fs::read(&f.path).map_err(|e| format!("cannot read {}: {e}", f.path.display()))?;
+        let request = FitRequest {
+            source: FitSource::Recordings(vec![TrialUpload {
+                name: f.name.clone(),
+                bytes,
+            }]),
+            reading,
+            overrides,
+        };
+        let planned = request.plan(&FitLimits::unbounded()).map_err(|e| match e {
+            PlanError::Reading { error, .. } => format!("{}: {error}", f.name),
+            other => other.to_string(),
+        })?;
+        if let Ok(mut w) = warnings.lock() {
+            let read = planned.summary.recording.iter().flat_map(|r| &r.warnings);
+            for x in read.chain(planned.summary.warnings.iter().flatten()) {
+                w.push(format!("{}: warning: {x}", f.name));
+            }
+        }
+        let report = planned
+            .plan
+            .run(1, &|_| {}, &CancelToken::new())
+            .map_err(|e| e.to_string())?;
+        let trial = planned.plan.trials.into_iter().next();
+        Ok((trial, planned.summary.recording, report))
+    })();
+    match fitted {
+        Ok((trial, recording, report)) => FileOutcome {
+            file: f.name.clone(),
+            subject,
+            trial,
+            recording,
+            report: Some(report),
+            error: None,
+        },
+        Err(e) => FileOutcome {
+            file: f.name.clone(),
+            subject,
+            trial: None,
+            recording: None,
+            report: None,
+            error: Some(e),
+        },
+    }
+}
+
+/// `f` over `items` on `jobs` threads, results in the items' order.
+fn in_parallel<T: Sync, R: Send>(items: &[T], jobs: usize, f: impl Fn(&T) -> R + Sync) -> Vec<R> {
+    let next = AtomicUsize::new(0);
+    let slots: Vec<Mutex<Option<R>>> = items.iter().map(|_| Mutex::new(None)).collect();
+    std::thread::scope(|scope| {
+        for _ in 0..jobs.clamp(1, items.len().max(1)) {
+            scope.spawn(|| {
+                loop {
+                    let i = next.fetch_add(1, Ordering::SeqCst);
+                    let Some(item) = items.get(i) else { break };
+                    let r = f(item);
+                    if let Ok(mut slot) = slots[i].lock() {
+                        *slot = Some(r);
+                    }
+                }
+            });
+        }
+    });
+    slots
+        .into_iter()
+        .filter_map(|m| m.into_inner().ok().flatten())
+        .collect()
+}
+
+/// The names of every flat option (the keyword arguments `fit` takes).
+#[pyfunction]
+fn option_names() -> Vec<&'static str> {
+    FlatOptions::names()
+}
+
+#[pymodule]
+fn _swayfit(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("SwayfitError", m.py().get_type::<SwayfitError>())?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    m.add_function(wrap_pyfunction!(read, m)?)?;
+    m.add_function(wrap_pyfunction!(measures, m)?)?;
+    m.add_function(wrap_pyfunction!(fit, m)?)?;
+    m.add_function(wrap_pyfunction!(fit_measures, m)?)?;
+    m.add_function(wrap_pyfunction!(expected, m)?)?;
+    m.add_function(wrap_pyfunction!(simulate_trace, m)?)?;
+    m.add_function(wrap_pyfunction!(samples_text, m)?)?;
+    m.add_function(wrap_pyfunction!(batch, m)?)?;
+    m.add_function(wrap_pyfunction!(option_names, m)?)?;
+    Ok(())
+}
