@@ -11,7 +11,6 @@ use pyo3::exceptions::PyException;
 use pyo3::prelude::*;
 use std::path::PathBuf;
 use std::sync::Mutex;
-use std::sync::atomic::{AtomicUsize, Ordering};
 use swayfit_core::fit::{
     CancelToken, FitError, FitLimits, FitOverrides, FitRequest, FitSource, FlatOptions, PlanError,
     RecordingOptions, Target, TrialUpload,
@@ -20,7 +19,9 @@ use swayfit_core::measures::{MeasureError, Protocol, ProtocolKind, compute_measu
 use swayfit_core::model::{Body, ModelError, ParamOverrides, SimConfig, simulate};
 use swayfit_core::norms::{NormsTable, Placeable, SubjectRow, read_subjects, row_for};
 use swayfit_core::recording::{Recording, RecordingError, RecordingLimits, read_recording_bytes};
-use swayfit_core::report::{FileOutcome, SessionFile, measures_document, session_files, to_csv};
+use swayfit_core::report::{
+    FileOutcome, SessionFile, in_parallel, measures_document, session_files, to_csv,
+};
 use swayfit_core::spectral::{ExpectedError, expected_measures};
 
 create_exception!(
@@ -498,30 +499,6 @@ fn fit_file(
             error: Some(e),
         },
     }
-}
-
-/// `f` over `items` on `jobs` threads, results in the items' order.
-fn in_parallel<T: Sync, R: Send>(items: &[T], jobs: usize, f: impl Fn(&T) -> R + Sync) -> Vec<R> {
-    let next = AtomicUsize::new(0);
-    let slots: Vec<Mutex<Option<R>>> = items.iter().map(|_| Mutex::new(None)).collect();
-    std::thread::scope(|scope| {
-        for _ in 0..jobs.clamp(1, items.len().max(1)) {
-            scope.spawn(|| {
-                loop {
-                    let i = next.fetch_add(1, Ordering::SeqCst);
-                    let Some(item) = items.get(i) else { break };
-                    let r = f(item);
-                    if let Ok(mut slot) = slots[i].lock() {
-                        *slot = Some(r);
-                    }
-                }
-            });
-        }
-    });
-    slots
-        .into_iter()
-        .filter_map(|m| m.into_inner().ok().flatten())
-        .collect()
 }
 
 /// The names of every flat option (the keyword arguments `fit` takes).

@@ -10,8 +10,6 @@ use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use std::sync::Mutex;
-use std::sync::atomic::{AtomicUsize, Ordering};
 use swayfit::fit::{
     CancelToken, FitOverrides, FitReport, FitRequest, FitSource, Method, RecordingOptions,
     RecordingSummary, Trial,
@@ -19,8 +17,8 @@ use swayfit::fit::{
 use swayfit::measures::ProtocolKind;
 use swayfit::norms::{NormsTable, SubjectRow, read_subjects, row_for};
 use swayfit::report::{
-    CsvStyle, ReportInput, ResultRow, SessionTrial, file_name, render, render_session, session,
-    session_files, to_csv_styled,
+    CsvStyle, ReportInput, ResultRow, SessionTrial, file_name, in_parallel, render, render_session,
+    session, session_files, to_csv_styled,
 };
 
 #[derive(Debug, Args)]
@@ -152,34 +150,6 @@ fn file_options(
         r.apply(&mut reading, &mut overrides);
     }
     Ok((reading, overrides))
-}
-
-/// `f` over `items` on `jobs` threads, results in the items' order.
-pub(super) fn in_parallel<T: Sync, R: Send>(
-    items: &[T],
-    jobs: usize,
-    f: impl Fn(&T) -> R + Sync,
-) -> Vec<R> {
-    let next = AtomicUsize::new(0);
-    let slots: Vec<Mutex<Option<R>>> = items.iter().map(|_| Mutex::new(None)).collect();
-    std::thread::scope(|scope| {
-        for _ in 0..jobs.clamp(1, items.len().max(1)) {
-            scope.spawn(|| {
-                loop {
-                    let i = next.fetch_add(1, Ordering::SeqCst);
-                    let Some(item) = items.get(i) else { break };
-                    let r = f(item);
-                    if let Ok(mut slot) = slots[i].lock() {
-                        *slot = Some(r);
-                    }
-                }
-            });
-        }
-    });
-    slots
-        .into_iter()
-        .filter_map(|m| m.into_inner().ok().flatten())
-        .collect()
 }
 
 /// Threads to use: as asked, else the machine's cores.

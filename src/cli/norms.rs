@@ -2,9 +2,7 @@
 //! reference table made from the public BDS database, its
 //! leave-one-subject-out check, and the repeat study of any session folder.
 
-use super::batch::{
-    Input, Outcome, expand, fit_file, in_parallel, job_count, progress_bar, read_subjects_file,
-};
+use super::batch::{Input, Outcome, expand, fit_file, job_count, progress_bar, read_subjects_file};
 use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand};
 use std::collections::BTreeMap;
@@ -12,9 +10,10 @@ use std::path::{Path, PathBuf};
 use swayfit::fit::{FitOverrides, RecordingOptions, Subject};
 use swayfit::measures::ProtocolKind;
 use swayfit::norms::{
-    AgeGroup, BuildInput, Observation, Quantity, Repeatability, Scale, SubjectRow, build_table,
-    leave_one_subject_out, read_bds_panel, read_subjects, repeatability, row_for,
+    AgeGroup, BuildInput, Observation, Quantity, Repeatability, Scale, SubjectRow, TableInfo,
+    build_table, leave_one_subject_out, read_bds_panel, read_subjects, repeatability, row_for,
 };
+use swayfit::report::in_parallel;
 
 #[derive(Debug, Subcommand)]
 pub enum NormsCommand {
@@ -223,6 +222,7 @@ fn bds_input(source: &NormsSource) -> Result<BuildInput> {
     };
     let ((mt, ms), (pt, ps)) = (count(&measures), count(&parameters));
     Ok(BuildInput {
+        info: TableInfo {
         name: "bds".into(),
         version: 1,
         source: "Human Balance Evaluation Database (Santos & Duarte 2016, PeerJ 4:e2648; PhysioNet, doi:10.13026/C2WW2W)".into(),
@@ -235,6 +235,7 @@ fn bds_input(source: &NormsSource) -> Result<BuildInput> {
             "swayfit {} spectral fits (default options, the subject's height and mass) of {pt} trials of {ps} young adults (18–59 y; no parameter reference for older adults); per-subject means of each condition's trials.",
             env!("CARGO_PKG_VERSION")
         ),
+        },
         measures,
         parameters,
     })
@@ -293,13 +294,7 @@ pub fn run_repeatability(a: RepeatabilityArgs) -> Result<()> {
         obs.len()
     );
     let scales = BuildInput {
-        name: String::new(),
-        version: 0,
-        source: String::new(),
-        licence: String::new(),
-        command: String::new(),
-        measures_basis: String::new(),
-        parameters_basis: String::new(),
+        info: TableInfo::default(),
         measures: obs.clone(),
         parameters: obs.clone(),
     }

@@ -4,7 +4,8 @@
 
 use super::stats::{self, round5};
 use super::{
-    AgeGroup, Group, NormEntry, NormsTable, Quantity, Repeatability, Scale, Sex, Surface, Vision,
+    AgeGroup, Group, NormEntry, NormsTable, Quantity, Repeatability, Scale, Sex, Surface,
+    TableInfo, Vision,
 };
 use std::collections::BTreeMap;
 
@@ -27,13 +28,7 @@ pub struct Observation {
 /// panel), the parameters' (from fits) and what the table says of them.
 #[derive(Debug, Clone)]
 pub struct BuildInput {
-    pub name: String,
-    pub version: u32,
-    pub source: String,
-    pub licence: String,
-    pub command: String,
-    pub measures_basis: String,
-    pub parameters_basis: String,
+    pub info: TableInfo,
     pub measures: Vec<Observation>,
     pub parameters: Vec<Observation>,
 }
@@ -218,13 +213,7 @@ pub fn build_table(input: &BuildInput) -> NormsTable {
     let mut repeat = repeatability(&input.measures, &measures, &scales);
     repeat.extend(repeatability(&input.parameters, &parameters, &scales));
     NormsTable {
-        name: input.name.clone(),
-        version: input.version,
-        source: input.source.clone(),
-        licence: input.licence.clone(),
-        command: input.command.clone(),
-        measures_basis: input.measures_basis.clone(),
-        parameters_basis: input.parameters_basis.clone(),
+        info: input.info.clone(),
         entries: entries(input, &scales),
         repeatability: repeat,
     }
@@ -280,8 +269,9 @@ pub fn leave_one_subject_out(input: &BuildInput) -> Vec<Coverage> {
             ..input.clone()
         };
         let table = NormsTable {
+            info: TableInfo::default(),
             entries: entries(&without, &scales),
-            ..build_table_shell(input)
+            repeatability: Vec::new(),
         };
         for q in Quantity::REFERENCED {
             let held: Vec<&Observation> = input
@@ -297,21 +287,6 @@ pub fn leave_one_subject_out(input: &BuildInput) -> Vec<Coverage> {
         }
     }
     out.into_values().collect()
-}
-
-/// A table with no entries, for the held-out runs.
-fn build_table_shell(input: &BuildInput) -> NormsTable {
-    NormsTable {
-        name: input.name.clone(),
-        version: input.version,
-        source: String::new(),
-        licence: String::new(),
-        command: String::new(),
-        measures_basis: String::new(),
-        parameters_basis: String::new(),
-        entries: Vec::new(),
-        repeatability: Vec::new(),
-    }
 }
 
 /// One held-out subject's trials of `q`, per condition, against `table`.
@@ -396,13 +371,7 @@ mod tests {
             }
         }
         BuildInput {
-            name: "synthetic".into(),
-            version: 1,
-            source: String::new(),
-            licence: String::new(),
-            command: String::new(),
-            measures_basis: String::new(),
-            parameters_basis: String::new(),
+            info: TableInfo::default(),
             measures,
             parameters: Vec::new(),
         }

@@ -323,9 +323,9 @@ pub struct Repeatability {
     pub mdc95: f64,
 }
 
-/// A versioned reference table with its source.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct NormsTable {
+/// What a table is and where it comes from.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct TableInfo {
     pub name: String,
     pub version: u32,
     /// Where the values come from.
@@ -336,6 +336,13 @@ pub struct NormsTable {
     /// What the measures and the parameters entries are based on.
     pub measures_basis: String,
     pub parameters_basis: String,
+}
+
+/// A versioned reference table with its source.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct NormsTable {
+    #[serde(flatten)]
+    pub info: TableInfo,
     pub entries: Vec<NormEntry>,
     pub repeatability: Vec<Repeatability>,
 }
@@ -363,13 +370,10 @@ impl NormsTable {
             // The bundled file is checked by a test; an unreadable one is a
             // build defect, shown as an empty table rather than a panic.
             NormsTable::from_json(BUNDLED_JSON).unwrap_or_else(|_| NormsTable {
-                name: "unreadable".into(),
-                version: 0,
-                source: String::new(),
-                licence: String::new(),
-                command: String::new(),
-                measures_basis: String::new(),
-                parameters_basis: String::new(),
+                info: TableInfo {
+                    name: "unreadable".into(),
+                    ..TableInfo::default()
+                },
                 entries: Vec::new(),
                 repeatability: Vec::new(),
             })
@@ -378,7 +382,7 @@ impl NormsTable {
 
     /// `name vN`.
     pub fn id(&self) -> String {
-        format!("{} v{}", self.name, self.version)
+        format!("{} v{}", self.info.name, self.info.version)
     }
 
     /// The entry for `quantity` in `group` (a sex-specific one when `sex`

@@ -181,7 +181,7 @@ impl NormsTable {
         Some(Standing {
             group: group.describe(),
             table: self.id(),
-            source: self.source.clone(),
+            source: self.info.source.clone(),
             entries,
             notes,
         })
@@ -204,7 +204,7 @@ impl NormsTable {
             notes.push(format!(
                 "no model-parameter reference for {}: {}",
                 group.describe(),
-                self.parameters_basis
+                self.info.parameters_basis
             ));
             return;
         }
@@ -229,9 +229,9 @@ impl NormsTable {
             n_subjects: e.n_subjects,
             group: e.group.describe(),
             basis: if q.is_parameter() {
-                self.parameters_basis.clone()
+                self.info.parameters_basis.clone()
             } else {
-                self.measures_basis.clone()
+                self.info.measures_basis.clone()
             },
         })
     }
@@ -240,7 +240,7 @@ impl NormsTable {
         Standing {
             group,
             table: self.id(),
-            source: self.source.clone(),
+            source: self.info.source.clone(),
             entries: Vec::new(),
             notes,
         }

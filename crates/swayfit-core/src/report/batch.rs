@@ -7,6 +7,8 @@ use super::ResultRow;
 use crate::fit::{FitReport, RecordingSummary, Trial};
 use crate::norms::SubjectRow;
 use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// A file to fit and the name its row and report go by.
 #[derive(Debug, Clone, PartialEq)]
@@ -127,5 +129,67 @@ impl FileOutcome {
             subject: self.subject.as_ref(),
             error: self.error.as_deref(),
         }
+    }
+}
+
+/// `f` over `items` on `jobs` threads (at least one, at most one per item),
+/// results in the items' order: how a batch fits its files.
+pub fn in_parallel<T: Sync, R: Send>(
+    items: &[T],
+    jobs: usize,
+    f: impl Fn(&T) -> R + Sync,
+) -> Vec<R> {
+    let next = AtomicUsize::new(0);
+    let slots: Vec<Mutex<Option<R>>> = items.iter().map(|_| Mutex::new(None)).collect();
+    std::thread::scope(|scope| {
+        for _ in 0..jobs.clamp(1, items.len().max(1)) {
+            scope.spawn(|| {
+                loop {
+                    let i = next.fetch_add(1, Ordering::SeqCst);
+                    let Some(item) = items.get(i) else { break };
+                    let r = f(item);
+                    if let Ok(mut slot) = slots[i].lock() {
+                        *slot = Some(r);
+                    }
+                }
+            });
+        }
+    });
+    slots
+        .into_iter()
+        .filter_map(|m| m.into_inner().ok().flatten())
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn results_keep_the_items_order_on_any_number_of_threads() {
+        let items: Vec<u32> = (0..50).collect();
+        for jobs in [0, 1, 3, 100] {
+            assert_eq!(
+                in_parallel(&items, jobs, |x| x * 2),
+                items.iter().map(|x| x * 2).collect::<Vec<_>>()
+            );
+        }
+        assert!(in_parallel(&[] as &[u32], 4, |x| *x).is_empty());
+    }
+
+    #[test]
+    fn a_folder_is_walked_with_its_sub_folders_and_hidden_files_left_out() {
+        let dir = std::env::temp_dir().join(format!("swayfit-walk-{}", std::process::id()));
+        std::fs::create_dir_all(dir.join("S01/deep")).unwrap();
+        for f in ["S01/EO1.txt", "S01/deep/EC1.txt", "S01/.hidden", "a.txt"] {
+            std::fs::write(dir.join(f), "x").unwrap();
+        }
+        let names: Vec<String> = session_files(std::slice::from_ref(&dir))
+            .unwrap()
+            .into_iter()
+            .map(|f| f.name)
+            .collect();
+        std::fs::remove_dir_all(&dir).unwrap();
+        assert_eq!(names, ["S01/EO1.txt", "S01/deep/EC1.txt", "a.txt"]);
     }
 }

@@ -13,7 +13,9 @@ mod page;
 mod session;
 mod table;
 
-pub use batch::{FileOutcome, SessionFile, SessionFilesError, file_name, session_files};
+pub use batch::{
+    FileOutcome, SessionFile, SessionFilesError, file_name, in_parallel, session_files,
+};
 pub use document::measures_document;
 pub use figures::FigureError;
 pub use page::{ReportInput, render};

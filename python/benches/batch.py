@@ -1,7 +1,7 @@
 """The same batch from Python and from the command line, timed on one
 machine: `swayfit.batch(files)` against `swayfit batch files --out …`.
 
-    python python/bench_batch.py DIR [--files 60] [--repeat 3] [--jobs N]
+    python python/benches/batch.py DIR [--files 60] [--repeat 3] [--jobs N]
 
 Takes the first N recordings of DIR (sorted), copies them to a temporary
 folder and runs each side `--repeat` times; prints the best times.
@@ -24,7 +24,7 @@ def main():
     ap.add_argument("--files", type=int, default=60)
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
-    ap.add_argument("--cli", default=str(Path(__file__).resolve().parents[1] / "target/release/swayfit"))
+    ap.add_argument("--cli", default=str(Path(__file__).resolve().parents[2] / "target/release/swayfit"))
     a = ap.parse_args()
     files = sorted(p for p in Path(a.folder).iterdir() if p.name.startswith("BDS") and p.suffix == ".txt")
     files = files[: a.files]
