@@ -6,7 +6,12 @@ use utoipa::OpenApi;
 #[derive(OpenApi)]
 #[openapi(
     info(title = "swayfit", description = "Fits a model of human postural control (Maurer & Peterka 2005) to centre-of-pressure sway: sway measures of recordings, queued parameter fits with per-measure residuals and uncertainty, simulations, and the model's expected measures."),
-    components(schemas(crate::recording::TimeUnits)),
+    components(schemas(
+        crate::recording::TimeUnits,
+        crate::norms::Sex,
+        crate::norms::Vision,
+        crate::norms::Surface
+    )),
     tags(
         (name = "measures", description = "Sway measures of recordings"),
         (name = "fits", description = "Queued parameter fits"),

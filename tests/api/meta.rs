@@ -68,6 +68,15 @@ fn committed_openapi_matches_the_code() {
             }
         }
     }
+    // Every reference resolves (a query parameter's enum is not registered
+    // by its route: a generated client drops the whole operation otherwise).
+    let schemas = doc["components"]["schemas"].as_object().unwrap();
+    for r in generated.split("\"$ref\":").skip(1) {
+        let target = r.trim_start().trim_start_matches('"');
+        let target = &target[..target.find('"').unwrap()];
+        let name = target.trim_start_matches("#/components/schemas/");
+        assert!(schemas.contains_key(name), "{target} does not resolve");
+    }
     for (name, schema) in doc["components"]["schemas"].as_object().unwrap() {
         assert!(
             schema.get("example").is_some() || schema.get("examples").is_some(),
