@@ -28,7 +28,7 @@ pub struct ReportInput<'a> {
 }
 
 /// A4 page, figures kept whole, tables readable in print.
-pub(super) const STYLE: &str = r#"
+const STYLE: &str = r#"
 body { font-family: system-ui, sans-serif; margin: 2em auto; max-width: 60em; color: #222; }
 h1 { font-size: 1.5em; margin-bottom: 0.2em; }
 h2 { font-size: 1.15em; margin-top: 1.6em; border-bottom: 1px solid #ccc; }
@@ -58,12 +58,7 @@ pub fn render(input: ReportInput<'_>) -> Result<String, FigureError> {
     let page = html! {
         (DOCTYPE)
         html lang="en" {
-            head {
-                meta charset="utf-8";
-                meta name="viewport" content="width=device-width, initial-scale=1";
-                title { "swayfit report: " (title) }
-                style { (PreEscaped(STYLE)) }
-            }
+            (head(&format!("swayfit report: {title}")))
             body {
                 h1 { (title) }
                 (header(input))
@@ -97,6 +92,18 @@ pub fn render(input: ReportInput<'_>) -> Result<String, FigureError> {
         }
     };
     Ok(page.into_string())
+}
+
+/// A page's head: its title and the print-ready style every swayfit page shares.
+pub(super) fn head(title: &str) -> Markup {
+    html! {
+        head {
+            meta charset="utf-8";
+            meta name="viewport" content="width=device-width, initial-scale=1";
+            title { (title) }
+            style { (PreEscaped(STYLE)) }
+        }
+    }
 }
 
 fn header(input: ReportInput<'_>) -> Markup {

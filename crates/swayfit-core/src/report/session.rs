@@ -4,11 +4,11 @@
 //! open) and the foam / firm ratios, each said to exceed the repeat spread
 //! or not (the repeat study in the norms table, docs/norms.md).
 
-use super::page::STYLE;
+use super::page::head;
 use crate::fit::FitReport;
 use crate::measures::PlanarMeasures;
 use crate::norms::{NormsTable, Quantity, Scale, Surface, Vision};
-use maud::{DOCTYPE, Markup, PreEscaped, html};
+use maud::{DOCTYPE, Markup, html};
 use serde::Serialize;
 
 /// One fitted file of the subject.
@@ -242,12 +242,7 @@ pub fn render_session(
     let page = html! {
         (DOCTYPE)
         html lang="en" {
-            head {
-                meta charset="utf-8";
-                meta name="viewport" content="width=device-width, initial-scale=1";
-                title { "swayfit session: " (subject) }
-                style { (PreEscaped(STYLE)) }
-            }
+            (head(&format!("swayfit session: {subject}")))
             body {
                 h1 { (title) }
                 @if let Some(l) = label { p { (l) } }
