@@ -36,6 +36,12 @@ unsafe impl GlobalAlloc for Counting {
         track(-(layout.size() as isize));
         unsafe { System.dealloc(ptr, layout) }
     }
+    // As the system allocator grows a block (in place where it can), not
+    // as a second block beside the first.
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        track(new_size as isize - layout.size() as isize);
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
 }
 
 #[global_allocator]
@@ -71,7 +77,8 @@ fn worst_mm(cop: &swayfit::recording::c3d::PlateCop, reference: &[(f64, f64)]) -
 #[test]
 fn every_plate_type_gives_ezc3ds_cop() {
     for name in ["type1", "type2", "type3", "type4", "rotated"] {
-        let c3d = parse(&fixture(&format!("{name}.c3d"))).unwrap();
+        let bytes = fixture(&format!("{name}.c3d"));
+        let c3d = parse(&bytes).unwrap();
         assert_eq!(c3d.analog_rate_hz(), 200.0);
         let cop = plate_cop(&c3d, 1).unwrap();
         let reference = ezc3d_cop(name);
@@ -143,8 +150,7 @@ fn a_c3d_gives_the_numbers_of_the_text_file_it_was_made_from() {
 fn a_foot_on_each_plate_reads_their_net_cop() {
     let bytes = fixture("two_plates.c3d");
     let c3d = parse(&bytes).unwrap();
-    let plates = [plate_cop(&c3d, 1).unwrap(), plate_cop(&c3d, 2).unwrap()];
-    let net = net_cop(&c3d, &plates).unwrap();
+    let net = net_cop(&c3d, &[1, 2]).unwrap();
     let reference = ezc3d_cop("two_plates");
     let worst = worst_mm(&net, &reference);
     assert!(worst < 0.01, "net COP {worst} mm from ezc3d's");
@@ -254,6 +260,219 @@ mod hostile {
                 let _ = plate_cop(&c3d, 1);
             }
             let _ = read_recording_bytes(&bytes, &ReadOptions::default());
+        }
+    }
+}
+
+#[path = "common/crafted_c3d.rs"]
+mod crafted_c3d;
+
+mod crafted {
+    use super::crafted_c3d::{self as craft, Record, Stored};
+    use super::*;
+    use proptest::prelude::*;
+    use std::time::Duration;
+
+    /// Reads `bytes` on a thread of its own: the outcome, the bytes it
+    /// allocated at its peak beyond the input, or a failure when it has not
+    /// finished within `within` (a hang, not a timing).
+    fn read_bounded(bytes: Vec<u8>, within: Duration) -> (Result<(), String>, usize) {
+        let (tx, rx) = std::sync::mpsc::channel();
+        std::thread::spawn(move || {
+            PEAK.with(|p| p.set(LIVE.with(Cell::get)));
+            let before = LIVE.with(Cell::get);
+            let outcome = read_recording_bytes(&bytes, &ReadOptions::default())
+                .map(|_| ())
+                .map_err(|e| format!("{}: {e}", e.code()));
+            let peak = PEAK.with(Cell::get) - before;
+            let _ = tx.send((outcome, peak));
+        });
+        rx.recv_timeout(within)
+            .unwrap_or_else(|_| panic!("the read did not finish within {within:?}"))
+    }
+
+    #[test]
+    fn the_writer_makes_files_that_read() {
+        let (outcome, _) = read_bounded(craft::good(), Duration::from_secs(10));
+        outcome.unwrap();
+        let bytes = craft::good();
+        let rec = read_recording_bytes(&bytes, &ReadOptions::default()).unwrap();
+        assert_eq!(rec.source_rate_hz, 100.0);
+        let rms = rec.planar.unwrap().rms_ap_mm;
+        assert!((rms - 5.0 / 2f64.sqrt()).abs() < 0.1, "{rms}");
+    }
+
+    /// The bombs the hostile-input probe found, plain and gzipped: each
+    /// refused with a code, within seconds and tens of MB, never hanging.
+    #[test]
+    fn crafted_files_are_refused_cheaply() {
+        let cases: [(&str, Vec<u8>, &str); 4] = [
+            ("overlapping records", craft::overlapping_records(), "overlap"),
+            ("USED as 3e38", craft::float_used(), "not a whole number"),
+            ("250 plates", craft::many_plates(), "at most 32"),
+            ("a large data section", craft::large_data(), "analog samples per channel"),
+        ];
+        for (what, bytes, says) in cases {
+            let gz = craft::gzip(&bytes);
+            for (form, body) in [("plain", bytes.clone()), ("gzip", gz.clone())] {
+                let (outcome, peak) = read_bounded(body, Duration::from_secs(20));
+                let e = outcome.expect_err(what);
+                assert!(e.starts_with("bad-c3d") && e.contains(says), "{what}, {form}: {e}");
+                // Beyond the input: the decompressed copy of a gzip file and
+                // what the parameter section holds.
+                let allowed = if form == "gzip" { bytes.len() * 2 } else { 0 } + 2_000_000;
+                eprintln!("{what}, {form}: refused in {peak} bytes beyond the input");
+                assert!(peak < allowed, "{what}, {form}: {peak} bytes");
+            }
+            assert!(gz.len() < 400_000, "{what}: {} bytes gzipped", gz.len());
+        }
+    }
+
+    fn with_records(edit: impl Fn(&mut Vec<Record>)) -> Vec<u8> {
+        let mut records = craft::platform_records(1, Stored::I16(vec![1]), false);
+        edit(&mut records);
+        craft::write(
+            &craft::GROUPS,
+            &records,
+            &craft::standing_analog(6, 1, 3000, 100.0),
+        )
+    }
+
+    #[test]
+    fn a_cop_off_the_plate_or_a_flipping_load_is_refused() {
+        // A moment channel scaled by 1e30: the COP runs kilometres away.
+        let huge = with_records(|r| {
+            r[1] = Record::new(1, "SCALE", Stored::F32(vec![1.0, 1.0, 1.0, 1.0, 1e30, 1.0]))
+                .dims(&[6]);
+        });
+        let e = read_recording_bytes(&huge, &ReadOptions::default()).unwrap_err();
+        assert_eq!(e.code(), "bad-c3d");
+        assert!(e.to_string().contains("farther than"), "{e}");
+        // A moment scaled so that the sway is 20 cm RMS, still on the plate.
+        let wide = with_records(|r| {
+            r[1] = Record::new(1, "SCALE", Stored::F32(vec![1.0, 1.0, 1.0, 1.0, 6000.0, 1.0]))
+                .dims(&[6]);
+        });
+        let e = read_recording_bytes(&wide, &ReadOptions::default()).unwrap_err();
+        assert!(e.to_string().contains("quiet standing"), "{e}");
+        // Fz flipping sign every sample: no one stands on such a plate.
+        let mut analog = craft::standing_analog(6, 1, 3000, 100.0);
+        analog.values = |c, i| match c {
+            2 => {
+                if i % 2 == 0 {
+                    700
+                } else {
+                    -700
+                }
+            }
+            _ => 0,
+        };
+        let flipping = craft::write(
+            &craft::GROUPS,
+            &craft::platform_records(1, Stored::I16(vec![1]), false),
+            &analog,
+        );
+        let e = read_recording_bytes(&flipping, &ReadOptions::default()).unwrap_err();
+        assert!(e.to_string().contains("direction of the load"), "{e}");
+    }
+
+    /// The limits are read before a sample is decoded: a file over the
+    /// duration limit is refused for its duration.
+    #[test]
+    fn the_duration_and_rate_are_checked_before_the_data() {
+        let bytes = craft::write(
+            &craft::GROUPS,
+            &craft::platform_records(1, Stored::I16(vec![1]), false),
+            &craft::standing_analog(6, 1, 3000, 100.0),
+        );
+        let short = ReadOptions {
+            limits: swayfit::recording::RecordingLimits {
+                max_duration_s: 10.0,
+                ..Default::default()
+            },
+            ..ReadOptions::default()
+        };
+        let e = read_recording_bytes(&bytes, &short).unwrap_err();
+        assert_eq!(e.code(), "recording-too-long", "{e}");
+        let slow = craft::write(
+            &craft::GROUPS,
+            &craft::platform_records(1, Stored::I16(vec![1]), false),
+            &craft::standing_analog(6, 1, 3000, 1.0),
+        );
+        let e = read_recording_bytes(&slow, &ReadOptions::default()).unwrap_err();
+        assert_eq!(e.code(), "rate-out-of-range", "{e}");
+    }
+
+    /// One of the parameters a plate reads, with any type and value.
+    fn any_record() -> impl Strategy<Value = Record> {
+        let names = prop_oneof![
+            Just((1i8, "USED")),
+            Just((1, "SCALE")),
+            Just((1, "OFFSET")),
+            Just((1, "GEN_SCALE")),
+            Just((2, "USED")),
+            Just((2, "TYPE")),
+            Just((2, "CHANNEL")),
+            Just((2, "CORNERS")),
+            Just((2, "ORIGIN")),
+            Just((2, "CAL_MATRIX")),
+            Just((3, "UNITS")),
+        ];
+        let number = prop_oneof![
+            -3.0f32..300.0,
+            Just(3e38f32),
+            Just(f32::NAN),
+            Just(f32::INFINITY),
+            Just(0.5f32),
+            (0u16..300).prop_map(f32::from),
+        ];
+        let values = prop_oneof![
+            proptest::collection::vec(any::<i16>(), 0..40).prop_map(Stored::I16),
+            proptest::collection::vec(number, 0..40).prop_map(Stored::F32),
+            proptest::collection::vec(any::<i8>(), 0..40).prop_map(Stored::I8),
+            "[a-z]{0,4}".prop_map(Stored::Text),
+        ];
+        (
+            names,
+            values,
+            proptest::option::of(proptest::collection::vec(any::<u8>(), 0..4)),
+            proptest::option::of(-10i16..400),
+        )
+            .prop_map(|((group, name), values, dims, next)| {
+                let mut r = Record::new(group, name, values);
+                if let Some(d) = dims {
+                    r.dims = d;
+                }
+                r.next_override = next;
+                r
+            })
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(256))]
+
+        /// Generated headers and parameter sections (not only mutations of
+        /// good files): each is read or refused with a code, within a fixed
+        /// multiple of its size and without hanging.
+        #[test]
+        fn generated_files_are_read_or_refused_within_their_budget(
+            extra in proptest::collection::vec(any_record(), 0..12),
+            channels in 0u16..14,
+            subframes in 0u16..6,
+            frames in 0u16..3000,
+            rate in prop_oneof![Just(100.0f32), Just(0.0), Just(-5.0), Just(f32::NAN), 1.0f32..5000.0],
+        ) {
+            let mut records = craft::platform_records(1, Stored::I16(vec![1]), false);
+            records.extend(extra);
+            let groups = [(1, "ANALOG"), (2, "FORCE_PLATFORM"), (3, "POINT")];
+            let analog = craft::standing_analog(channels, subframes, frames, rate);
+            let bytes = craft::write(&groups, &records, &analog);
+            let size = bytes.len();
+            let (outcome, peak) = read_bounded(bytes, Duration::from_secs(20));
+            if let Err(e) = &outcome {
+                prop_assert!(!e.starts_with(':'), "{e}");
+            }
+            prop_assert!(peak <= 16 * size + 1_000_000, "{peak} bytes for a {size}-byte file");
         }
     }
 }

@@ -204,8 +204,11 @@ fn the_plate_origin_depth_is_undone() {
 #[test]
 fn the_origin_convention_is_ezc3ds() {
     let path = format!("{}/tests/data/c3d/type2.c3d", env!("CARGO_MANIFEST_DIR"));
-    let c3d = swayfit::recording::c3d::parse(&std::fs::read(path).unwrap()).unwrap();
-    let ch = &c3d.analog;
+    let bytes = std::fs::read(path).unwrap();
+    let c3d = swayfit::recording::c3d::parse(&bytes).unwrap();
+    let ch: Vec<Vec<f64>> = (0..c3d.analog_channels())
+        .map(|c| c3d.analog_channel(c))
+        .collect();
     let mut text = String::from("time\tFx[N]\tFy[N]\tFz[N]\tMx[Nmm]\tMy[Nmm]\n");
     for (i, fx) in ch[0].iter().enumerate() {
         let t = i as f64 / 200.0;

@@ -32,9 +32,24 @@ pub fn unwrap_container(bytes: &[u8], max_bytes: usize) -> Result<Cow<'_, [u8]>,
     gunzip(bytes, max_bytes).map(Cow::Owned)
 }
 
+/// Deflate's largest expansion, about 1032 : 1: a gzip trailer claiming more
+/// than this many times the stream's size lies.
+const MAX_DEFLATE_RATIO: usize = 1032;
+
 /// Every gzip member of `bytes`, refused as soon as it exceeds `max_bytes`.
+/// The buffer is sized once from the trailer's stated size (when it is one
+/// the stream could hold), so a large file is not copied while it grows.
 pub fn gunzip(bytes: &[u8], max_bytes: usize) -> Result<Vec<u8>, RecordingError> {
-    let mut out = Vec::with_capacity(bytes.len().saturating_mul(4).min(max_bytes));
+    let stated = bytes
+        .len()
+        .checked_sub(4)
+        .and_then(|at| bytes.get(at..))
+        .and_then(|t| <[u8; 4]>::try_from(t).ok())
+        .map(|t| u32::from_le_bytes(t) as usize)
+        .filter(|&n| n <= bytes.len().saturating_mul(MAX_DEFLATE_RATIO))
+        .unwrap_or(0);
+    let capacity = stated.max(bytes.len().saturating_mul(4)).min(max_bytes);
+    let mut out = Vec::with_capacity(capacity);
     let decoder = flate2::read::MultiGzDecoder::new(bytes);
     // One byte over the cap tells "exactly at the cap" from "over it".
     let read = decoder

@@ -69,20 +69,38 @@ impl Parameter {
     }
 }
 
-/// A C3D file's parameters and its analog channels.
-#[derive(Debug, Clone, PartialEq)]
-pub struct C3dFile {
+/// A C3D file's parameters and where its analog samples lie. The samples
+/// stay in the file's bytes and are decoded one at a time
+/// ([`C3dFile::analog_value`]), so reading a plate costs its COP, never a
+/// copy of every channel.
+#[derive(Debug, Clone)]
+pub struct C3dFile<'a> {
     /// `GROUP:NAME` (upper case) → parameter.
     pub parameters: BTreeMap<String, Parameter>,
     /// Video frame rate, Hz.
     pub frame_rate_hz: f64,
     /// Analog samples per channel per frame.
     pub subframes: usize,
-    /// Each channel's samples, scaled by `ANALOG:SCALE`, `OFFSET`, `GEN_SCALE`.
-    pub analog: Vec<Vec<f64>>,
+    analog: AnalogLayout,
+    reader: Reader<'a>,
 }
 
-impl C3dFile {
+/// The data section's analog part: where each frame's analog values start,
+/// their size and the per-channel scaling.
+#[derive(Debug, Clone)]
+struct AnalogLayout {
+    channels: usize,
+    frames: usize,
+    /// Byte of frame 0's first analog value.
+    first_at: usize,
+    frame_bytes: usize,
+    float_data: bool,
+    gen_scale: f64,
+    scale: Vec<f64>,
+    offset: Vec<f64>,
+}
+
+impl C3dFile<'_> {
     pub fn parameter(&self, group: &str, name: &str) -> Option<&Parameter> {
         self.parameters.get(&format!("{group}:{name}"))
     }
@@ -96,6 +114,63 @@ impl C3dFile {
     pub fn analog_rate_hz(&self) -> f64 {
         self.frame_rate_hz * self.subframes as f64
     }
+
+    /// How many analog channels the data section holds (`ANALOG:USED`).
+    pub fn analog_channels(&self) -> usize {
+        self.analog.channels
+    }
+
+    /// Samples per analog channel (frames × subframes), 0 without channels.
+    pub fn analog_samples(&self) -> usize {
+        if self.analog.channels == 0 {
+            return 0;
+        }
+        self.analog.frames * self.subframes
+    }
+
+    /// Channel `channel`'s sample `sample` (both from 0), scaled:
+    /// (raw − OFFSET) · SCALE · GEN_SCALE; NaN outside the data (the
+    /// section was checked to be in the file when it was parsed).
+    pub fn analog_value(&self, channel: usize, sample: usize) -> f64 {
+        let a = &self.analog;
+        if channel >= a.channels || self.subframes == 0 {
+            return f64::NAN;
+        }
+        let (frame, sub) = (sample / self.subframes, sample % self.subframes);
+        let value = if a.float_data { 4 } else { 2 };
+        let at = a.first_at + frame * a.frame_bytes + (sub * a.channels + channel) * value;
+        let raw = if a.float_data {
+            self.reader.f32(at).map(f64::from)
+        } else {
+            self.reader.i16(at).map(f64::from)
+        };
+        let o = a.offset.get(channel).copied().unwrap_or(0.0);
+        let k = a.scale.get(channel).copied().unwrap_or(1.0);
+        raw.map_or(f64::NAN, |raw| (raw - o) * k * a.gen_scale)
+    }
+
+    /// Every sample of one channel (for checks and tools; the plates read
+    /// theirs sample by sample).
+    pub fn analog_channel(&self, channel: usize) -> Vec<f64> {
+        (0..self.analog_samples())
+            .map(|i| self.analog_value(channel, i))
+            .collect()
+    }
+}
+
+/// The most a count stored in a parameter may be (plates, channels): a
+/// real file has a few dozen; a float such as 3e38 is a corrupt one.
+pub const MAX_PARAMETER_COUNT: usize = 65_535;
+
+/// A parameter value that must be a whole number in `0..=max` (a count, an
+/// index, a type), stored as an integer or as an exact float.
+pub fn whole_number(value: f64, what: &str, max: usize) -> C3dResult<usize> {
+    if value.is_finite() && value >= 0.0 && value.fract() == 0.0 && value <= max as f64 {
+        return Ok(value as usize);
+    }
+    Err(format!(
+        "{what} is {value}, not a whole number from 0 to {max}"
+    ))
 }
 
 const BLOCK: usize = 512;
@@ -116,9 +191,16 @@ pub fn is_c3d(bytes: &[u8]) -> bool {
 }
 
 /// A cursor over the file's bytes that fails instead of reading past them.
+#[derive(Clone, Copy)]
 struct Reader<'a> {
     bytes: &'a [u8],
     processor: Processor,
+}
+
+impl std::fmt::Debug for Reader<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "Reader({} bytes, {:?})", self.bytes.len(), self.processor)
+    }
 }
 
 impl Reader<'_> {
@@ -152,8 +234,9 @@ impl Reader<'_> {
     }
 }
 
-/// Reads the parameters and the analog channels of a C3D file.
-pub fn parse(bytes: &[u8]) -> C3dResult<C3dFile> {
+/// Reads the parameters of a C3D file and checks that its data section is
+/// in it; no sample is decoded (see [`C3dFile::analog_value`]).
+pub fn parse(bytes: &[u8]) -> C3dResult<C3dFile<'_>> {
     if !is_c3d(bytes) {
         return Err("it is not a C3D file (no parameter section where its header points)".into());
     }
@@ -166,12 +249,13 @@ pub fn parse(bytes: &[u8]) -> C3dResult<C3dFile> {
     let r = Reader { bytes, processor };
     let parameters = parameters(&r, param_start)?;
     let header = Header::read(&r)?;
-    let analog = analog_channels(&r, &header, &parameters)?;
+    let (analog, subframes) = analog_layout(&r, &header, &parameters)?;
     Ok(C3dFile {
         parameters,
         frame_rate_hz: header.frame_rate_hz,
-        subframes: header.subframes,
+        subframes,
         analog,
+        reader: r,
     })
 }
 
@@ -220,33 +304,52 @@ impl Header {
     }
 }
 
-/// Every group's parameters, by `GROUP:NAME`.
+/// The parameter section's largest size: its header counts its 512-byte
+/// blocks in one byte. Every record must lie inside it, which bounds the
+/// records (and what they allocate) whatever the file's length.
+const MAX_PARAMETER_BYTES: usize = 255 * BLOCK;
+
+/// Every group's parameters, by `GROUP:NAME`. Records follow each other:
+/// one whose values run past the start of the next (overlapping records,
+/// each re-reading the same bytes as a new parameter) is refused.
 fn parameters(r: &Reader<'_>, start: usize) -> C3dResult<BTreeMap<String, Parameter>> {
     let mut groups: BTreeMap<i8, String> = BTreeMap::new();
     let mut pending: Vec<(i8, String, Parameter)> = Vec::new();
+    let section_end = (start + MAX_PARAMETER_BYTES).min(r.bytes.len());
+    let section = Reader {
+        bytes: &r.bytes[..section_end],
+        processor: r.processor,
+    };
     let mut at = start + 4;
-    // A record is at least 5 bytes: this many cannot loop forever.
-    for _ in 0..r.bytes.len() / 5 + 1 {
-        let name_len = r.i8(at)?.unsigned_abs() as usize;
+    // A record is at least 5 bytes, and each starts past the last one.
+    while at < section_end {
+        let name_len = section.i8(at)?.unsigned_abs() as usize;
         if name_len == 0 {
             break;
         }
-        let id = r.i8(at + 1)?;
-        let name = String::from_utf8_lossy(r.slice(at + 2, name_len)?)
+        let id = section.i8(at + 1)?;
+        let name = String::from_utf8_lossy(section.slice(at + 2, name_len)?)
             .trim()
             .to_ascii_uppercase();
         let offset_at = at + 2 + name_len;
-        let next = r.i16(offset_at)?;
+        let next = section.i16(offset_at)?;
         let body = offset_at + 2;
+        let next_at = (next > 0).then(|| offset_at + next as usize);
         if id < 0 {
             groups.insert(-id, name);
         } else if id > 0 {
-            pending.push((id, name, parameter(r, body)?));
+            let (p, end) = parameter(&section, body)?;
+            if let Some(next_at) = next_at.filter(|&n| end > n) {
+                return Err(format!(
+                    "parameter {name}'s values end at byte {end}, past the next record at byte {next_at}: its records overlap"
+                ));
+            }
+            pending.push((id, name, p));
         }
-        if next <= 0 {
-            break;
+        match next_at {
+            Some(n) => at = n,
+            None => break,
         }
-        at = offset_at + next as usize;
     }
     Ok(pending
         .into_iter()
@@ -254,8 +357,9 @@ fn parameters(r: &Reader<'_>, start: usize) -> C3dResult<BTreeMap<String, Parame
         .collect())
 }
 
-/// One parameter's type, dimensions and values at `at`.
-fn parameter(r: &Reader<'_>, at: usize) -> C3dResult<Parameter> {
+/// One parameter's type, dimensions and values at `at`, and the byte just
+/// past its values.
+fn parameter(r: &Reader<'_>, at: usize) -> C3dResult<(Parameter, usize)> {
     let kind = r.i8(at)?;
     let ndims = r.u8(at + 1)? as usize;
     let dims: Vec<usize> = (0..ndims)
@@ -267,8 +371,9 @@ fn parameter(r: &Reader<'_>, at: usize) -> C3dResult<Parameter> {
         .ok_or("a parameter's dimensions overflow")?;
     let data = at + 2 + ndims;
     let size = kind.unsigned_abs() as usize;
-    // The values must be in the file before they are allocated.
-    r.slice(data, count.saturating_mul(size.max(1)))?;
+    // The values must be in the section before they are allocated.
+    let bytes = count.saturating_mul(size.max(1));
+    r.slice(data, bytes)?;
     let values = match kind {
         -1 => {
             let len = dims.first().copied().unwrap_or(0);
@@ -299,21 +404,33 @@ fn parameter(r: &Reader<'_>, at: usize) -> C3dResult<Parameter> {
         ),
         other => return Err(format!("a parameter has the unknown type {other}")),
     };
-    Ok(Parameter { dims, values })
+    Ok((Parameter { dims, values }, data + bytes))
 }
 
-/// The analog channels, scaled: (raw − OFFSET) · SCALE · GEN_SCALE.
-fn analog_channels(
+/// Where the analog channels lie and how they are scaled, and the analog
+/// samples per frame; the whole data section must be in the file.
+fn analog_layout(
     r: &Reader<'_>,
     header: &Header,
     parameters: &BTreeMap<String, Parameter>,
-) -> C3dResult<Vec<Vec<f64>>> {
+) -> C3dResult<(AnalogLayout, usize)> {
     let numbers = |name: &str| parameters.get(name).map_or(&[][..], Parameter::numbers);
-    let channels = numbers("ANALOG:USED")
-        .first()
-        .map_or(0, |&v| v.max(0.0) as usize);
+    let channels = match numbers("ANALOG:USED").first() {
+        Some(&v) => whole_number(v, "ANALOG:USED", MAX_PARAMETER_COUNT)?,
+        None => 0,
+    };
+    let empty = AnalogLayout {
+        channels: 0,
+        frames: header.frames,
+        first_at: 0,
+        frame_bytes: 0,
+        float_data: header.float_data,
+        gen_scale: 1.0,
+        scale: Vec::new(),
+        offset: Vec::new(),
+    };
     if channels == 0 || header.analog_per_frame == 0 {
-        return Ok(Vec::new());
+        return Ok((empty, header.subframes));
     }
     let subframes = header.analog_per_frame / channels;
     if subframes == 0 || subframes * channels != header.analog_per_frame {
@@ -329,28 +446,29 @@ fn analog_channels(
         ));
     }
     let frame = header.frame_bytes()?;
-    // The whole data section must be in the file before it is allocated.
-    r.slice(header.data_start, frame.saturating_mul(header.frames))?;
+    // The whole data section must be in the file before a sample is read.
+    let data_bytes = frame
+        .checked_mul(header.frames)
+        .ok_or("its data section's size overflows")?;
+    r.slice(header.data_start, data_bytes)?;
     let value = if header.float_data { 4 } else { 2 };
-    let gen_scale = numbers("ANALOG:GEN_SCALE").first().copied().unwrap_or(1.0);
-    let scale = numbers("ANALOG:SCALE");
-    let offset = numbers("ANALOG:OFFSET");
-    let mut out = vec![Vec::with_capacity(header.frames * subframes); channels];
-    for f in 0..header.frames {
-        let analog_at = header.data_start + f * frame + header.points * 4 * value;
-        for s in 0..subframes {
-            for (c, channel) in out.iter_mut().enumerate() {
-                let at = analog_at + (s * channels + c) * value;
-                let raw = if header.float_data {
-                    r.f32(at)? as f64
-                } else {
-                    r.i16(at)? as f64
-                };
-                let o = offset.get(c).copied().unwrap_or(0.0);
-                let k = scale.get(c).copied().unwrap_or(1.0);
-                channel.push((raw - o) * k * gen_scale);
-            }
+    let finite = |name: &str| -> C3dResult<Vec<f64>> {
+        let v = numbers(name);
+        match v.iter().position(|x| !x.is_finite()) {
+            Some(i) => Err(format!("{name}[{}] is {}, not a number", i + 1, v[i])),
+            None => Ok(v.to_vec()),
         }
-    }
-    Ok(out)
+    };
+    let gen_scale = finite("ANALOG:GEN_SCALE")?.first().copied().unwrap_or(1.0);
+    let layout = AnalogLayout {
+        channels,
+        frames: header.frames,
+        first_at: header.data_start + header.points * 4 * value,
+        frame_bytes: frame,
+        float_data: header.float_data,
+        gen_scale,
+        scale: finite("ANALOG:SCALE")?,
+        offset: finite("ANALOG:OFFSET")?,
+    };
+    Ok((layout, subframes))
 }

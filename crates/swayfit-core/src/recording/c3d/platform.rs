@@ -16,12 +16,12 @@
 //! corner 1 and y from corner 4 to corner 1 (`CORNERS`); AP is its x and ML
 //! its y, the convention text files follow too.
 
-use super::file::C3dFile;
+use super::file::{C3dFile, MAX_PARAMETER_COUNT, whole_number};
 
 /// One plate's COP in its own frame, mm, at the analog rate, with Fz, N.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PlateCop {
-    /// Plate number, from 1.
+    /// Plate number, from 1 (0: the net COP of several).
     pub plate: usize,
     pub plate_type: u32,
     pub x_mm: Vec<f64>,
@@ -29,70 +29,123 @@ pub struct PlateCop {
     pub fz_n: Vec<f64>,
 }
 
-/// How many plates the file declares.
-pub fn plate_count(c3d: &C3dFile) -> usize {
-    c3d.numbers("FORCE_PLATFORM", "USED")
-        .first()
-        .map_or(0, |&v| v.max(0.0) as usize)
+/// The most force platforms a file may declare: a gait lab has a dozen; a
+/// file that declares more is corrupt or crafted, and each costs a pass
+/// over the data.
+pub const MAX_PLATES: usize = 32;
+
+/// How many plates the file declares (`FORCE_PLATFORM:USED`, a whole
+/// number up to [`MAX_PLATES`]).
+pub fn plate_count(c3d: &C3dFile) -> Result<usize, String> {
+    let Some(&used) = c3d.numbers("FORCE_PLATFORM", "USED").first() else {
+        return Ok(0);
+    };
+    let n = whole_number(used, "FORCE_PLATFORM:USED", MAX_PARAMETER_COUNT)?;
+    if n > MAX_PLATES {
+        return Err(format!(
+            "it declares {n} force platforms (FORCE_PLATFORM:USED); at most {MAX_PLATES} are read"
+        ));
+    }
+    Ok(n)
+}
+
+/// One plate, ready to give its COP sample by sample from the file's bytes.
+struct Plate<'f, 'a> {
+    c3d: &'f C3dFile<'a>,
+    number: usize,
+    plate_type: u32,
+    /// Its analog channels, from 0.
+    channels: Vec<usize>,
+    origin: [f64; 3],
+    cal: Option<[[f64; 6]; 6]>,
+    poly: Option<[f64; 12]>,
+    to_mm: f64,
+}
+
+impl<'f, 'a> Plate<'f, 'a> {
+    /// Plate `plate` (from 1), or why it cannot be read.
+    fn open(c3d: &'f C3dFile<'a>, plate: usize) -> Result<Self, String> {
+        let count = plate_count(c3d)?;
+        let idx = plate
+            .checked_sub(1)
+            .filter(|&i| i < count)
+            .ok_or_else(|| format!("it has {count} force platform(s), not a platform {plate}"))?;
+        let stored_type = c3d
+            .numbers("FORCE_PLATFORM", "TYPE")
+            .get(idx)
+            .copied()
+            .ok_or("FORCE_PLATFORM:TYPE does not give every platform's type")?;
+        let plate_type = whole_number(stored_type, "FORCE_PLATFORM:TYPE", MAX_PARAMETER_COUNT)
+            .map_err(|_| format!("platform {plate} is of type {stored_type}; types 1–4 are read"))?
+            as u32;
+        let n_channels = match plate_type {
+            1 | 2 | 4 => 6,
+            3 => 8,
+            other => {
+                return Err(format!(
+                    "platform {plate} is of type {other}; types 1–4 are read"
+                ));
+            }
+        };
+        Ok(Plate {
+            c3d,
+            number: plate,
+            plate_type,
+            channels: plate_channels(c3d, idx, n_channels)?,
+            origin: plate_origin(c3d, idx, plate_type)?,
+            cal: if plate_type == 4 {
+                Some(cal_matrix(c3d, idx)?)
+            } else {
+                None
+            },
+            poly: cop_polynomial(c3d, idx),
+            to_mm: position_to_mm(c3d),
+        })
+    }
+
+    /// Sample `i`'s COP (mm, the plate's frame) and Fz (N).
+    fn sample(&self, i: usize, ch: &mut [f64; 8]) -> (f64, f64, f64) {
+        for (value, &c) in ch.iter_mut().zip(&self.channels) {
+            *value = self.c3d.analog_value(c, i);
+        }
+        let (x, y, fz) = match self.plate_type {
+            1 => (ch[3], ch[4], ch[2]),
+            3 => kistler_cop(ch, self.origin, self.poly.as_ref()),
+            _ => moment_cop(ch, self.origin, self.cal.as_ref()),
+        };
+        (x * self.to_mm, y * self.to_mm, fz)
+    }
 }
 
 /// Plate `plate` (from 1): its COP, or why it cannot be computed.
 pub fn plate_cop(c3d: &C3dFile, plate: usize) -> Result<PlateCop, String> {
-    let idx = plate
-        .checked_sub(1)
-        .filter(|&i| i < plate_count(c3d))
-        .ok_or_else(|| {
-            format!(
-                "it has {} force platform(s), not a platform {plate}",
-                plate_count(c3d)
-            )
-        })?;
-    let plate_type =
-        c3d.numbers("FORCE_PLATFORM", "TYPE")
-            .get(idx)
-            .copied()
-            .ok_or("FORCE_PLATFORM:TYPE does not give every platform's type")? as u32;
-    let n_channels = match plate_type {
-        1 | 2 | 4 => 6,
-        3 => 8,
-        other => {
-            return Err(format!(
-                "platform {plate} is of type {other}; types 1–4 are read"
-            ));
-        }
-    };
-    let channels = plate_channels(c3d, idx, n_channels)?;
-    let origin = plate_origin(c3d, idx, plate_type)?;
-    let to_mm = position_to_mm(c3d);
-    let n = channels[0].len();
+    let p = Plate::open(c3d, plate)?;
+    let n = c3d.analog_samples();
     let mut out = PlateCop {
         plate,
-        plate_type,
+        plate_type: p.plate_type,
         x_mm: Vec::with_capacity(n),
         y_mm: Vec::with_capacity(n),
         fz_n: Vec::with_capacity(n),
     };
-    let cal = if plate_type == 4 {
-        Some(cal_matrix(c3d, idx)?)
-    } else {
-        None
-    };
-    let poly = cop_polynomial(c3d, idx);
-    let mut ch = vec![0.0; n_channels];
+    let mut ch = [0.0; 8];
     for i in 0..n {
-        for (value, channel) in ch.iter_mut().zip(&channels) {
-            *value = channel[i];
-        }
-        let (x, y, fz) = match plate_type {
-            1 => (ch[3], ch[4], ch[2]),
-            3 => kistler_cop(&ch, origin, poly.as_ref()),
-            _ => moment_cop(&ch, origin, cal.as_ref()),
-        };
-        out.x_mm.push(x * to_mm);
-        out.y_mm.push(y * to_mm);
+        let (x, y, fz) = p.sample(i, &mut ch);
+        out.x_mm.push(x);
+        out.y_mm.push(y);
         out.fz_n.push(fz);
     }
     Ok(out)
+}
+
+/// Plate `plate`'s vertical force alone, N: enough to tell whether it is
+/// stood on, without keeping its COP.
+pub fn plate_fz(c3d: &C3dFile, plate: usize) -> Result<Vec<f64>, String> {
+    let p = Plate::open(c3d, plate)?;
+    let mut ch = [0.0; 8];
+    Ok((0..c3d.analog_samples())
+        .map(|i| p.sample(i, &mut ch).2)
+        .collect())
 }
 
 /// Where a plate lies in the lab: its centre and its x and y axes (unit
@@ -128,41 +181,44 @@ fn plate_axes(c3d: &C3dFile, idx: usize) -> Result<PlateAxes, String> {
     }
 }
 
-/// The net COP of `plates` (each read by [`plate_cop`]), weighted by their
-/// vertical forces, in the first one's frame: the COP of a person with a
-/// foot on each.
-pub fn net_cop(c3d: &C3dFile, plates: &[PlateCop]) -> Result<PlateCop, String> {
-    let first = plates.first().ok_or("no platform to combine")?;
-    let axes: Vec<PlateAxes> = plates
-        .iter()
-        .map(|p| plate_axes(c3d, p.plate - 1))
-        .collect::<Result<_, _>>()?;
-    let n = plates.iter().map(|p| p.x_mm.len()).min().unwrap_or(0);
+/// The net COP of `plates` (numbers from 1), weighted by their vertical
+/// forces, in the first one's frame: the COP of a person with a foot on
+/// each. One plate is read at a time into the running sums, so the cost is
+/// four samples' worth per sample whatever the number of plates.
+pub fn net_cop(c3d: &C3dFile, plates: &[usize]) -> Result<PlateCop, String> {
+    let first = Plate::open(c3d, *plates.first().ok_or("no platform to combine")?)?;
+    let frame = plate_axes(c3d, first.number - 1)?;
+    let n = c3d.analog_samples();
+    // Σ Fz·(COP in the lab) per lab axis, then Σ Fz.
+    let mut weighted = [vec![0.0; n], vec![0.0; n], vec![0.0; n]];
+    let mut total = vec![0.0; n];
+    let mut ch = [0.0; 8];
+    for &number in plates {
+        let plate = Plate::open(c3d, number)?;
+        let a = plate_axes(c3d, number - 1)?;
+        for i in 0..n {
+            let (x, y, fz) = plate.sample(i, &mut ch);
+            for (j, w) in weighted.iter_mut().enumerate() {
+                w[i] += fz * (a.center[j] + a.x[j] * x + a.y[j] * y);
+            }
+            total[i] += fz;
+        }
+    }
     let dot = |a: [f64; 3], b: [f64; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
-    let frame = &axes[0];
-    let mut out = PlateCop {
+    let [mut wx, mut wy, wz] = weighted;
+    for i in 0..n {
+        let lab: [f64; 3] = [wx[i], wy[i], wz[i]].map(|w| w / total[i]);
+        let lab = std::array::from_fn(|j| lab[j] - frame.center[j]);
+        wx[i] = dot(lab, frame.x);
+        wy[i] = dot(lab, frame.y);
+    }
+    Ok(PlateCop {
         plate: 0,
         plate_type: first.plate_type,
-        x_mm: Vec::with_capacity(n),
-        y_mm: Vec::with_capacity(n),
-        fz_n: Vec::with_capacity(n),
-    };
-    for i in 0..n {
-        let mut weighted = [0.0; 3];
-        let mut total = 0.0;
-        for (p, a) in plates.iter().zip(&axes) {
-            let fz = p.fz_n[i];
-            for (j, w) in weighted.iter_mut().enumerate() {
-                *w += fz * (a.center[j] + a.x[j] * p.x_mm[i] + a.y[j] * p.y_mm[i]);
-            }
-            total += fz;
-        }
-        let lab: [f64; 3] = std::array::from_fn(|j| weighted[j] / total - frame.center[j]);
-        out.x_mm.push(dot(lab, frame.x));
-        out.y_mm.push(dot(lab, frame.y));
-        out.fz_n.push(total);
-    }
-    Ok(out)
+        x_mm: wx,
+        y_mm: wy,
+        fz_n: total,
+    })
 }
 
 /// The file's position unit in mm (`POINT:UNITS`, mm when not given).
@@ -179,8 +235,9 @@ fn position_to_mm(c3d: &C3dFile) -> f64 {
     }
 }
 
-/// The analog channels of platform `idx` (`FORCE_PLATFORM:CHANNEL`, from 1).
-fn plate_channels(c3d: &C3dFile, idx: usize, n: usize) -> Result<Vec<&[f64]>, String> {
+/// The analog channels of platform `idx` (`FORCE_PLATFORM:CHANNEL` counts
+/// from 1; returned from 0), each one the file has.
+fn plate_channels(c3d: &C3dFile, idx: usize, n: usize) -> Result<Vec<usize>, String> {
     let p = c3d
         .parameter("FORCE_PLATFORM", "CHANNEL")
         .ok_or("it has no FORCE_PLATFORM:CHANNEL")?;
@@ -190,19 +247,20 @@ fn plate_channels(c3d: &C3dFile, idx: usize, n: usize) -> Result<Vec<&[f64]>, St
             "FORCE_PLATFORM:CHANNEL lists {per_plate} channels per platform; type needs {n}"
         ));
     }
+    let available = c3d.analog_channels();
     (0..n)
         .map(|k| {
             let number = p.numbers().get(idx * per_plate + k).copied().unwrap_or(0.0);
-            let channel = (number as usize)
-                .checked_sub(1)
-                .and_then(|c| c3d.analog.get(c))
+            whole_number(number, "a FORCE_PLATFORM:CHANNEL entry", MAX_PARAMETER_COUNT)
+                .ok()
+                .and_then(|c| c.checked_sub(1))
+                .filter(|&c| c < available)
                 .ok_or_else(|| {
                     format!(
                         "platform {} names analog channel {number}, which the file does not have",
                         idx + 1
                     )
-                })?;
-            Ok(channel.as_slice())
+                })
         })
         .collect()
 }
