@@ -1,8 +1,11 @@
 //! Every request's budget before its work: the body's size by content type
 //! (declared length refused before a byte is read, streamed bodies cut at
-//! the limit), and a bound on uploads parsed at once, so one request's
-//! memory is a small multiple of its accepted size and the service's is a
-//! small multiple of that.
+//! the limit), a deadline on the body (a minimum rate after a grace), and a
+//! bound on uploads parsed at once, so one request's memory is a small
+//! multiple of its accepted size, the service's a small multiple of that,
+//! and no upload holds its permit longer than its deadline. HTTP/1.1 and
+//! HTTP/2 are held alike: a body counts by what it carries, not by its
+//! headers (an HTTP/2 stream needs no Content-Length).
 
 use super::Limits;
 use super::input::too_large;
@@ -12,8 +15,14 @@ use axum::extract::{Request, State};
 use axum::http::{Method, header};
 use axum::middleware::Next;
 use axum::response::{IntoResponse, Response};
+use hyper::body::{Body as HttpBody, Frame, SizeHint};
+use std::pin::Pin;
 use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::task::{Context, Poll};
+use std::time::Duration;
 use tokio::sync::Semaphore;
+use tokio::time::{Instant, Sleep};
 
 /// What the budget layer holds: the limits and the upload permits.
 #[derive(Clone)]
@@ -106,19 +115,153 @@ pub async fn enforce(State(budget): State<Budget>, req: Request, next: Next) -> 
             .into_response(),
         );
     }
-    let has_body =
-        declared.is_some_and(|n| n > 0) || req.headers().contains_key(header::TRANSFER_ENCODING);
     let (parts, body) = req.into_parts();
-    let req = Request::from_parts(parts, Body::new(http_body_util::Limited::new(body, limit)));
-    if class == BodyClass::Upload && has_body && req.method() == Method::POST {
+    // What the body carries decides, not its headers: an HTTP/2 stream
+    // without a Content-Length has a body all the same.
+    let has_body = !body.is_end_stream() && body.size_hint().exact() != Some(0);
+    let expired = Arc::new(AtomicBool::new(false));
+    let body = DeadlineBody::new(
+        http_body_util::Limited::new(body, limit),
+        &budget.limits,
+        Arc::clone(&expired),
+    );
+    let req = Request::from_parts(parts, Body::new(body));
+    let res = if class == BodyClass::Upload && has_body && req.method() == Method::POST {
         // Waits (the client's body stays unread in the socket) rather than
-        // refusing: an upload is worth its turn; timeouts bound the wait.
-        let Ok(_permit) = budget.uploads.clone().acquire_owned().await else {
-            return super::Problem::internal("the upload limiter is closed").into_response();
+        // refusing at once: an upload is worth its turn, and every holder
+        // lets go by its body deadline, so the wait is bounded too.
+        let wait = Duration::from_secs_f64(budget.limits.upload_wait_s);
+        let permit = tokio::time::timeout(wait, budget.uploads.clone().acquire_owned()).await;
+        let _permit = match permit {
+            Ok(Ok(p)) => p,
+            Ok(Err(_)) => {
+                return super::Problem::internal("the upload limiter is closed").into_response();
+            }
+            Err(_) => {
+                return closing(
+                    super::Problem::of(
+                        kind::UPLOADS_BUSY,
+                        format!(
+                            "{} uploads are being read and none finished within {} s; retry shortly",
+                            budget.limits.max_concurrent_uploads, budget.limits.upload_wait_s
+                        ),
+                    )
+                    .retry(5)
+                    .with_limit("max_concurrent_uploads")
+                    .into_response(),
+                );
+            }
         };
-        return after_body(next.run(req).await, has_body);
+        next.run(req).await
+    } else {
+        next.run(req).await
+    };
+    if expired.load(Ordering::SeqCst) {
+        return closing(body_too_slow(&budget.limits).into_response());
     }
-    after_body(next.run(req).await, has_body)
+    after_body(res, has_body)
+}
+
+/// The 408 of a body slower than the minimum rate.
+fn body_too_slow(limits: &Limits) -> super::Problem {
+    super::Problem::of(
+        kind::BODY_TOO_SLOW,
+        format!(
+            "the body did not arrive in time: after {} s it must keep at least {} per second; send it again on a faster link, or compressed",
+            limits.body_grace_s,
+            human_bytes(limits.min_body_rate_bytes_per_s)
+        ),
+    )
+    .with_limit("min_body_rate_bytes_per_s")
+}
+
+/// A request body that must arrive by its deadline: `body_grace_s` from the
+/// start plus one second per `min_body_rate_bytes_per_s` bytes received.
+/// Past it the body ends with an error (the handler stops reading, its
+/// upload permit is released) and `expired` tells the budget layer to
+/// answer 408.
+struct DeadlineBody<B> {
+    inner: B,
+    started: Instant,
+    grace: Duration,
+    min_rate_bytes_per_s: f64,
+    received: u64,
+    sleep: Pin<Box<Sleep>>,
+    expired: Arc<AtomicBool>,
+}
+
+impl<B> DeadlineBody<B> {
+    fn new(inner: B, limits: &Limits, expired: Arc<AtomicBool>) -> Self {
+        let started = Instant::now();
+        let grace = Duration::from_secs_f64(limits.body_grace_s);
+        DeadlineBody {
+            inner,
+            started,
+            grace,
+            min_rate_bytes_per_s: limits.min_body_rate_bytes_per_s.max(1) as f64,
+            received: 0,
+            sleep: Box::pin(tokio::time::sleep_until(started + grace)),
+            expired,
+        }
+    }
+
+    fn deadline(&self) -> Instant {
+        self.started
+            + self.grace
+            + Duration::from_secs_f64(self.received as f64 / self.min_rate_bytes_per_s)
+    }
+}
+
+/// The error a body past its deadline ends with.
+#[derive(Debug, thiserror::Error)]
+#[error("the request body arrived slower than the minimum rate")]
+struct BodyTooSlow;
+
+impl<B> HttpBody for DeadlineBody<B>
+where
+    B: HttpBody<Data = axum::body::Bytes> + Unpin,
+    B::Error: Into<axum::BoxError>,
+{
+    type Data = axum::body::Bytes;
+    type Error = axum::BoxError;
+
+    fn poll_frame(
+        self: Pin<&mut Self>,
+        cx: &mut Context<'_>,
+    ) -> Poll<Option<Result<Frame<Self::Data>, Self::Error>>> {
+        let this = self.get_mut();
+        match Pin::new(&mut this.inner).poll_frame(cx) {
+            Poll::Ready(Some(Ok(frame))) => {
+                if let Some(data) = frame.data_ref() {
+                    this.received += data.len() as u64;
+                }
+                Poll::Ready(Some(Ok(frame)))
+            }
+            Poll::Ready(Some(Err(e))) => Poll::Ready(Some(Err(e.into()))),
+            Poll::Ready(None) => Poll::Ready(None),
+            Poll::Pending => {
+                let deadline = this.deadline();
+                if this.sleep.deadline() != deadline {
+                    this.sleep.as_mut().reset(deadline);
+                }
+                match this.sleep.as_mut().poll(cx) {
+                    Poll::Ready(()) => {
+                        this.expired.store(true, Ordering::SeqCst);
+                        Poll::Ready(Some(Err(BodyTooSlow.into())))
+                    }
+                    Poll::Pending => Poll::Pending,
+                }
+            }
+        }
+    }
+
+    fn is_end_stream(&self) -> bool {
+        self.inner.is_end_stream()
+    }
+
+    fn size_hint(&self) -> SizeHint {
+        self.inner.size_hint()
+    }
 }
 
 /// An error answered to a request with a body may leave some of it unread

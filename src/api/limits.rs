@@ -36,6 +36,24 @@ pub struct Limits {
     pub header_read_timeout_s: f64,
     /// Longest pause while a request's body arrives, s.
     pub body_idle_timeout_s: f64,
+    /// Time a body has before the minimum rate applies, s: its deadline is
+    /// this plus one second per `min_body_rate_bytes_per_s` received, past
+    /// which it is answered 408 and its upload permit released.
+    pub body_grace_s: f64,
+    /// Slowest a body may arrive after its grace, bytes per second (a
+    /// 50-MB upload then takes at most 10 s + 1000 s).
+    pub min_body_rate_bytes_per_s: usize,
+    /// Longest wait for an upload permit, s, before 503 (every holder lets
+    /// go by its body deadline).
+    pub upload_wait_s: f64,
+    /// Most requests in flight on one HTTP/2 connection.
+    pub max_streams_per_connection: u32,
+    /// When this share of `max_connections` is open, new connections get
+    /// `crowded_timeout_s` instead of `header_read_timeout_s` to send a
+    /// request and to stay idle, so a flood of idle or half-open
+    /// connections cannot starve `/healthz` (or anyone).
+    pub crowded_share: f64,
+    pub crowded_timeout_s: f64,
     /// Longest wait for open requests at shutdown, s, after running fits
     /// were handed back (container runtimes kill after 10 s).
     pub shutdown_grace_s: f64,
@@ -58,6 +76,12 @@ impl Default for Limits {
             max_connections: 512,
             header_read_timeout_s: 10.0,
             body_idle_timeout_s: 30.0,
+            body_grace_s: 10.0,
+            min_body_rate_bytes_per_s: 50_000,
+            upload_wait_s: 30.0,
+            max_streams_per_connection: 32,
+            crowded_share: 0.75,
+            crowded_timeout_s: 1.0,
             shutdown_grace_s: 5.0,
             lease_s: WorkerSettings::default().lease_s,
         }

@@ -97,6 +97,8 @@ pub mod kind {
     pub const UNKNOWN_PART: ProblemKind = ProblemKind::new(StatusCode::BAD_REQUEST, "unknown-part", "Unknown multipart part");
     pub const UNSTABLE_PARAMETERS: ProblemKind = ProblemKind::new(StatusCode::UNPROCESSABLE_ENTITY, "unstable-parameters", "Unstable parameter set");
     pub const UNSTABLE_START: ProblemKind = ProblemKind::new(StatusCode::UNPROCESSABLE_ENTITY, "unstable-start", "Unstable start point");
+    pub const BODY_TOO_SLOW: ProblemKind = ProblemKind::new(StatusCode::REQUEST_TIMEOUT, "body-too-slow", "Body too slow");
+    pub const UPLOADS_BUSY: ProblemKind = ProblemKind::new(StatusCode::SERVICE_UNAVAILABLE, "uploads-busy", "Uploads busy");
     pub const UNSUPPORTED_MEDIA_TYPE: ProblemKind = ProblemKind::new(StatusCode::UNSUPPORTED_MEDIA_TYPE, "unsupported-media-type", "Unsupported media type");
     pub const PAYLOAD_TOO_LARGE: ProblemKind = ProblemKind::new(StatusCode::PAYLOAD_TOO_LARGE, "payload-too-large", "Payload too large");
     pub const OPTIONS_TOO_LARGE: ProblemKind = ProblemKind::new(StatusCode::PAYLOAD_TOO_LARGE, "options-too-large", "Too large");

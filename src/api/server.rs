@@ -1,20 +1,21 @@
-//! The accept loop: a cap on open connections, hyper's header-read timeout
-//! (which also closes a keep-alive connection left idle), and a shutdown
-//! that keeps its promise: running fits go back to the queue first, event
-//! streams end with a last event, and connections get a bounded grace.
+//! The accept loop: a cap on open connections, hyper's header-read timeout,
+//! an idle timeout on every connection (HTTP/1 keep-alive and HTTP/2
+//! alike) that shortens when the service is crowded, a cap on HTTP/2
+//! streams, and a shutdown that keeps its promise: running fits go back to
+//! the queue first, event streams end with a last event, and connections
+//! get what is left of the grace.
 
-use super::{AppState, router};
+use super::{AppState, Limits, router};
 use hyper_util::rt::{TokioExecutor, TokioIo, TokioTimer};
 use hyper_util::server::conn::auto::Builder;
-use hyper_util::server::graceful::GracefulShutdown;
-use hyper_util::service::TowerToHyperService;
 use std::sync::Arc;
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::{Duration, Instant};
-use tokio::sync::Semaphore;
+use tokio::sync::{Semaphore, watch};
 
 /// Serves until `shutdown` resolves; then hands running fits back to the
-/// queue, ends event streams, and waits at most `shutdown_grace_s` for
-/// open requests before returning.
+/// queue, ends event streams, and waits for open requests until
+/// `shutdown_grace_s` after the signal before returning.
 pub async fn serve(
     listener: tokio::net::TcpListener,
     state: AppState,
@@ -24,16 +25,9 @@ pub async fn serve(
     let pool = state.pool.clone();
     let stopping = state.stopping.clone();
     let app = router(state);
-    let mut builder = Builder::new(TokioExecutor::new());
-    builder
-        .http1()
-        .timer(TokioTimer::new())
-        .header_read_timeout(Duration::from_secs_f64(limits.header_read_timeout_s));
-    builder
-        .http2()
-        .timer(TokioTimer::new())
-        .keep_alive_interval(Duration::from_secs_f64(limits.header_read_timeout_s));
-    let graceful = GracefulShutdown::new();
+    let relaxed = connection_builder(&limits, limits.header_read_timeout_s);
+    let crowded = connection_builder(&limits, limits.crowded_timeout_s);
+    let (stop_connections, connections_stop) = watch::channel(false);
     let slots = Arc::new(Semaphore::new(limits.max_connections));
     let mut refused = RateLimitedWarning::new("connection refused: --max-connections reached");
     tokio::pin!(shutdown);
@@ -58,29 +52,157 @@ pub async fn serve(
             drop(stream);
             continue;
         };
+        let open = limits.max_connections - slots.available_permits();
+        let is_crowded = open as f64 >= limits.crowded_share * limits.max_connections as f64;
+        let (builder, idle_s) = if is_crowded {
+            (&crowded, limits.crowded_timeout_s)
+        } else {
+            (&relaxed, limits.header_read_timeout_s)
+        };
         let _ = stream.set_nodelay(true);
-        let service = TowerToHyperService::new(app.clone());
+        let activity = Arc::new(Activity::default());
+        let service = hyper::service::service_fn({
+            let app = app.clone();
+            let activity = Arc::clone(&activity);
+            move |req| {
+                let guard = activity.begin();
+                let call = tower::ServiceExt::oneshot(app.clone(), req);
+                async move {
+                    let res = call.await;
+                    drop(guard);
+                    res
+                }
+            }
+        });
         let conn = builder
             .serve_connection(TokioIo::new(stream), service)
             .into_owned();
-        let conn = graceful.watch(conn);
+        let stop = connections_stop.clone();
+        let idle = Duration::from_secs_f64(idle_s);
         tokio::spawn(async move {
-            let _ = conn.await;
+            drive(conn, activity, idle, stop).await;
             drop(slot);
         });
     }
     drop(listener);
+    let deadline = tokio::time::Instant::now() + Duration::from_secs_f64(limits.shutdown_grace_s);
     tracing::info!("shutting down: running fits go back to the queue");
     let _ = stopping.send(true);
-    let deadline = tokio::time::Instant::now() + Duration::from_secs_f64(limits.shutdown_grace_s);
     pool.shutdown(deadline).await;
-    tokio::select! {
-        _ = graceful.shutdown() => {}
-        _ = tokio::time::sleep_until(deadline) => {
-            tracing::warn!(grace_s = limits.shutdown_grace_s, "requests still open after the grace period are cut");
-        }
+    let _ = stop_connections.send(true);
+    let every_slot = slots.acquire_many(limits.max_connections as u32);
+    if tokio::time::timeout_at(deadline, every_slot).await.is_err() {
+        tracing::warn!(
+            grace_s = limits.shutdown_grace_s,
+            "requests still open after the grace period are cut"
+        );
     }
     Ok(())
+}
+
+/// hyper's settings for a connection that must send its request within
+/// `request_timeout_s`.
+fn connection_builder(limits: &Limits, request_timeout_s: f64) -> Builder<TokioExecutor> {
+    let mut builder = Builder::new(TokioExecutor::new());
+    builder
+        .http1()
+        .timer(TokioTimer::new())
+        .header_read_timeout(Duration::from_secs_f64(request_timeout_s));
+    builder
+        .http2()
+        .timer(TokioTimer::new())
+        .max_concurrent_streams(limits.max_streams_per_connection)
+        .keep_alive_interval(Duration::from_secs_f64(limits.header_read_timeout_s))
+        .keep_alive_timeout(Duration::from_secs_f64(limits.header_read_timeout_s));
+    builder
+}
+
+/// What one connection is doing: requests in flight and when the last one
+/// began or ended.
+struct Activity {
+    in_flight: AtomicUsize,
+    last: std::sync::Mutex<Instant>,
+}
+
+impl Default for Activity {
+    fn default() -> Self {
+        Activity {
+            in_flight: AtomicUsize::new(0),
+            last: std::sync::Mutex::new(Instant::now()),
+        }
+    }
+}
+
+/// A request in flight; its end is activity too.
+struct InFlight(Arc<Activity>);
+
+impl Activity {
+    fn begin(self: &Arc<Self>) -> InFlight {
+        self.in_flight.fetch_add(1, Ordering::SeqCst);
+        self.touch();
+        InFlight(Arc::clone(self))
+    }
+
+    fn touch(&self) {
+        if let Ok(mut last) = self.last.lock() {
+            *last = Instant::now();
+        }
+    }
+
+    /// How long the connection has had no request in flight.
+    fn idle_for(&self) -> Duration {
+        if self.in_flight.load(Ordering::SeqCst) > 0 {
+            return Duration::ZERO;
+        }
+        self.last.lock().map_or(Duration::ZERO, |t| t.elapsed())
+    }
+}
+
+impl Drop for InFlight {
+    fn drop(&mut self) {
+        self.0.in_flight.fetch_sub(1, Ordering::SeqCst);
+        self.0.touch();
+    }
+}
+
+/// Runs a connection until it ends; closes it gracefully (requests in
+/// flight finish, nothing new is read) when it has been idle for `idle` or
+/// the server stops.
+async fn drive<C>(conn: C, activity: Arc<Activity>, idle: Duration, mut stop: watch::Receiver<bool>)
+where
+    C: GracefulConnection,
+{
+    tokio::pin!(conn);
+    let mut ticks = tokio::time::interval(idle.min(Duration::from_secs(1)) / 2);
+    loop {
+        tokio::select! {
+            _ = conn.as_mut() => return,
+            _ = stop.changed() => break,
+            _ = ticks.tick() => if activity.idle_for() >= idle { break },
+        }
+    }
+    conn.as_mut().graceful_shutdown();
+    let _ = conn.await;
+}
+
+/// A hyper connection that can be told to finish gracefully.
+trait GracefulConnection: std::future::Future + Send {
+    fn graceful_shutdown(self: std::pin::Pin<&mut Self>);
+}
+
+impl<I, S, E> GracefulConnection for hyper_util::server::conn::auto::Connection<'static, I, S, E>
+where
+    Self: std::future::Future + Send,
+    S: hyper::service::HttpService<hyper::body::Incoming>,
+    S::Error: Into<Box<dyn std::error::Error + Send + Sync>>,
+    S::ResBody: hyper::body::Body + Send + 'static,
+    <S::ResBody as hyper::body::Body>::Error: Into<Box<dyn std::error::Error + Send + Sync>>,
+    I: hyper::rt::Read + hyper::rt::Write + Unpin + Send + 'static,
+    E: hyper::rt::bounds::Http2ServerConnExec<S::Future, S::ResBody>,
+{
+    fn graceful_shutdown(self: std::pin::Pin<&mut Self>) {
+        hyper_util::server::conn::auto::Connection::graceful_shutdown(self)
+    }
 }
 
 /// A warning logged at most once a minute, with how often it happened.

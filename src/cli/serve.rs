@@ -157,9 +157,17 @@ pub(super) fn run_serve(a: ServeArgs) -> Result<()> {
         println!("listening on http://{local}");
         swayfit::api::serve(listener, state, shutdown_signal()).await?;
         tracing::info!("stopped");
-        Ok(())
-    })
+        Ok::<(), anyhow::Error>(())
+    })?;
+    // The grace is spent: blocking tasks still parsing or fitting (each
+    // told to stop) are not waited for beyond a second, so the process
+    // exits within grace + 1 s.
+    rt.shutdown_timeout(RUNTIME_EXIT);
+    Ok(())
 }
+
+/// How long the runtime waits for its blocking tasks after the grace.
+const RUNTIME_EXIT: std::time::Duration = std::time::Duration::from_millis(500);
 
 /// Re-reads the key file on SIGHUP (tokens added work at once, tokens
 /// removed are refused); a file that does not read keeps the keys in force.

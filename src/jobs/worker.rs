@@ -38,6 +38,11 @@ impl Default for WorkerSettings {
     }
 }
 
+/// Longest one try at handing a fit back at shutdown may take.
+const HAND_BACK_TRY: Duration = Duration::from_secs(1);
+/// Pause between tries.
+const HAND_BACK_PAUSE: Duration = Duration::from_millis(100);
+
 /// Runs queued fits in the background.
 pub struct WorkerPool {
     store: Arc<dyn FitStore>,
@@ -113,6 +118,10 @@ impl WorkerPool {
     /// evaluation, which a long simulation can make longer than a container
     /// runtime waits: the fits are back in the queue either way, and an
     /// outcome a stopped thread reports later is refused by its lost lease).
+    /// A store that is slow to answer (a busy SQLite file, a PostgreSQL
+    /// failing over) is tried again with short timeouts until the
+    /// deadline; a fit it never takes back is queued again by its lease
+    /// (another instance, or this store's recovery at the next start).
     pub async fn shutdown(&self, deadline: tokio::time::Instant) {
         self.shutting_down.store(true, Ordering::SeqCst);
         self.stop.notify_waiters();
@@ -123,17 +132,36 @@ impl WorkerPool {
             }
             Err(_) => Vec::new(),
         };
-        for id in &running {
-            if let Err(e) = self.store.release(id, &self.owner).await {
-                tracing::error!(fit = %id, error = %e, "could not hand a running fit back; its lease will expire");
-            }
-        }
+        let hand_backs = running.iter().map(|id| self.hand_back(id, deadline));
+        futures_util::future::join_all(hand_backs).await;
         let all = self.permits.acquire_many(self.settings.workers as u32);
         if tokio::time::timeout_at(deadline, all).await.is_err() {
             tracing::warn!(
                 fits = running.len(),
                 "fitting threads still busy at the deadline; their fits were handed back"
             );
+        }
+    }
+
+    /// Hands fit `id` back to the queue, each try bounded by
+    /// [`HAND_BACK_TRY`], until `deadline`; false when the store never took it.
+    async fn hand_back(&self, id: &str, deadline: tokio::time::Instant) -> bool {
+        loop {
+            let try_until = (tokio::time::Instant::now() + HAND_BACK_TRY).min(deadline);
+            match tokio::time::timeout_at(try_until, self.store.release(id, &self.owner)).await {
+                Ok(Ok(())) => return true,
+                Ok(Err(e)) => tracing::warn!(fit = %id, error = %e, "handing a fit back failed; trying again"),
+                Err(_) => tracing::warn!(fit = %id, "the store is slow to take a fit back; trying again"),
+            }
+            if tokio::time::Instant::now() + HAND_BACK_PAUSE >= deadline {
+                tracing::error!(
+                    fit = %id,
+                    lease_s = self.settings.lease_s,
+                    "could not hand a running fit back within the grace; its lease will expire and it is queued again"
+                );
+                return false;
+            }
+            tokio::time::sleep(HAND_BACK_PAUSE).await;
         }
     }
 
