@@ -383,3 +383,62 @@ fn bad_cors_origins_are_refused_before_listening() {
         );
     }
 }
+
+/// SIGTERM while the store is locked by another process's writer (as a
+/// slow or busy disk makes it): the fit cannot be handed back within the
+/// grace, yet the process exits within grace + 1 s, and the fit is queued
+/// again when the service starts next (never left `running`).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn sigterm_exits_within_its_grace_when_the_store_is_slow() {
+    use sqlx::Connection;
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("slow.db");
+    let db = format!("sqlite://{}", path.display());
+    let client = reqwest::Client::new();
+    let grace_s = 2.0;
+    let args = [
+        "serve",
+        "--addr",
+        "127.0.0.1:0",
+        "--workers",
+        "1",
+        "--database-url",
+        &db,
+        "--shutdown-grace",
+        "2",
+    ];
+    let (mut child, base) = common::spawn_binary(&args, "warn", Stdio::inherit()).await;
+    let long = serde_json::json!({
+        "target": {"measures": {"MD": 2.2, "RMS": 2.8, "MV": 5.9, "DS": 2.35, "MFREQ": 0.47}},
+        "options": {"duration_s": 3600.0, "max_evaluations": 20000, "profile_kn": false, "engine": "simulation"}
+    });
+    let v = post(&client, format!("{base}/v1/fits"), &long).await;
+    let id = v["id"].as_str().unwrap().to_string();
+    wait_running(&client, &base, &id).await;
+    // Another writer holds the database: every write of the service waits
+    // for SQLite's busy timeout (10 s), longer than the grace.
+    let mut lock = sqlx::SqliteConnection::connect(&db).await.unwrap();
+    sqlx::query("BEGIN EXCLUSIVE").execute(&mut lock).await.unwrap();
+    let t = Instant::now();
+    signal(&child, "TERM");
+    let status = tokio::time::timeout(Duration::from_secs(20), child.wait())
+        .await
+        .expect("exits after SIGTERM")
+        .unwrap();
+    let took = t.elapsed();
+    assert!(status.success(), "{status:?}");
+    assert!(
+        took < Duration::from_secs_f64(grace_s + 1.0),
+        "shutdown took {took:?} with a {grace_s}-s grace"
+    );
+    sqlx::query("ROLLBACK").execute(&mut lock).await.unwrap();
+    drop(lock);
+    // Started again, the fit runs again: it was queued, not lost.
+    let (_child2, base2) = common::spawn_binary(&args, "warn", Stdio::inherit()).await;
+    wait_running(&client, &base2, &id).await;
+    client
+        .post(format!("{base2}/v1/fits/{id}/cancel"))
+        .send()
+        .await
+        .unwrap();
+}

@@ -29,6 +29,7 @@ pub async fn serve(
     let crowded = connection_builder(&limits, limits.crowded_timeout_s);
     let (stop_connections, connections_stop) = watch::channel(false);
     let slots = Arc::new(Semaphore::new(limits.max_connections));
+    let open_connections = Arc::new(OpenConnections::default());
     let mut refused = RateLimitedWarning::new("connection refused: --max-connections reached");
     tokio::pin!(shutdown);
     loop {
@@ -45,12 +46,21 @@ pub async fn serve(
                 continue;
             }
         };
-        let Ok(slot) = Arc::clone(&slots).try_acquire_owned() else {
-            // Closing at once keeps descriptors for the connections that
-            // are served (and for /healthz).
-            refused.hit();
-            drop(stream);
-            continue;
+        let slot = match Arc::clone(&slots).try_acquire_owned() {
+            Ok(slot) => slot,
+            // Full: an idle connection (half-open, or kept alive with
+            // nothing in flight) makes room, so a flood of them cannot keep
+            // a real request, /healthz among them, out.
+            Err(_) => match make_room(&open_connections, &slots).await {
+                Some(slot) => slot,
+                None => {
+                    // Closing at once keeps descriptors for the connections that
+                    // are served.
+                    refused.hit();
+                    drop(stream);
+                    continue;
+                }
+            },
         };
         let open = limits.max_connections - slots.available_permits();
         let is_crowded = open as f64 >= limits.crowded_share * limits.max_connections as f64;
@@ -79,10 +89,12 @@ pub async fn serve(
             .into_owned();
         let stop = connections_stop.clone();
         let idle = Duration::from_secs_f64(idle_s);
-        tokio::spawn(async move {
+        let registered = open_connections.register(Arc::clone(&activity), slot);
+        let task = tokio::spawn(async move {
+            let _registered = registered;
             drive(conn, activity, idle, stop).await;
-            drop(slot);
         });
+        open_connections.set_abort(task.abort_handle());
     }
     drop(listener);
     let deadline = tokio::time::Instant::now() + Duration::from_secs_f64(limits.shutdown_grace_s);
@@ -117,10 +129,113 @@ fn connection_builder(limits: &Limits, request_timeout_s: f64) -> Builder<TokioE
     builder
 }
 
-/// What one connection is doing: requests in flight and when the last one
-/// began or ended.
+/// The open connections, so that a full server can close an idle one.
+#[derive(Default)]
+struct OpenConnections {
+    next_id: AtomicUsize,
+    open: std::sync::Mutex<std::collections::BTreeMap<usize, OpenConnection>>,
+}
+
+struct OpenConnection {
+    activity: Arc<Activity>,
+    abort: Option<tokio::task::AbortHandle>,
+}
+
+/// A connection's place among the open ones and its slot, both given back
+/// when its task ends or is aborted.
+struct Registered {
+    id: usize,
+    connections: std::sync::Weak<OpenConnections>,
+    _slot: tokio::sync::OwnedSemaphorePermit,
+}
+
+impl Drop for Registered {
+    fn drop(&mut self) {
+        if let Some(c) = self.connections.upgrade()
+            && let Ok(mut open) = c.open.lock()
+        {
+            open.remove(&self.id);
+        }
+    }
+}
+
+impl OpenConnections {
+    fn register(
+        self: &Arc<Self>,
+        activity: Arc<Activity>,
+        slot: tokio::sync::OwnedSemaphorePermit,
+    ) -> Registered {
+        let id = self.next_id.fetch_add(1, Ordering::SeqCst);
+        if let Ok(mut open) = self.open.lock() {
+            open.insert(
+                id,
+                OpenConnection {
+                    activity,
+                    abort: None,
+                },
+            );
+        }
+        Registered {
+            id,
+            connections: Arc::downgrade(self),
+            _slot: slot,
+        }
+    }
+
+    /// The abort handle of the connection registered last.
+    fn set_abort(&self, abort: tokio::task::AbortHandle) {
+        if let Ok(mut open) = self.open.lock()
+            && let Some((_, c)) = open.iter_mut().next_back()
+            && c.abort.is_none()
+        {
+            c.abort = Some(abort);
+        }
+    }
+
+    /// Closes the oldest connection that has nothing in flight, preferring
+    /// one that never sent a request; false when every one is busy.
+    fn close_an_idle_one(&self) -> bool {
+        let Ok(open) = self.open.lock() else {
+            return false;
+        };
+        let idle = |c: &&OpenConnection| c.activity.in_flight.load(Ordering::SeqCst) == 0;
+        let never_asked = open
+            .values()
+            .filter(idle)
+            .find(|c| c.activity.requests.load(Ordering::SeqCst) == 0);
+        let victim = never_asked.or_else(|| open.values().find(idle));
+        match victim.and_then(|c| c.abort.as_ref()) {
+            Some(abort) => {
+                abort.abort();
+                true
+            }
+            None => false,
+        }
+    }
+}
+
+/// Longest wait for the slot of a connection closed to make room.
+const ROOM_WAIT: Duration = Duration::from_millis(200);
+
+/// A slot freed by closing an idle connection, if one can be.
+async fn make_room(
+    open: &OpenConnections,
+    slots: &Arc<Semaphore>,
+) -> Option<tokio::sync::OwnedSemaphorePermit> {
+    if !open.close_an_idle_one() {
+        return None;
+    }
+    tokio::time::timeout(ROOM_WAIT, Arc::clone(slots).acquire_owned())
+        .await
+        .ok()?
+        .ok()
+}
+
+/// What one connection is doing: requests in flight, how many it has
+/// sent, and when the last one began or ended.
 struct Activity {
     in_flight: AtomicUsize,
+    requests: AtomicUsize,
     last: std::sync::Mutex<Instant>,
 }
 
@@ -128,6 +243,7 @@ impl Default for Activity {
     fn default() -> Self {
         Activity {
             in_flight: AtomicUsize::new(0),
+            requests: AtomicUsize::new(0),
             last: std::sync::Mutex::new(Instant::now()),
         }
     }
@@ -139,6 +255,7 @@ struct InFlight(Arc<Activity>);
 impl Activity {
     fn begin(self: &Arc<Self>) -> InFlight {
         self.in_flight.fetch_add(1, Ordering::SeqCst);
+        self.requests.fetch_add(1, Ordering::SeqCst);
         self.touch();
         InFlight(Arc::clone(self))
     }

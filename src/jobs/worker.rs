@@ -138,7 +138,7 @@ impl WorkerPool {
         if tokio::time::timeout_at(deadline, all).await.is_err() {
             tracing::warn!(
                 fits = running.len(),
-                "fitting threads still busy at the deadline; their fits were handed back"
+                "fitting threads still busy at the deadline; a fit not handed back is queued again by its lease"
             );
         }
     }

@@ -5,6 +5,7 @@
 mod common;
 
 mod access;
+mod bounded;
 mod expected;
 mod fits;
 mod honest;
