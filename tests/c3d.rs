@@ -307,17 +307,28 @@ mod crafted {
     #[test]
     fn crafted_files_are_refused_cheaply() {
         let cases: [(&str, Vec<u8>, &str); 4] = [
-            ("overlapping records", craft::overlapping_records(), "overlap"),
+            (
+                "overlapping records",
+                craft::overlapping_records(),
+                "overlap",
+            ),
             ("USED as 3e38", craft::float_used(), "not a whole number"),
             ("250 plates", craft::many_plates(), "at most 32"),
-            ("a large data section", craft::large_data(), "analog samples per channel"),
+            (
+                "a large data section",
+                craft::large_data(),
+                "analog samples per channel",
+            ),
         ];
         for (what, bytes, says) in cases {
             let gz = craft::gzip(&bytes);
             for (form, body) in [("plain", bytes.clone()), ("gzip", gz.clone())] {
                 let (outcome, peak) = read_bounded(body, Duration::from_secs(20));
                 let e = outcome.expect_err(what);
-                assert!(e.starts_with("bad-c3d") && e.contains(says), "{what}, {form}: {e}");
+                assert!(
+                    e.starts_with("bad-c3d") && e.contains(says),
+                    "{what}, {form}: {e}"
+                );
                 // Beyond the input: the decompressed copy of a gzip file and
                 // what the parameter section holds.
                 let allowed = if form == "gzip" { bytes.len() * 2 } else { 0 } + 2_000_000;
@@ -350,8 +361,12 @@ mod crafted {
         assert!(e.to_string().contains("farther than"), "{e}");
         // A moment scaled so that the sway is 20 cm RMS, still on the plate.
         let wide = with_records(|r| {
-            r[1] = Record::new(1, "SCALE", Stored::F32(vec![1.0, 1.0, 1.0, 1.0, 6000.0, 1.0]))
-                .dims(&[6]);
+            r[1] = Record::new(
+                1,
+                "SCALE",
+                Stored::F32(vec![1.0, 1.0, 1.0, 1.0, 6000.0, 1.0]),
+            )
+            .dims(&[6]);
         });
         let e = read_recording_bytes(&wide, &ReadOptions::default()).unwrap_err();
         assert!(e.to_string().contains("quiet standing"), "{e}");

@@ -418,7 +418,10 @@ async fn sigterm_exits_within_its_grace_when_the_store_is_slow() {
     // Another writer holds the database: every write of the service waits
     // for SQLite's busy timeout (10 s), longer than the grace.
     let mut lock = sqlx::SqliteConnection::connect(&db).await.unwrap();
-    sqlx::query("BEGIN EXCLUSIVE").execute(&mut lock).await.unwrap();
+    sqlx::query("BEGIN EXCLUSIVE")
+        .execute(&mut lock)
+        .await
+        .unwrap();
     let t = Instant::now();
     signal(&child, "TERM");
     let status = tokio::time::timeout(Duration::from_secs(20), child.wait())

@@ -318,6 +318,10 @@ async fn the_queue_bound_holds(store: Arc<dyn FitStore>) {
     let counts = store.counts().await.unwrap();
     assert_eq!(counts[&FitStatus::Queued], 5);
     store.ping().await.unwrap();
+    // Readiness's probe write leaves nothing behind: twice in a row.
+    store.probe_write().await.unwrap();
+    store.probe_write().await.unwrap();
+    assert_eq!(store.counts().await.unwrap(), counts);
 }
 
 /// The request is kept apart from the fit: read only by its lab, gone with

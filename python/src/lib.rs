@@ -197,7 +197,7 @@ fn measures(py: Python<'_>, data: Vec<u8>, options: Vec<(String, String)>) -> Py
     detached(py, || {
         let rec = read_one(&data, &options)?;
         let (reading, _) = self::options(&options, None)?;
-        let protocol = reading.protocol(ProtocolKind::FullRecord, std::slice::from_ref(&rec));
+        let protocol = reading.protocol(ProtocolKind::FullRecord, std::slice::from_ref(&rec))?;
         let report = compute_measures(&rec.cop_ap_mm, rec.rate_hz, &protocol)?;
         let standing = NormsTable::bundled().standing(
             &reading.reference(),

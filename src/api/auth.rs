@@ -79,6 +79,16 @@ fn without_comment(raw: &str) -> &str {
     raw
 }
 
+/// A label that would pass as a strong token and reads as one: 24 or more
+/// characters of hex, or with a quarter of them digits, as random strings
+/// have (`openssl rand -hex 32`, base64).
+fn looks_like_a_secret(label: &str) -> bool {
+    let digits = label.chars().filter(char::is_ascii_digit).count();
+    label.len() >= 24
+        && weak_token(label).is_none()
+        && (label.chars().all(|c| c.is_ascii_hexdigit()) || digits * 4 >= label.len())
+}
+
 /// Why a token cannot be a key, in words that never repeat it.
 fn weak_token(token: &str) -> Option<String> {
     let n = token.chars().count();
@@ -138,6 +148,13 @@ impl ApiKeys {
                     ));
                 }
                 return Err(bad(format!("key of '{lab}': {why}")));
+            }
+            if looks_like_a_secret(lab) {
+                // Labels are logged and shown to operators: a token there
+                // would be written to the start-up log.
+                return Err(bad(
+                    "the label looks like a token (a long run of random characters); labels are logged, so name the lab in words (e.g. `balance-lab`) and put the token second".into(),
+                ));
             }
             let d = digest(token);
             if let Some(other) = keys.iter().find(|k| k.digest == d) {
@@ -241,6 +258,12 @@ impl LiveAccess {
         LiveAccess {
             rules: std::sync::RwLock::new(rules),
         }
+    }
+
+    /// Whether calls need a key (the service started with a key file; a
+    /// reload cannot open or close it).
+    pub fn requires_keys(&self) -> bool {
+        self.rules.read().is_ok_and(|r| r.keys.is_some())
     }
 
     /// Puts `keys` in force for every request from now on (tokens added
@@ -402,6 +425,29 @@ mod tests {
         assert_eq!(k.lab_of("a1b2c3d4e5f6a7b8c9d1"), None);
         assert_eq!(k.lab_of(""), None);
         assert_eq!(k.labs(), vec!["lab-a", "lab-b"]);
+    }
+
+    #[test]
+    fn a_token_in_the_label_field_is_refused_without_repeating_it() {
+        let token = "9f86d081884c7d659a2feaa0c55ad015a3bf4f1b2b0b822cd15d6c15b0f00a08";
+        let other = "0a1b2c3d4e5f60718293a4b5c6d7e8f9";
+        for label in [token, "Zm9vYmFyMTIzNDU2Nzg5MGFiY2RlZmdoaWprbG1u"] {
+            let e = ApiKeys::parse(&format!("{label} {other}\n"))
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains("looks like a token"), "{e}");
+            assert!(!e.contains(label) && !e.contains(other), "{e}");
+        }
+        for label in [
+            "university-hospital-balance-lab",
+            "lab2024balance01",
+            "posturography.unit.b",
+        ] {
+            assert!(
+                ApiKeys::parse(&format!("{label} {other}\n")).is_ok(),
+                "{label}"
+            );
+        }
     }
 
     #[test]

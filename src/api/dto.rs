@@ -1,7 +1,7 @@
 //! Request and response bodies of the API.
 
 use crate::fit::{FitReport, Target};
-use crate::measures::{MeasureName, Protocol, ProtocolKind, SwayMeasures};
+use crate::measures::{MeasureName, ProtocolKind, SwayMeasures};
 use crate::model::{Body, ControlParams, ParamName};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -65,24 +65,8 @@ pub use crate::model::ParamOverrides as ParamsInput;
 /// core's request types (`FitOverrides` is the `FitOptionsInput` schema).
 pub use crate::fit::{FitOverrides, RecordingOptions, RecordingSummary, Subject};
 
-/// A protocol by name or with its settings.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
-#[serde(untagged)]
-#[schema(example = json!("full-record"))]
-pub enum ProtocolInput {
-    Name(ProtocolKind),
-    Settings(Protocol),
-}
-
-impl ProtocolInput {
-    /// The protocol, with default settings when only named.
-    pub fn resolve(&self) -> Protocol {
-        match self {
-            ProtocolInput::Name(k) => Protocol::new(*k),
-            ProtocolInput::Settings(p) => *p,
-        }
-    }
-}
+/// A protocol by name or with its settings: the core's.
+pub use crate::measures::ProtocolInput;
 
 /// Body of `POST /v1/expected`: a parameter set, a body, a record length
 /// and a protocol.
@@ -236,7 +220,8 @@ pub struct SimulationRequest {
     pub params: ParamsInput,
     /// Duration, s (default 60, at most 3600).
     pub duration_s: Option<f64>,
-    /// Noise seed (default 1).
+    /// Noise seed (default 1, at most 2⁵³ − 1).
+    #[schema(maximum = 9_007_199_254_740_991_u64)]
     pub seed: Option<u64>,
     /// Body parameters.
     pub body: Option<Body>,

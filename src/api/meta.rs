@@ -2,7 +2,7 @@
 
 use super::AppState;
 use super::dto::{Health, Presets};
-use super::problem::{Problem, ProblemKind, kind};
+use super::problem::{Problem, kind};
 use crate::jobs::FitStatus;
 use crate::model::{Body, ParamName, Preset};
 use axum::Json;
@@ -36,28 +36,48 @@ pub async fn healthz() -> Json<Health> {
     })
 }
 
-/// Readiness: the store answers.
+/// How long readiness waits for the store: a probe that hangs (a
+/// PostgreSQL that went away) is an answer too.
+const READY_PROBE: std::time::Duration = std::time::Duration::from_secs(2);
+
+/// Readiness: the store answers, and has room if it last said it had none.
 #[utoipa::path(get, path = "/readyz", tag = "operations",
     responses(
-        (status = 200, description = "Ready: the store answers", body = Health),
-        (status = 503, description = "The store does not answer, or said it is full within the last 30 s", body = Problem, content_type = "application/problem+json"),
+        (status = 200, description = "Ready: the store answers (and takes a write, if it was full)", body = Health),
+        (status = 503, description = "The store does not answer within 2 s, or it said it was full and a probe write still fails", body = Problem, content_type = "application/problem+json"),
     ))]
 pub async fn readyz(State(state): State<AppState>) -> Result<Json<Health>, Problem> {
-    state
-        .store
-        .ping()
-        .await
-        .map_err(|e| state.storage_failed(e))?;
-    if state.storage.recently_full() {
-        // Not ready (503), for the reason a write would give (507).
-        let not_ready = ProblemKind {
-            status: StatusCode::SERVICE_UNAVAILABLE,
-            ..kind::STORAGE_FULL
-        };
-        return Err(Problem::of(
-            not_ready,
-            "the fit store said it is out of space within the last 30 s; free disk space",
-        ));
+    let unanswered = || {
+        Problem::of(
+            kind::STORAGE_UNAVAILABLE,
+            format!(
+                "the fit store did not answer within {} s; retry in a few seconds",
+                READY_PROBE.as_secs()
+            ),
+        )
+        .retry(5)
+    };
+    match tokio::time::timeout(READY_PROBE, state.store.ping()).await {
+        Ok(Ok(())) => {}
+        Ok(Err(e)) => return Err(state.storage_failed(e)),
+        Err(_) => return Err(unanswered()),
+    }
+    if state.storage.full() {
+        let written = tokio::time::timeout(READY_PROBE, state.store.probe_write())
+            .await
+            .map_err(|_| unanswered())?;
+        match written {
+            Ok(()) => state.storage.mark_room(),
+            Err(e) => {
+                let e = state.storage_failed(e);
+                // Not ready (503), for the reason a write would give (507).
+                return Err(Problem {
+                    status: StatusCode::SERVICE_UNAVAILABLE.as_u16(),
+                    detail: format!("{} (a probe write failed just now)", e.detail),
+                    ..e
+                });
+            }
+        }
     }
     Ok(Json(Health {
         status: "ready".into(),

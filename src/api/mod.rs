@@ -89,7 +89,13 @@ pub fn router(state: AppState) -> Router {
     let cors = cors_layer(&state.cors_origins);
     let access = Arc::clone(&state.access);
     let (api, doc) = routes().split_for_parts();
-    let doc = Arc::new(openapi::with_api_keys(doc));
+    // The document states the scheme only where keys are asked for: a
+    // client generated from an open service's document sends no token.
+    let doc = Arc::new(if state.access.requires_keys() {
+        openapi::with_api_keys(doc)
+    } else {
+        doc
+    });
     let api = api
         .route(
             "/openapi.json",
@@ -120,10 +126,52 @@ pub fn router(state: AppState) -> Router {
         Some(layer) => app.layer(layer),
         None => app,
     };
-    app.layer(tower_http::timeout::RequestBodyTimeoutLayer::new(
+    let app = app.layer(tower_http::timeout::RequestBodyTimeoutLayer::new(
         std::time::Duration::from_secs_f64(limits.body_idle_timeout_s),
+    ));
+    with_security_headers(app).layer(request_trace())
+}
+
+/// Every answer tells the browser to sniff nothing, frame nothing and load
+/// only this service's own scripts, styles and images (the pages embed
+/// theirs; the report draws with inline SVG), and to send no referrer.
+fn with_security_headers(app: Router) -> Router {
+    use axum::http::{HeaderValue, header};
+    use tower_http::set_header::SetResponseHeaderLayer;
+    const CSP: &str = "default-src 'self'; script-src 'self' 'unsafe-inline'; style-src 'self' 'unsafe-inline'; img-src 'self' data: blob:; connect-src 'self'; object-src 'none'; base-uri 'none'; form-action 'self'; frame-ancestors 'none'";
+    app.layer(SetResponseHeaderLayer::if_not_present(
+        header::CONTENT_SECURITY_POLICY,
+        HeaderValue::from_static(CSP),
     ))
-    .layer(tower_http::trace::TraceLayer::new_for_http())
+    .layer(SetResponseHeaderLayer::overriding(
+        header::X_CONTENT_TYPE_OPTIONS,
+        HeaderValue::from_static("nosniff"),
+    ))
+    .layer(SetResponseHeaderLayer::overriding(
+        header::X_FRAME_OPTIONS,
+        HeaderValue::from_static("DENY"),
+    ))
+    .layer(SetResponseHeaderLayer::overriding(
+        header::REFERRER_POLICY,
+        HeaderValue::from_static("no-referrer"),
+    ))
+}
+
+/// Request spans with the method and path only: query strings carry a
+/// subject's age, sex and body, which do not belong in logs at any level.
+/// Answers of 5xx are logged where they are made (a storage failure, an
+/// internal error), not again per request: a full queue's 503s are the
+/// service working as designed.
+fn request_trace() -> tower_http::trace::TraceLayer<
+    tower_http::classify::SharedClassifier<tower_http::classify::ServerErrorsAsFailures>,
+    impl Fn(&axum::http::Request<axum::body::Body>) -> tracing::Span + Clone,
+> {
+    use tower_http::trace::{DefaultOnFailure, TraceLayer};
+    TraceLayer::new_for_http()
+        .make_span_with(|req: &axum::http::Request<axum::body::Body>| {
+            tracing::debug_span!("request", method = %req.method(), path = %req.uri().path())
+        })
+        .on_failure(DefaultOnFailure::new().level(tracing::Level::DEBUG))
 }
 
 #[cfg(test)]

@@ -54,6 +54,16 @@ pub async fn post_simulation(
     let params = req.params.resolve();
     let body_params = req.body.unwrap_or_default();
     let seed = req.seed.unwrap_or(1);
+    if seed > crate::model::MAX_SEED {
+        return Err(Problem::of(
+            kind::INVALID_PARAMETERS,
+            format!(
+                "seed {seed} is outside 0–{} (the integers every JSON client carries exactly)",
+                crate::model::MAX_SEED
+            ),
+        )
+        .with_field("seed"));
+    }
     let csv = headers
         .get(header::ACCEPT)
         .and_then(|v| v.to_str().ok())

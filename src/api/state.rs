@@ -22,30 +22,27 @@ pub struct AppState {
     pub storage: Arc<StorageHealth>,
 }
 
-/// What the service has seen of its store's space.
+/// What the service has seen of its store's space: once the store says it
+/// is full, readiness fails until a write goes through again (readiness
+/// then tries one), not after a fixed time while the disk is still full.
 #[derive(Debug, Default)]
 pub struct StorageHealth {
-    /// Unix time (s) of the last "full" answer; 0: never.
-    last_full_unix_s: std::sync::atomic::AtomicI64,
+    full: std::sync::atomic::AtomicBool,
 }
 
 impl StorageHealth {
-    /// How long after a "full" answer readiness stays failed, s.
-    pub const FULL_FOR_S: i64 = 30;
-
     fn mark_full(&self) {
-        self.last_full_unix_s.store(
-            chrono::Utc::now().timestamp(),
-            std::sync::atomic::Ordering::Relaxed,
-        );
+        self.full.store(true, std::sync::atomic::Ordering::SeqCst);
     }
 
-    /// Whether the store said it was full within [`Self::FULL_FOR_S`].
-    pub fn recently_full(&self) -> bool {
-        let last = self
-            .last_full_unix_s
-            .load(std::sync::atomic::Ordering::Relaxed);
-        last > 0 && chrono::Utc::now().timestamp() - last < Self::FULL_FOR_S
+    /// A write went through: the store has room again.
+    pub(crate) fn mark_room(&self) {
+        self.full.store(false, std::sync::atomic::Ordering::SeqCst);
+    }
+
+    /// Whether the store's last word on its space was "full".
+    pub fn full(&self) -> bool {
+        self.full.load(std::sync::atomic::Ordering::SeqCst)
     }
 }
 

@@ -95,7 +95,7 @@ pub fn run(c: NormsCommand) -> Result<()> {
 /// batch's defaults with the subject's body.
 fn default_fit(row: Option<&SubjectRow>) -> (RecordingOptions, FitOverrides) {
     let reading = RecordingOptions {
-        protocol: Some(ProtocolKind::Matched),
+        protocol: Some(ProtocolKind::Matched.into()),
         ..RecordingOptions::default()
     };
     let subject = row.and_then(|r| {

@@ -72,7 +72,7 @@ impl RecordingArgs {
             time_units: self.time_units,
             rate: self.rate,
             fill_gaps: Some(self.fill_gaps),
-            protocol: Some(protocol),
+            protocol: Some(protocol.into()),
             segment_s,
             lowpass_hz,
             axis: self.axis,

@@ -427,4 +427,24 @@ impl FitStore for PostgresStore {
         }
         .boxed()
     }
+
+    fn probe_write(&self) -> BoxFuture<'_, StoreResult<()>> {
+        async move {
+            let mut tx = self.pool.begin().await?;
+            sqlx::query("CREATE TABLE swayfit_readiness_probe (room BYTEA)")
+                .execute(&mut *tx)
+                .await?;
+            // Random digests, not zeros: TOAST would compress zeros to nothing.
+            sqlx::query(
+                "INSERT INTO swayfit_readiness_probe \
+                 SELECT decode(string_agg(md5(random()::text), ''), 'hex') FROM generate_series(1, $1)",
+            )
+            .bind((super::store::READINESS_PROBE_BYTES / 16) as i32)
+            .execute(&mut *tx)
+                .await?;
+            tx.rollback().await?;
+            Ok(())
+        }
+        .boxed()
+    }
 }

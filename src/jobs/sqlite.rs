@@ -488,6 +488,22 @@ impl FitStore for SqliteStore {
         }
         .boxed()
     }
+
+    fn probe_write(&self) -> BoxFuture<'_, StoreResult<()>> {
+        async move {
+            let mut tx = self.pool.begin().await?;
+            sqlx::query("CREATE TABLE swayfit_readiness_probe (room BLOB)")
+                .execute(&mut *tx)
+                .await?;
+            sqlx::query("INSERT INTO swayfit_readiness_probe VALUES (zeroblob(?))")
+                .bind(super::store::READINESS_PROBE_BYTES as i64)
+                .execute(&mut *tx)
+                .await?;
+            tx.rollback().await?;
+            Ok(())
+        }
+        .boxed()
+    }
 }
 
 #[cfg(test)]

@@ -373,7 +373,16 @@ pub trait FitStore: Send + Sync + 'static {
     fn counts(&self) -> BoxFuture<'_, StoreResult<BTreeMap<FitStatus, i64>>>;
     /// Checks the store answers.
     fn ping(&self) -> BoxFuture<'_, StoreResult<()>>;
+
+    /// Writes [`READINESS_PROBE_BYTES`] and rolls them back: whether the
+    /// store has room for another fit (readiness after a "full" answer).
+    fn probe_write(&self) -> BoxFuture<'_, StoreResult<()>>;
 }
+
+/// What readiness writes (and rolls back) after the store said it was full,
+/// bytes: room for one more typical fit — a 60-s two-axis recording at
+/// 100 Hz as text with its result — not merely for a row.
+pub const READINESS_PROBE_BYTES: usize = 256 * 1024;
 
 #[cfg(test)]
 mod tests {

@@ -150,8 +150,12 @@ impl WorkerPool {
             let try_until = (tokio::time::Instant::now() + HAND_BACK_TRY).min(deadline);
             match tokio::time::timeout_at(try_until, self.store.release(id, &self.owner)).await {
                 Ok(Ok(())) => return true,
-                Ok(Err(e)) => tracing::warn!(fit = %id, error = %e, "handing a fit back failed; trying again"),
-                Err(_) => tracing::warn!(fit = %id, "the store is slow to take a fit back; trying again"),
+                Ok(Err(e)) => {
+                    tracing::warn!(fit = %id, error = %e, "handing a fit back failed; trying again")
+                }
+                Err(_) => {
+                    tracing::warn!(fit = %id, "the store is slow to take a fit back; trying again")
+                }
             }
             if tokio::time::Instant::now() + HAND_BACK_PAUSE >= deadline {
                 tracing::error!(

@@ -164,7 +164,10 @@ async fn healthz_answers_under_a_flood_of_idle_connections() {
     let mut idle_h2 = Vec::new();
     for _ in 0..12 {
         let c = h2_client();
-        assert_eq!(c.get(app.url("/healthz")).send().await.unwrap().status(), 200);
+        assert_eq!(
+            c.get(app.url("/healthz")).send().await.unwrap().status(),
+            200
+        );
         idle_h2.push(c);
     }
     // Half-open HTTP/1 connections, re-opened for 4 s as fast as they go.

@@ -412,9 +412,14 @@ async fn a_full_store_is_507_and_not_ready() {
         v["retry_after_s"].is_null(),
         "retrying soon does not help: {v}"
     );
-    let (s, v) = app.get_json("/readyz").await;
-    assert_eq!(s, 503, "{v}");
-    assert_eq!(problem_type(&v), "storage-full");
+    // Not ready while a probe write still fails, however long ago the
+    // store first said so (asked twice: the second answer is the probe's).
+    for _ in 0..2 {
+        let (s, v) = app.get_json("/readyz").await;
+        assert_eq!(s, 503, "{v}");
+        assert_eq!(problem_type(&v), "storage-full");
+        assert!(v["detail"].as_str().unwrap().contains("probe write"), "{v}");
+    }
     healthy(&app).await;
 }
 

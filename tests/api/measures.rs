@@ -48,6 +48,50 @@ async fn measures_of_a_real_recording() {
     assert_eq!(v["recording"]["column"], "COPNET_X");
 }
 
+/// The protocol object form reads as it does elsewhere (its settings used),
+/// and a setting given both in the object and beside it is refused.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_protocol_object_form_is_read_in_options() {
+    let app = TestApp::spawn(1).await;
+    let measures = |options: &'static str| {
+        let form = reqwest::multipart::Form::new()
+            .part(
+                "recording",
+                reqwest::multipart::Part::text(real_recording("BDS00001.txt")).file_name("a.txt"),
+            )
+            .text("options", options);
+        let app = &app;
+        async move {
+            let r = app.post_multipart("/v1/measures", form).await;
+            let status = r.status().as_u16();
+            (status, r.json::<serde_json::Value>().await.unwrap())
+        }
+    };
+    let (status, object) =
+        measures(r#"{"protocol": {"name": "matched", "segment_s": 20, "sdf_long_s": [2, 8]}}"#)
+            .await;
+    assert_eq!(status, 200, "{object}");
+    assert_eq!(object["segments"], 3, "60 s in 20-s segments: {object}");
+    let (_, beside) = measures(r#"{"protocol": "matched", "segment_s": 20}"#).await;
+    assert_eq!(beside["segments"], 3);
+    assert_eq!(object["measures"]["MV"], beside["measures"]["MV"]);
+    assert_ne!(
+        object["measures"]["DL"], beside["measures"]["DL"],
+        "the object's long-term SDF region is used"
+    );
+    let (status, twice) =
+        measures(r#"{"protocol": {"name": "matched", "segment_s": 20}, "segment_s": 30}"#).await;
+    assert_eq!(status, 422, "{twice}");
+    assert_eq!(problem_type(&twice), "invalid-protocol");
+    assert!(
+        twice["detail"]
+            .as_str()
+            .unwrap()
+            .contains("segment_s is given twice"),
+        "{twice}"
+    );
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn bad_inputs_get_their_status_and_problem_type() {
     let app = TestApp::spawn(1).await;

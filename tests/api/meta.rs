@@ -124,3 +124,55 @@ async fn metrics_are_described_and_cors_is_off_unless_configured() {
         .unwrap();
     assert!(r.headers().get("access-control-allow-origin").is_none());
 }
+
+/// The pages and the API answers carry the browser's security headers; an
+/// open service's document declares no API-key scheme.
+#[tokio::test]
+async fn answers_carry_security_headers_and_an_open_document_asks_no_key() {
+    let app = TestApp::spawn(1).await;
+    for path in ["/", "/healthz", "/v1/presets", "/docs/"] {
+        let r = app.client.get(app.url(path)).send().await.unwrap();
+        let h = r.headers();
+        assert_eq!(h["x-content-type-options"], "nosniff", "{path}");
+        assert_eq!(h["x-frame-options"], "DENY", "{path}");
+        assert_eq!(h["referrer-policy"], "no-referrer", "{path}");
+        let csp = h["content-security-policy"].to_str().unwrap();
+        assert!(csp.contains("frame-ancestors 'none'"), "{path}: {csp}");
+    }
+    let (_, doc) = app.get_json("/openapi.json").await;
+    assert!(
+        doc["components"]["securitySchemes"].is_null(),
+        "{}",
+        doc["components"]["securitySchemes"]
+    );
+    let text = doc.to_string();
+    assert!(
+        !text.contains("\"security\""),
+        "an open service's document asks for a key"
+    );
+}
+
+/// A seed beyond 2⁵³ − 1 (what a JSON client cannot carry exactly) is
+/// refused where the schema says so.
+#[tokio::test]
+async fn seeds_beyond_json_integers_are_refused() {
+    let app = TestApp::spawn(1).await;
+    let r = app
+        .post_json(
+            "/v1/simulations",
+            &serde_json::json!({"duration_s": 10.0, "seed": 9_223_372_036_854_775_808u64}),
+        )
+        .await;
+    assert_eq!(r.status(), 422);
+    let v: serde_json::Value = r.json().await.unwrap();
+    assert_eq!(v["field"], "seed", "{v}");
+    let r = app
+        .post_json(
+            "/v1/fits",
+            &serde_json::json!({"target": {"measures": {"RMS": 2.8}}, "options": {"seed": 9_007_199_254_740_992u64}}),
+        )
+        .await;
+    assert_eq!(r.status(), 422);
+    let v: serde_json::Value = r.json().await.unwrap();
+    assert_eq!(v["field"], "options.seed", "{v}");
+}

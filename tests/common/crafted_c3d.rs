@@ -152,14 +152,32 @@ pub fn platform_records(plates: usize, used: Stored, shared: bool) -> Vec<Record
         }
     }
     let channel: Vec<i16> = (0..plates)
-        .flat_map(|p| (1..=6).map(move |k| if shared { k } else { (6 * p + k as usize) as i16 }))
+        .flat_map(|p| {
+            (1..=6).map(move |k| {
+                if shared {
+                    k
+                } else {
+                    (6 * p + k as usize) as i16
+                }
+            })
+        })
         .collect();
     let corners: Vec<f32> = (0..plates)
         .flat_map(|p| {
             let x0 = 600.0 * p as f32;
             [
-                x0 + 250.0, 200.0, 0.0, x0 - 250.0, 200.0, 0.0, x0 - 250.0, -200.0, 0.0, x0 + 250.0,
-                -200.0, 0.0,
+                x0 + 250.0,
+                200.0,
+                0.0,
+                x0 - 250.0,
+                200.0,
+                0.0,
+                x0 - 250.0,
+                -200.0,
+                0.0,
+                x0 + 250.0,
+                -200.0,
+                0.0,
             ]
         })
         .collect();

@@ -12,7 +12,7 @@ use super::{
 };
 use crate::measures::{
     DEFAULT_LAB_FILTER_ORDER, LabFilter, MeasureError, MeasureName, PlanarMeasures, Protocol,
-    ProtocolKind, compute_measures_trials,
+    ProtocolInput, ProtocolKind, compute_measures_trials,
 };
 use crate::model::{Body, ControlParams, ParamName, ParamOverrides};
 use crate::norms::{NormsTable, Placeable, ReferenceQuery, Sex, Surface, Vision};
@@ -92,8 +92,11 @@ pub struct RecordingOptions {
     /// Interpolate gaps of up to 0.1 s (skipped samples, blank or NaN
     /// cells), said in the warnings; without it a gap is refused with where it is.
     pub fill_gaps: Option<bool>,
-    /// Measurement protocol (default `full-record` for measures, `matched` for fits).
-    pub protocol: Option<ProtocolKind>,
+    /// Measurement protocol (default `full-record` for measures, `matched`
+    /// for fits): a name, or in JSON options an object `{"name", "segment_s",
+    /// "lowpass_hz", "sdf_short_s", "sdf_long_s"}` (a query string names it).
+    #[cfg_attr(feature = "openapi", param(value_type = Option<ProtocolKind>))]
+    pub protocol: Option<ProtocolInput>,
     /// `matched` segment length, s (default the recording's length).
     pub segment_s: Option<f64>,
     /// `matched` first-order low-pass, Hz.
@@ -147,14 +150,36 @@ impl RecordingOptions {
         }
     }
 
-    /// The protocol recordings are measured with (`default` when none is asked).
-    pub fn protocol(&self, default: ProtocolKind, recs: &[Recording]) -> Protocol {
-        crate::recording::recording_protocol(
-            self.protocol.unwrap_or(default),
-            self.segment_s,
-            self.lowpass_hz,
-            recs,
-        )
+    /// The protocol recordings are measured with (`default` when none is
+    /// asked): the object's settings, with `segment_s` and `lowpass_hz` also
+    /// taken from beside it — a setting given in both places is refused.
+    pub fn protocol(
+        &self,
+        default: ProtocolKind,
+        recs: &[Recording],
+    ) -> Result<Protocol, MeasureError> {
+        let chosen = self
+            .protocol
+            .unwrap_or(ProtocolInput::Name(default))
+            .resolve();
+        let once = |name, in_protocol: Option<f64>, beside: Option<f64>| match (in_protocol, beside)
+        {
+            (Some(in_protocol), Some(beside)) if in_protocol != beside => {
+                Err(MeasureError::SettingTwice {
+                    name,
+                    in_protocol,
+                    beside,
+                })
+            }
+            (a, b) => Ok(a.or(b)),
+        };
+        let segment_s = once("segment_s", chosen.segment_s, self.segment_s)?;
+        let lowpass_hz = once("lowpass_hz", chosen.lowpass_hz, self.lowpass_hz)?;
+        Ok(Protocol {
+            sdf_short_s: chosen.sdf_short_s,
+            sdf_long_s: chosen.sdf_long_s,
+            ..crate::recording::recording_protocol(chosen.name, segment_s, lowpass_hz, recs)
+        })
     }
 }
 
@@ -188,7 +213,8 @@ pub struct FitOverrides {
     pub fixed: Option<BTreeMap<ParamName, f64>>,
     /// Start point (default center-normal).
     pub start: Option<ParamOverrides>,
-    /// Noise seed shared by every evaluation (default 1).
+    /// Noise seed shared by every evaluation (default 1, at most 2⁵³ − 1).
+    #[cfg_attr(feature = "openapi", schema(maximum = 9_007_199_254_740_991_u64))]
     pub seed: Option<u64>,
     /// Simulated duration per evaluation, s (default 800, at most 3600).
     pub duration_s: Option<f64>,
@@ -546,7 +572,7 @@ fn recording_target(
     reading: &RecordingOptions,
     o: &FitOverrides,
 ) -> Result<(Target, Vec<String>), PlanError> {
-    let protocol = reading.protocol(ProtocolKind::Matched, recs);
+    let protocol = reading.protocol(ProtocolKind::Matched, recs)?;
     let slices: Vec<&[f64]> = recs.iter().map(|r| r.cop_ap_mm.as_slice()).collect();
     let m = compute_measures_trials(&slices, recs[0].rate_hz, &protocol)?;
     Ok(Target::for_recording(
@@ -741,6 +767,15 @@ impl FitOverrides {
                 format!(
                     "options.duration_s: {duration_s} s is over the {} s a fit may simulate per evaluation",
                     limits.max_duration_s
+                ),
+            ));
+        }
+        if let Some(seed) = self.seed.filter(|&s| s > crate::model::MAX_SEED) {
+            return Err(invalid_option(
+                "seed",
+                format!(
+                    "options.seed: {seed} is outside 0–{} (the integers every JSON client carries exactly)",
+                    crate::model::MAX_SEED
                 ),
             ));
         }

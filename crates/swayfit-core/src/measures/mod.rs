@@ -22,8 +22,8 @@ pub use names::{MeasureName, SwayMeasures};
 pub use planar::{ELLIPSE_PROBABILITY, PlanarMeasures, planar_measures};
 pub(crate) use protocol::SegmentRule;
 pub use protocol::{
-    MIN_SEGMENT_S, MeasureError, MeasureReport, Protocol, ProtocolKind, compute_measures,
-    compute_measures_trials,
+    MIN_SEGMENT_S, MeasureError, MeasureReport, Protocol, ProtocolInput, ProtocolKind,
+    compute_measures, compute_measures_trials,
 };
 pub use spectrum::{Band, SpectrumMeasures, one_sided_psd, spectrum_measures};
 pub use time_domain::{TimeDomain, time_domain};

@@ -45,6 +45,15 @@ pub enum MeasureError {
         value: f64,
         reason: String,
     },
+    /// A setting given both inside the protocol object and beside it.
+    #[error(
+        "{name} is given twice, {in_protocol} in the protocol object and {beside} beside it; give it once"
+    )]
+    SettingTwice {
+        name: &'static str,
+        in_protocol: f64,
+        beside: f64,
+    },
     /// A sample is NaN or infinite.
     #[error("sample {index} is not a finite number")]
     NonFinite { index: usize },
@@ -58,7 +67,9 @@ impl MeasureError {
     pub fn code(&self) -> &'static str {
         match self {
             MeasureError::TooShort { .. } => "recording-too-short",
-            MeasureError::InvalidSetting { .. } => "invalid-protocol",
+            MeasureError::InvalidSetting { .. } | MeasureError::SettingTwice { .. } => {
+                "invalid-protocol"
+            }
             MeasureError::NonFinite { .. } => "not-finite",
             MeasureError::NoSway => "no-sway",
         }
@@ -133,12 +144,41 @@ pub struct Protocol {
     /// `matched`: optional first-order low-pass cut-off, Hz.
     #[serde(default)]
     pub lowpass_hz: Option<f64>,
-    /// Short-term SDF region, lag s.
+    /// Short-term SDF region, lag s: [from, to].
     #[serde(default = "default_short")]
+    #[cfg_attr(feature = "openapi", schema(min_items = 2, max_items = 2))]
     pub sdf_short_s: [f64; 2],
-    /// Long-term SDF region, lag s.
+    /// Long-term SDF region, lag s: [from, to].
     #[serde(default = "default_long")]
+    #[cfg_attr(feature = "openapi", schema(min_items = 2, max_items = 2))]
     pub sdf_long_s: [f64; 2],
+}
+
+/// A protocol by name (its default settings) or with its settings: every
+/// request that names a protocol takes either form.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[serde(untagged)]
+#[cfg_attr(feature = "openapi", schema(example = json!("full-record")))]
+pub enum ProtocolInput {
+    Name(ProtocolKind),
+    Settings(Protocol),
+}
+
+impl ProtocolInput {
+    /// The protocol, with default settings when only named.
+    pub fn resolve(&self) -> Protocol {
+        match self {
+            ProtocolInput::Name(k) => Protocol::new(*k),
+            ProtocolInput::Settings(p) => *p,
+        }
+    }
+}
+
+impl From<ProtocolKind> for ProtocolInput {
+    fn from(kind: ProtocolKind) -> Self {
+        ProtocolInput::Name(kind)
+    }
 }
 
 impl Protocol {
@@ -711,6 +751,11 @@ mod tests {
     fn protocol_parses_from_string_or_object() {
         let p: Protocol = serde_json::from_str(r#"{"name":"matched","segment_s":60}"#).unwrap();
         assert_eq!(p, Protocol::matched(60.0, None));
+        let i: ProtocolInput =
+            serde_json::from_str(r#"{"name":"matched","segment_s":60}"#).unwrap();
+        assert_eq!(i.resolve(), Protocol::matched(60.0, None));
+        let i: ProtocolInput = serde_json::from_str(r#""matched""#).unwrap();
+        assert_eq!(i, ProtocolInput::Name(ProtocolKind::Matched));
         let k: ProtocolKind = serde_json::from_str(r#""prieto1996""#).unwrap();
         assert_eq!(k, ProtocolKind::Prieto1996);
     }

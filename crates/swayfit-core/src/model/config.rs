@@ -17,6 +17,11 @@ pub const NOISE_TAU_S: f64 = 100.0;
 /// (spec §2, §5: Simulink's correlation time 0.01 s).
 pub const STEP_S: f64 = 0.01;
 
+/// The largest noise seed a request may give: 2⁵³ − 1, the largest integer
+/// every JSON client (JavaScript's numbers among them) carries exactly, so
+/// a seed read back from a result reruns the same noise.
+pub const MAX_SEED: u64 = (1 << 53) - 1;
+
 /// Integration and output settings (spec §5).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default)]

@@ -12,7 +12,7 @@ mod simulate;
 
 pub use body::{Body, SUBJECT_HEIGHT_RANGE_M, SUBJECT_MASS_RANGE_KG};
 pub use config::{
-    ANALYSIS_RATE_HZ, MIN_DURATION_S, NOISE_TAU_S, PAPER_DURATION_S, STEP_S, SimConfig,
+    ANALYSIS_RATE_HZ, MAX_SEED, MIN_DURATION_S, NOISE_TAU_S, PAPER_DURATION_S, STEP_S, SimConfig,
 };
 pub use error::ModelError;
 pub use noise::NoiseSequence;

@@ -28,7 +28,11 @@ pub(super) fn first_off_plate(fz_n: &[f64]) -> Option<(usize, f64)> {
     }
     let finite = fz_n.iter().filter(|v| v.is_finite());
     let negative = finite.clone().filter(|v| **v < 0.0).count();
-    let sign = if 2 * negative > finite.count() { -1.0 } else { 1.0 };
+    let sign = if 2 * negative > finite.count() {
+        -1.0
+    } else {
+        1.0
+    };
     fz_n.iter()
         .position(|v| v.is_finite() && sign * v < OFF_PLATE_SHARE * median)
         .map(|i| (i, median))

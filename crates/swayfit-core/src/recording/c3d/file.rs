@@ -199,7 +199,12 @@ struct Reader<'a> {
 
 impl std::fmt::Debug for Reader<'_> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "Reader({} bytes, {:?})", self.bytes.len(), self.processor)
+        write!(
+            f,
+            "Reader({} bytes, {:?})",
+            self.bytes.len(),
+            self.processor
+        )
     }
 }
 

@@ -251,16 +251,20 @@ fn plate_channels(c3d: &C3dFile, idx: usize, n: usize) -> Result<Vec<usize>, Str
     (0..n)
         .map(|k| {
             let number = p.numbers().get(idx * per_plate + k).copied().unwrap_or(0.0);
-            whole_number(number, "a FORCE_PLATFORM:CHANNEL entry", MAX_PARAMETER_COUNT)
-                .ok()
-                .and_then(|c| c.checked_sub(1))
-                .filter(|&c| c < available)
-                .ok_or_else(|| {
-                    format!(
-                        "platform {} names analog channel {number}, which the file does not have",
-                        idx + 1
-                    )
-                })
+            whole_number(
+                number,
+                "a FORCE_PLATFORM:CHANNEL entry",
+                MAX_PARAMETER_COUNT,
+            )
+            .ok()
+            .and_then(|c| c.checked_sub(1))
+            .filter(|&c| c < available)
+            .ok_or_else(|| {
+                format!(
+                    "platform {} names analog channel {number}, which the file does not have",
+                    idx + 1
+                )
+            })
         })
         .collect()
 }
