@@ -260,6 +260,28 @@ fn a_cancelled_fit_stops_within_one_evaluation() {
         "{} evaluations",
         r.evaluations
     );
+    // Stopped later than its start: an estimate, said to be stopped early.
+    assert!(r.has_estimate());
+    assert_ne!(r.quality, swayfit::fit::Verdict::Good);
+    assert!(
+        r.notes.iter().any(|n| n.starts_with("stopped early")),
+        "{:?}",
+        r.notes
+    );
+}
+
+#[test]
+fn a_fit_cancelled_before_it_starts_has_no_estimate() {
+    let target = target_of(&scaled([1.1, 0.9, 1.1, 0.9]), 4, 200.0);
+    let token = CancelToken::new();
+    token.cancel();
+    let opts = FitOptions {
+        duration_s: 200.0,
+        ..FitOptions::default()
+    };
+    let r = fit_with_hooks(&target, &opts, &|_| {}, &token).unwrap();
+    assert_eq!(r.stop_reason, StopReason::Cancelled);
+    assert!(!r.has_estimate(), "{} iterations", r.iterations);
 }
 
 #[test]

@@ -358,7 +358,18 @@ impl WorkerPool {
                     tracing::info!(fit = %id, "fit handed back to the queue");
                     return;
                 }
-                (FitStatus::Cancelled, result(report), None)
+                if report.has_estimate() {
+                    (FitStatus::Cancelled, result(report), None)
+                } else {
+                    (
+                        FitStatus::Cancelled,
+                        None,
+                        Some(failure(
+                            "cancelled before a first evaluation",
+                            "the fit was cancelled before its first evaluation completed: there is no estimate (the start point is not a result)".into(),
+                        )),
+                    )
+                }
             }
             Ok(Ok(report)) => (FitStatus::Succeeded, result(report), None),
             Ok(Err(e)) => (

@@ -90,7 +90,15 @@ async fn cancel_a_running_fit_and_stay_responsive() {
         "cancel took {:?}",
         t.elapsed()
     );
-    assert_eq!(done["result"]["stop_reason"], "cancelled");
+    // Cancelled inside its first simplex (an hour-long simulation per
+    // evaluation): no estimate, so no result — the start point is not one.
+    assert!(done["result"].is_null(), "{done}");
+    assert_eq!(
+        done["error"]["title"], "cancelled before a first evaluation",
+        "{done}"
+    );
+    let (s, v) = app.get_json(&format!("/v1/fits/{id}/report")).await;
+    assert_eq!(s, 409, "no report without a result: {v}");
     // Idempotent.
     let r = app.post_empty(&format!("/v1/fits/{id}/cancel")).await;
     assert_eq!(r.status(), 200);

@@ -232,6 +232,14 @@ pub(crate) struct FitCore {
 }
 
 impl FitReport {
+    /// Whether the report holds an estimate: not when the search stopped
+    /// (cancelled) before its first simplex was evaluated — its `params`
+    /// are then only the start point, and no verdict or figure may be
+    /// shown as if they were a result.
+    pub fn has_estimate(&self) -> bool {
+        self.iterations > 0
+    }
+
     /// The one constructor: the common part with the gains per m_B g d_B,
     /// the units and the wall time; every method-specific part empty.
     pub(crate) fn new(c: FitCore) -> FitReport {
@@ -358,7 +366,10 @@ pub(crate) fn honest_verdict(
     notes: &mut Vec<String>,
 ) -> Verdict {
     let mut capped = verdict;
-    if !converged && stop != StopReason::Cancelled {
+    if stop == StopReason::Cancelled {
+        notes.push("stopped early: the fit was cancelled, so the estimate is where the search was, not an optimum".into());
+        capped = capped.max(Verdict::Fair);
+    } else if !converged {
         let why = serde_json::to_value(stop)
             .ok()
             .and_then(|v| v.as_str().map(String::from))
@@ -697,6 +708,18 @@ mod tests {
         );
         assert_eq!(v, Verdict::Fair);
         assert!(notes[0].contains("max-evaluations"), "{notes:?}");
+        // A cancelled search stopped early: never good, and it says so.
+        let mut notes = Vec::new();
+        let v = honest_verdict(
+            Verdict::Good,
+            false,
+            StopReason::Cancelled,
+            &[],
+            step,
+            &mut notes,
+        );
+        assert_eq!(v, Verdict::Fair);
+        assert!(notes[0].starts_with("stopped early"), "{notes:?}");
         // A poor fit stays poor; a good converged one stays good.
         let mut notes = Vec::new();
         assert_eq!(

@@ -335,8 +335,13 @@ fn figure_list(input: ReportInput<'_>) -> Result<Vec<(&'static str, String, Stri
         out.push(("figure-spectrum", format!("Tapered periodogram of {} and the fitted model's spectrum; the fit used the band between the vertical lines ({}–{} Hz).", s.trial, band[0], band[1]),
             figures::spectrum(&s.freqs_hz, &s.periodogram_mm2_per_hz, &s.model_mm2_per_hz, band)?));
     }
-    out.push(("figure-diffusion", "Stabilogram diffusion function: the recording's (with its short- and long-term lines) and the fitted model's expectation.".into(),
-        diffusion_figure(r, input.trials.first())?));
+    if let Some(caption) = diffusion_caption(r, input.trials.first()) {
+        out.push((
+            "figure-diffusion",
+            caption,
+            diffusion_figure(r, input.trials.first())?,
+        ));
+    }
     let residuals: Vec<(String, f64)> = r
         .residuals
         .iter()
@@ -376,6 +381,25 @@ fn figure_list(input: ReportInput<'_>) -> Result<Vec<(&'static str, String, Stri
             figures::targets_vs_fitted(&rows)?));
     }
     Ok(out)
+}
+
+/// The diffusion figure's caption, naming only the curves it has; none when
+/// it has neither (a fit to reported measures stored without a model SDF).
+fn diffusion_caption(r: &FitReport, trial: Option<&Trial>) -> Option<String> {
+    let model = r.model_sdf.as_ref().is_some_and(|m| !m.sdf_mm2.is_empty());
+    let what = match (trial.is_some(), model) {
+        (true, true) => {
+            "the recording's (with its short- and long-term lines) and the fitted model's expectation"
+        }
+        (true, false) => {
+            "the recording's, with its short- and long-term lines (the fitted model's expectation is not part of this result)"
+        }
+        (false, true) => {
+            "the fitted model's expectation (the fit was to reported measures: there is no recording to draw)"
+        }
+        (false, false) => return None,
+    };
+    Some(format!("Stabilogram diffusion function: {what}."))
 }
 
 /// The SDF of the recording (if any) and the model's expected SDF, which
