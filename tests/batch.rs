@@ -235,3 +235,107 @@ fn a_bad_subjects_table_says_where() {
         "{stderr}"
     );
 }
+
+/// Runs `swayfit batch` with `args` (no terminal): exit code and stderr.
+fn batch_outcome(args: &[&std::ffi::OsStr]) -> (Option<i32>, String) {
+    let run = Command::new(env!("CARGO_BIN_EXE_swayfit"))
+        .arg("batch")
+        .args(args)
+        .output()
+        .unwrap();
+    (
+        run.status.code(),
+        String::from_utf8_lossy(&run.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn a_subjects_table_that_names_no_file_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let session = dir.path().join("session");
+    put(&session.join("EO1.txt"), &real("BDS00001.txt"));
+    put(&session.join("EC1.txt"), &real("BDS00004.txt"));
+    let subjects = dir.path().join("subjects.csv");
+    // Paths of another layout: a folder per subject the session does not have.
+    std::fs::write(
+        &subjects,
+        "file,subject,age,height_m,mass_kg\nS01/EO1.txt,S01,33,1.575,54.2\nS01/EC1.txt,S01,33,1.575,54.2\n",
+    )
+    .unwrap();
+    let out = dir.path().join("t.csv");
+    let (code, stderr) = batch_outcome(&[
+        "--subjects".as_ref(),
+        subjects.as_os_str(),
+        "--out".as_ref(),
+        out.as_os_str(),
+        session.as_os_str(),
+    ]);
+    assert_eq!(code, Some(2), "{stderr}");
+    assert!(
+        stderr.contains("names none of the 2 files: the first, 'EC1.txt', matches no row (its first row's file is 'S01/EO1.txt')"),
+        "{stderr}"
+    );
+    assert!(!out.exists(), "nothing was fitted");
+}
+
+#[test]
+fn files_the_table_leaves_out_are_named_and_the_body_column_says_whose() {
+    let dir = tempfile::tempdir().unwrap();
+    let session = dir.path().join("session");
+    put(&session.join("S01/EO1.txt"), &real("BDS00001.txt"));
+    put(&session.join("S02/EO1.txt"), &real("BDS00037.txt"));
+    let subjects = dir.path().join("subjects.csv");
+    std::fs::write(
+        &subjects,
+        "file,subject,age,height_m,mass_kg\nS01/EO1.txt,S01,33,1.575,54.2\n",
+    )
+    .unwrap();
+    let out = dir.path().join("t.csv");
+    let (code, stderr) = batch_outcome(&[
+        "--subjects".as_ref(),
+        subjects.as_os_str(),
+        "--out".as_ref(),
+        out.as_os_str(),
+        session.as_os_str(),
+    ]);
+    assert_eq!(code, Some(0), "{stderr}");
+    assert!(
+        stderr.contains(
+            "S02/EO1.txt: not in the subjects table: fitted with the default body and no age"
+        ),
+        "{stderr}"
+    );
+    assert!(!stderr.contains("S01/EO1.txt: not in"), "{stderr}");
+    let (header, records) = read_table(&out);
+    let col = |name: &str| header.iter().position(|h| h == name).unwrap();
+    let body: Vec<(&str, &str)> = records
+        .iter()
+        .map(|r| (&r[col("file")], &r[col("body")]))
+        .collect();
+    assert_eq!(
+        body,
+        vec![("S01/EO1.txt", "given"), ("S02/EO1.txt", "default")]
+    );
+}
+
+#[test]
+fn a_batch_whose_every_file_failed_exits_non_zero_and_says_why() {
+    let dir = tempfile::tempdir().unwrap();
+    let session = dir.path().join("session");
+    put(&session.join("a.csv"), b"time_s,cop_ap_mm\n0,1\n");
+    put(&session.join("b.csv"), b"not a recording\n");
+    let out = dir.path().join("t.csv");
+    let (code, stderr) = batch_outcome(&["--out".as_ref(), out.as_os_str(), session.as_os_str()]);
+    assert_eq!(code, Some(2), "{stderr}");
+    assert!(
+        stderr.contains("every one of the 2 files failed"),
+        "{stderr}"
+    );
+    // Each file's error reached stderr without a terminal, and the table.
+    assert!(
+        stderr.contains("a.csv: ") && stderr.contains("b.csv: "),
+        "{stderr}"
+    );
+    let (_, records) = read_table(&out);
+    assert_eq!(records.len(), 2);
+}

@@ -20,6 +20,10 @@ struct Run {
 
 /// Runs the binary with `args`, killed if it has not ended within `within`
 /// (a hang, not a timing: the bound is far above a refusal's milliseconds).
+#[allow(
+    clippy::zombie_processes,
+    reason = "the child is reaped by wait4, which also gives its rusage"
+)]
 fn run(args: &[&std::ffi::OsStr], within: Duration) -> Run {
     let dir = tempfile::tempdir().unwrap();
     let stderr_path = dir.path().join("stderr");
@@ -162,7 +166,12 @@ fn measures_and_batch_refuse_each_crafted_file_quickly_and_in_little_memory() {
             "batch --jobs {jobs}: exit {}, {:.1} MB peak, {:?}",
             r.code, r.peak_mb, r.elapsed
         );
-        assert!(r.code >= 0, "the process was killed: {}", r.stderr);
+        assert_eq!(r.code, 2, "every file fails: {}", r.stderr);
+        assert!(
+            r.stderr.contains("every one of the 8 files failed"),
+            "{}",
+            r.stderr
+        );
         assert!(!r.stderr.contains("panicked"), "{}", r.stderr);
         assert!(r.peak_mb < bound_mb, "{:.1} MB", r.peak_mb);
     }
@@ -170,6 +179,9 @@ fn measures_and_batch_refuse_each_crafted_file_quickly_and_in_little_memory() {
     let rows: Vec<&str> = text.lines().skip(1).collect();
     assert_eq!(rows.len(), files.len(), "one row per file: {text}");
     for row in rows {
-        assert!(row.contains(",failed,") && row.contains("C3D file"), "{row}");
+        assert!(
+            row.contains(",failed,") && row.contains("C3D file"),
+            "{row}"
+        );
     }
 }

@@ -107,7 +107,8 @@ fn drive(case: &Case) -> Result<(), String> {
     let protocol = Protocol::full_record();
     let m = compute_measures_trials(&[&rec.cop_ap_mm], rec.rate_hz, &protocol)
         .map_err(|e| format!("measures: {e}"))?;
-    let (target, _) = Target::from_measures(protocol, &m.measures).without_non_positive();
+    let (target, _) = Target::from_measures(protocol, &m.measures)
+        .without_non_positive(swayfit::fit::Method::Spectral);
     let trials = [Trial {
         name: "case".into(),
         rate_hz: rec.rate_hz,

@@ -17,7 +17,9 @@ use swayfit_core::fit::{
 };
 use swayfit_core::measures::{MeasureError, Protocol, ProtocolKind, compute_measures};
 use swayfit_core::model::{Body, ModelError, ParamOverrides, SimConfig, simulate};
-use swayfit_core::norms::{NormsTable, Placeable, SubjectRow, read_subjects, row_for};
+use swayfit_core::norms::{
+    NormsTable, Placeable, SubjectMatch, SubjectRow, match_subjects, read_subjects,
+};
 use swayfit_core::recording::{Recording, RecordingError, RecordingLimits, read_recording_bytes};
 use swayfit_core::report::{
     FileOutcome, SessionFile, in_parallel, measures_document, session_files, to_csv,
@@ -426,9 +428,23 @@ fn batch(
             .into_iter()
             .filter(|f| subjects.as_ref().is_none_or(|s| !same_file(&f.path, s)))
             .collect();
-        let warnings = Mutex::new(Vec::new());
-        let outcomes = in_parallel(&files, jobs, |f| {
-            let row = row_for(&rows, &f.name).cloned();
+        let names: Vec<&str> = files.iter().map(|f| f.name.as_str()).collect();
+        let matched = match_subjects(&rows, &names)
+            .map_err(|e| Problem::new("invalid-subjects", e.to_string()))?;
+        let left_out = if subjects.is_some() {
+            matched
+                .left_out
+                .iter()
+                .map(|f| SubjectMatch::left_out_warning(f))
+                .collect()
+        } else {
+            Vec::new()
+        };
+        let warnings = Mutex::new(left_out);
+        let work: Vec<(&SessionFile, Option<&SubjectRow>)> =
+            files.iter().zip(matched.rows.iter().copied()).collect();
+        let outcomes = in_parallel(&work, jobs, |&(f, row)| {
+            let row = row.cloned();
             let (mut r, mut o) = (reading.clone(), overrides.clone());
             if let Some(s) = &row {
                 s.apply(&mut r, &mut o);

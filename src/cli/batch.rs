@@ -5,7 +5,7 @@
 //! batch goes on.
 
 use super::{RecordingArgs, plan, uploads};
-use anyhow::{Context, Result};
+use anyhow::{Context, Result, bail};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::collections::BTreeMap;
@@ -15,7 +15,7 @@ use swayfit::fit::{
     RecordingSummary, Trial,
 };
 use swayfit::measures::ProtocolKind;
-use swayfit::norms::{NormsTable, SubjectRow, read_subjects, row_for};
+use swayfit::norms::{NormsTable, SubjectMatch, SubjectRow, match_subjects, read_subjects};
 use swayfit::report::{
     CsvStyle, ReportInput, ResultRow, SessionTrial, file_name, in_parallel, render, render_session,
     session, session_files, to_csv_styled,
@@ -237,16 +237,25 @@ pub fn run(a: BatchArgs) -> Result<()> {
     if let Some(d) = &a.report_dir {
         std::fs::create_dir_all(d).with_context(|| format!("cannot create {}", d.display()))?;
     }
+    let names: Vec<&str> = files.iter().map(|i| i.name.as_str()).collect();
+    let matched = match_subjects(&table, &names).with_context(|| {
+        format!(
+            "{}",
+            a.subjects.as_deref().unwrap_or(Path::new("")).display()
+        )
+    })?;
     let bar = progress_bar(files.len());
-    let outcomes = in_parallel(&files, job_count(a.jobs), |input| {
-        let row = row_for(&table, &input.name).cloned();
-        if a.subjects.is_some() && row.is_none() {
-            bar.println(format!("{}: not in the subjects table", input.name));
+    if a.subjects.is_some() {
+        for file in &matched.left_out {
+            say(&bar, &SubjectMatch::left_out_warning(file));
         }
+    }
+    let work: Vec<(&Input, Option<&SubjectRow>)> =
+        files.iter().zip(matched.rows.iter().copied()).collect();
+    let outcomes = in_parallel(&work, job_count(a.jobs), |&(input, row)| {
+        let row = row.cloned();
         let o = match file_options(&a, row.as_ref()) {
-            Ok((reading, overrides)) => {
-                fit_file(input, row, reading, overrides, &|w| bar.println(w))
-            }
+            Ok((reading, overrides)) => fit_file(input, row, reading, overrides, &|w| say(&bar, w)),
             Err(e) => Outcome {
                 file: input.name.clone(),
                 subject: row,
@@ -259,10 +268,10 @@ pub fn run(a: BatchArgs) -> Result<()> {
         if let Some(d) = &a.report_dir
             && let Err(e) = write_report(d, &o, a.label.as_deref(), &a.subject)
         {
-            bar.println(format!("{}: report not written: {e:#}", o.file));
+            say(&bar, &format!("{}: report not written: {e:#}", o.file));
         }
         if let Some(e) = &o.error {
-            bar.println(format!("{}: {e}", o.file));
+            say(&bar, &format!("{}: {e}", o.file));
         }
         bar.set_message(o.file.clone());
         bar.inc(1);
@@ -287,7 +296,16 @@ pub fn run(a: BatchArgs) -> Result<()> {
         rows.len() - failed,
         a.out.display()
     );
+    if failed > 0 && failed == rows.len() {
+        bail!("every one of the {failed} files failed (each row of the table says why)");
+    }
     Ok(())
+}
+
+/// A line on stderr above the progress bar — also when the bar is hidden
+/// (no terminal), where `ProgressBar::println` would print nothing.
+pub(super) fn say(bar: &ProgressBar, line: &str) {
+    bar.suspend(|| eprintln!("{line}"));
 }
 
 /// One session page per subject named in the subjects table.

@@ -120,7 +120,7 @@ fn fit_all(files: &[(Input, Option<SubjectRow>)], jobs: Option<usize>) -> Vec<Ou
         let (reading, overrides) = default_fit(row.as_ref());
         let o = fit_file(input, row.clone(), reading, overrides, &|_| {});
         if let Some(e) = &o.error {
-            bar.println(format!("{}: {e}", o.file));
+            super::batch::say(&bar, &format!("{}: {e}", o.file));
         }
         bar.inc(1);
         o

@@ -88,9 +88,11 @@ async fn an_older_subject_gets_the_panel_and_a_note_for_the_parameters() {
         .wait_finished(fit["id"].as_str().unwrap(), Duration::from_secs(60))
         .await;
     let n = &done["result"]["norms"];
+    // The label names the rows the values come from: never "men" over
+    // rows that pool both sexes.
     assert_eq!(
         n["group"],
-        "older adults (60 y and over), men, eyes closed, firm surface"
+        "older adults (60 y and over), eyes closed, firm surface"
     );
     let entries = n["entries"].as_array().unwrap();
     assert_eq!(entries.len(), 3, "{n}");

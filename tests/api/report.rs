@@ -77,9 +77,11 @@ async fn a_finished_fit_has_a_report_and_a_row_in_the_table() {
     assert!((0.0..=100.0).contains(&percentile), "{percentile}");
     let z: f64 = row[col("z_mean_velocity_mm_s")].parse().unwrap();
     assert!(z.is_finite() && z.abs() < 5.0, "{z}");
+    // The panel against women, the parameters against both sexes pooled
+    // (their reference is not split by sex): the label names both.
     assert_eq!(
         &row[col("norms_group")],
-        "young adults (18–59 y), women, eyes open, firm surface"
+        "young adults (18–59 y), women, eyes open, firm surface; young adults (18–59 y), eyes open, firm surface"
     );
     assert_eq!(
         app.get_typed("/v1/fits", Some("text/csv"), "text/csv")

@@ -64,14 +64,21 @@ impl Target {
 
     /// Leaves out the measures a recording gave as zero or negative (a long
     /// diffusion slope DL or a critical time TC can come out ≤ 0 on a short
-    /// real trial): the fit uses the rest. Returns a warning per measure.
-    pub fn without_non_positive(mut self) -> (Self, Vec<String>) {
+    /// real trial): the fit, or the spectral fit's comparison, uses the
+    /// rest. Returns a warning per measure, saying what was done for `method`.
+    pub fn without_non_positive(mut self, method: super::Method) -> (Self, Vec<String>) {
         let mut warnings = Vec::new();
+        let left_out_of = match method {
+            super::Method::Measures => "left out of the measures fit (it must be positive)",
+            super::Method::Spectral => {
+                "not compared with the fitted model (a ratio needs a positive value); the spectral fit does not use it"
+            }
+        };
         self.measures.retain(|k, m| {
             let keep = m.value.is_finite() && m.value > 0.0;
             if !keep {
                 warnings.push(format!(
-                    "{k} of the recording is {:.4} {}: left out of the measures fit (it must be positive)",
+                    "{k} of the recording is {:.4} {}: {left_out_of}",
                     m.value,
                     k.unit()
                 ));
@@ -97,7 +104,7 @@ impl Target {
             (None, super::Method::Measures) => all.restricted_to(&MeasureName::RECORDING_DEFAULT),
             (None, super::Method::Spectral) => all,
         };
-        chosen.without_non_positive()
+        chosen.without_non_positive(method)
     }
 
     /// Distinct pieces of information the measures carry (near-duplicates

@@ -23,7 +23,8 @@ pub use build::{
     BuildInput, Coverage, Observation, build_table, leave_one_subject_out, repeatability,
 };
 pub use subjects::{
-    COLUMNS as SUBJECT_COLUMNS, SubjectRow, SubjectsError, read_bds_panel, read_subjects, row_for,
+    COLUMNS as SUBJECT_COLUMNS, SubjectMatch, SubjectRow, SubjectsError, match_subjects,
+    read_bds_panel, read_subjects, row_for,
 };
 
 use serde::{Deserialize, Serialize};
@@ -506,6 +507,37 @@ mod tests {
         assert!((area.p95 / e.p95 - 1.0).abs() < 1e-3);
         assert!(s.notes.iter().any(|n| n.contains("eyes open assumed")));
         assert!(s.group.contains("young adults"));
+    }
+
+    #[test]
+    fn the_group_label_names_the_rows_each_value_comes_from() {
+        let t = NormsTable::bundled();
+        let p = panel(200.0);
+        let what = Placeable {
+            planar: Some(&p),
+            fit: None,
+            trials: 1,
+            duration_s: Some(60.0),
+        };
+        // Old men are too few for their own group: the label must not say "men".
+        let old_man = ReferenceQuery {
+            age: Some(75.0),
+            sex: Some(Sex::Male),
+            ..ReferenceQuery::default()
+        };
+        let s = t.standing(&old_man, &what).unwrap();
+        assert!(!s.entries.is_empty());
+        for e in &s.entries {
+            assert!(!e.group.contains("men"), "{}", e.group);
+        }
+        assert!(!s.group.contains("men"), "{}", s.group);
+        assert!(
+            s.notes
+                .iter()
+                .any(|n| n.contains("placed in a wider group than asked")),
+            "{:?}",
+            s.notes
+        );
     }
 
     #[test]

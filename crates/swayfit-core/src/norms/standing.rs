@@ -122,6 +122,21 @@ fn parameter_values(r: &FitReport) -> [(Quantity, f64); 3] {
     ]
 }
 
+/// The group every entry comes from, or each distinct one (`; `-joined) when
+/// some entries come from a wider group: never a sex over pooled rows.
+fn groups_label(entries: &[StandingEntry], asked: String) -> String {
+    let mut distinct: Vec<&str> = Vec::new();
+    for e in entries {
+        if !distinct.contains(&e.group.as_str()) {
+            distinct.push(&e.group);
+        }
+    }
+    match distinct.as_slice() {
+        [] => asked,
+        _ => distinct.join("; "),
+    }
+}
+
 impl NormsTable {
     /// `what` placed in the group `query` names; none when nothing was said
     /// of the person.
@@ -174,12 +189,24 @@ impl NormsTable {
         if let Some(r) = what.fit {
             self.parameters_placeable(r, group, &mut values, &mut notes);
         }
-        let entries = values
+        let entries: Vec<StandingEntry> = values
             .into_iter()
             .filter_map(|(q, v)| self.place(q, v, group, what.trials))
             .collect();
+        let asked = group.describe();
+        let pooled: Vec<String> = entries
+            .iter()
+            .filter(|e| e.group != asked)
+            .map(|e| e.quantity.to_string())
+            .collect();
+        if !pooled.is_empty() {
+            notes.push(format!(
+                "{} placed in a wider group than asked ({asked}): too few of that group in the reference; each entry names its own group",
+                pooled.join(", ")
+            ));
+        }
         Some(Standing {
-            group: group.describe(),
+            group: groups_label(&entries, asked),
             table: self.id(),
             source: self.info.source.clone(),
             entries,

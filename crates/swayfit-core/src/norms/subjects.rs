@@ -54,6 +54,62 @@ pub enum SubjectsError {
     Line { line: usize, reason: String },
     #[error("the subjects table is over {max} lines")]
     TooLong { max: usize },
+    /// Not one file of the session has a row: a table for another folder,
+    /// or paths spelled otherwise — fitting on would give every file the
+    /// default body and no age, silently.
+    #[error(
+        "the subjects table names none of the {files} files: the first, '{first_file}', matches no row (its first row's file is '{first_row}'); write `file` relative to the folder given, e.g. 'S01/EO1.txt', or as a pattern such as '**/EO1.txt'"
+    )]
+    MatchesNoFile {
+        files: usize,
+        first_file: String,
+        first_row: String,
+    },
+}
+
+/// Each file's row of a session's subjects table, and the files it leaves
+/// out (each to be named in a warning).
+#[derive(Debug, Clone, PartialEq)]
+pub struct SubjectMatch<'a> {
+    /// In the order of the files given.
+    pub rows: Vec<Option<&'a SubjectRow>>,
+    /// Files without a row, in that order.
+    pub left_out: Vec<String>,
+}
+
+/// The rows of `files` (paths relative to the session's folder): refused
+/// when a non-empty table names none of them, which is never what was meant.
+pub fn match_subjects<'a>(
+    rows: &'a [SubjectRow],
+    files: &[&str],
+) -> Result<SubjectMatch<'a>, SubjectsError> {
+    let matched: Vec<Option<&SubjectRow>> = files.iter().map(|f| row_for(rows, f)).collect();
+    if let (Some(first_row), Some(first_file)) = (rows.first(), files.first())
+        && matched.iter().all(Option::is_none)
+    {
+        return Err(SubjectsError::MatchesNoFile {
+            files: files.len(),
+            first_file: first_file.to_string(),
+            first_row: first_row.file.clone(),
+        });
+    }
+    let left_out = files
+        .iter()
+        .zip(&matched)
+        .filter(|(_, r)| r.is_none())
+        .map(|(f, _)| f.to_string())
+        .collect();
+    Ok(SubjectMatch {
+        rows: matched,
+        left_out,
+    })
+}
+
+impl SubjectMatch<'_> {
+    /// The warning for a file the table leaves out.
+    pub fn left_out_warning(file: &str) -> String {
+        format!("{file}: not in the subjects table: fitted with the default body and no age")
+    }
 }
 
 /// Most rows a subjects table may have (the whole BDS table is 1930).
@@ -346,6 +402,33 @@ pub fn row_for<'a>(rows: &'a [SubjectRow], relative: &str) -> Option<&'a Subject
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_table_that_names_no_file_is_refused_and_files_left_out_are_named() {
+        let rows =
+            read_subjects("file,subject,age\nS01/EO1.txt,S01,33\nS02/*.txt,S02,40\n").unwrap();
+        let m = match_subjects(&rows, &["S01/EO1.txt", "S03/EO1.txt", "S02/EC1.txt"]).unwrap();
+        assert_eq!(m.rows[0].unwrap().subject.as_deref(), Some("S01"));
+        assert!(m.rows[1].is_none());
+        assert_eq!(m.rows[2].unwrap().subject.as_deref(), Some("S02"));
+        assert_eq!(m.left_out, vec!["S03/EO1.txt".to_string()]);
+        let err = match_subjects(&rows, &["EO1.txt", "EC1.txt"]).unwrap_err();
+        assert_eq!(
+            err,
+            SubjectsError::MatchesNoFile {
+                files: 2,
+                first_file: "EO1.txt".into(),
+                first_row: "S01/EO1.txt".into()
+            }
+        );
+        assert!(
+            err.to_string().contains("'EO1.txt', matches no row"),
+            "{err}"
+        );
+        // No table, or no files: nothing to refuse.
+        assert!(match_subjects(&[], &["EO1.txt"]).unwrap().left_out.len() == 1);
+        assert!(match_subjects(&rows, &[]).unwrap().rows.is_empty());
+    }
 
     #[test]
     fn swayfit_table_reads_with_empty_cells() {

@@ -36,7 +36,17 @@ const SUBJECT_COLUMNS: [&str; 6] = ["subject", "age_years", "sex", "vision", "su
 pub fn header() -> Vec<String> {
     let mut h: Vec<String> = ["file", "label"].map(String::from).to_vec();
     h.extend(SUBJECT_COLUMNS.map(String::from));
-    h.extend(["status", "duration_s", "rate_hz", "method", "engine"].map(String::from));
+    h.extend(
+        [
+            "body",
+            "status",
+            "duration_s",
+            "rate_hz",
+            "method",
+            "engine",
+        ]
+        .map(String::from),
+    );
     for p in ParamName::ALL {
         let (name, unit) = (p.as_str(), p.unit_suffix());
         h.extend([
@@ -95,6 +105,19 @@ fn subject_cells(s: Option<&SubjectRow>) -> Vec<String> {
     ]
 }
 
+/// Whether the fit scaled to the subject's body (`given`) or used the
+/// default body (`default`): a session whose table did not reach a file
+/// shows it here, not only in the notes. Empty without a fit.
+fn body_cell(r: Option<&FitReport>) -> String {
+    r.map_or(String::new(), |r| {
+        if r.body == crate::model::Body::default() {
+            "default".into()
+        } else {
+            "given".into()
+        }
+    })
+}
+
 /// The group and each referenced quantity's percentile and z (empty where
 /// the result was not placed).
 fn norms_cells(r: Option<&FitReport>) -> Vec<String> {
@@ -130,6 +153,7 @@ pub fn cells(row: &ResultRow<'_>) -> Vec<String> {
     let mut c = vec![text_cell(row.file), text_cell(row.label.unwrap_or(""))];
     c.extend(subject_cells(row.subject));
     c.extend([
+        body_cell(r),
         row.status.to_string(),
         number(row.duration_s),
         number(row.rate_hz),
