@@ -362,4 +362,97 @@ mod whittle {
             }
         }
     }
+
+    /// `t` with measurement noise above about 3 Hz added: white noise
+    /// differenced (density ∝ 4 sin²(πf/f_s), 16× higher at 4 Hz than at
+    /// 1 Hz), scaled to a one-sided density of `psd_at_4_hz` mm²/Hz at 4 Hz.
+    fn with_fast_noise(t: &Trial, psd_at_4_hz: f64, seed: u64) -> Trial {
+        let shape_at_4_hz = 4.0 * (std::f64::consts::PI * 4.0 / t.rate_hz).sin().powi(2);
+        let sd_mm = (psd_at_4_hz / shape_at_4_hz * t.rate_hz / 2.0).sqrt();
+        let w = swayfit::model::NoiseSequence::generate(seed, t.cop_ap_mm.len() + 1).values;
+        Trial {
+            name: format!("{} + noise", t.name),
+            cop_ap_mm: t
+                .cop_ap_mm
+                .iter()
+                .zip(w.windows(2))
+                .map(|(x, w)| x + sd_mm * (w[1] - w[0]))
+                .collect(),
+            ..t.clone()
+        }
+    }
+
+    /// The fitted model's mean spectrum over 3–5 Hz, mm²/Hz.
+    fn model_density_3_to_5_hz(r: &FitReport) -> f64 {
+        let s = &r.spectra[0];
+        let v: Vec<f64> = s
+            .freqs_hz
+            .iter()
+            .zip(&s.model_mm2_per_hz)
+            .filter(|(f, _)| (3.0..=5.0).contains(*f))
+            .map(|(_, m)| *m)
+            .collect();
+        v.iter().sum::<f64>() / v.len() as f64
+    }
+
+    /// A trial from the model passes every band; the same trial with a
+    /// white floor as strong as the model's own 3–5 Hz power is not rated
+    /// good, and the note names the band (issue: a band-blind verdict).
+    #[test]
+    fn a_band_misfit_is_not_good_and_the_band_is_named() {
+        let truth = ControlParams::center_normal();
+        let clean = trial(&truth, 2003);
+        let r = fit(&clean, Method::Spectral, None, SpectralLikelihood::Debiased);
+        assert_eq!(r.band_adequacy.len(), 5, "{:?}", r.band_adequacy);
+        assert!(
+            r.band_adequacy.iter().all(|b| b.inside),
+            "{:?}",
+            r.band_adequacy
+        );
+        assert_eq!(r.quality, Verdict::Good, "{:?}", r.notes);
+        let noisy = with_fast_noise(&clean, 1.3 * model_density_3_to_5_hz(&r), 7);
+        let n = fit(&noisy, Method::Spectral, None, SpectralLikelihood::Debiased);
+        let fast = n.band_adequacy.last().unwrap();
+        assert!(!fast.inside && fast.data_over_model > 1.3, "{fast:?}");
+        assert_ne!(n.quality, Verdict::Good);
+        assert!(
+            n.notes
+                .iter()
+                .any(|x| x.contains("the worst is 3.5–5 Hz: data")),
+            "{:?}",
+            n.notes
+        );
+    }
+
+    /// The verdict's calibration (docs/methods.md: `cargo test --release
+    /// --test spectral -- --ignored verdict`): on 100 one-minute trials
+    /// from the model the verdict is good on ≥ 90 %; with a white floor at
+    /// the model's 3–5 Hz level, on ≤ 10 %.
+    #[test]
+    #[ignore]
+    fn verdict_calibration_on_model_trials() {
+        let truth = ControlParams::center_normal();
+        let (mut good, mut noisy_good) = (0, 0);
+        let mut inside = [0usize; 5];
+        let runs = 100;
+        for i in 0..runs {
+            let clean = trial(&truth, 3000 + i);
+            let r = fit(&clean, Method::Spectral, None, SpectralLikelihood::Debiased);
+            good += usize::from(r.quality == Verdict::Good);
+            for (k, b) in r.band_adequacy.iter().enumerate() {
+                inside[k] += usize::from(b.inside);
+            }
+            let noisy = with_fast_noise(&clean, model_density_3_to_5_hz(&r), 9000 + i);
+            let n = fit(&noisy, Method::Spectral, None, SpectralLikelihood::Debiased);
+            noisy_good += usize::from(n.quality == Verdict::Good);
+        }
+        eprintln!(
+            "model trials: good {good}/{runs}; each band inside: {inside:?} of {runs}; with the white floor: good {noisy_good}/{runs}"
+        );
+        assert!(good * 10 >= runs as usize * 9, "good {good}/{runs}");
+        assert!(
+            noisy_good * 10 <= runs as usize,
+            "noisy good {noisy_good}/{runs}"
+        );
+    }
 }

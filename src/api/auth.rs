@@ -80,13 +80,22 @@ fn without_comment(raw: &str) -> &str {
 }
 
 /// A label that would pass as a strong token and reads as one: 24 or more
-/// characters of hex, or with a quarter of them digits, as random strings
-/// have (`openssl rand -hex 32`, base64).
+/// characters of hex, of base64 (one run of mixed-case letters and digits),
+/// or with a quarter of them digits, as random strings have.
 fn looks_like_a_secret(label: &str) -> bool {
     let digits = label.chars().filter(char::is_ascii_digit).count();
+    let hex = label.chars().all(|c| c.is_ascii_hexdigit());
+    // base64 or base62: one run of mixed-case letters and digits, where a
+    // lab's name has words and separators.
+    let encoded = label
+        .chars()
+        .all(|c| c.is_ascii_alphanumeric() || "+/=".contains(c))
+        && label.chars().any(|c| c.is_ascii_uppercase())
+        && label.chars().any(|c| c.is_ascii_lowercase())
+        && digits > 0;
     label.len() >= 24
         && weak_token(label).is_none()
-        && (label.chars().all(|c| c.is_ascii_hexdigit()) || digits * 4 >= label.len())
+        && (hex || encoded || digits * 4 >= label.len())
 }
 
 /// Why a token cannot be a key, in words that never repeat it.

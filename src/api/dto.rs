@@ -221,7 +221,6 @@ pub struct SimulationRequest {
     /// Duration, s (default 60, at most 3600).
     pub duration_s: Option<f64>,
     /// Noise seed (default 1, at most 2⁵³ − 1).
-    #[schema(maximum = 9_007_199_254_740_991_u64)]
     pub seed: Option<u64>,
     /// Body parameters.
     pub body: Option<Body>,

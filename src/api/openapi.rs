@@ -185,6 +185,10 @@ pub(crate) fn code_bounds() -> Vec<Bound> {
         [1.0, f64::from(MAX_LAB_FILTER_ORDER)],
         true,
     ));
+    // A seed a JSON client can say exactly (an f64 holds integers to 2^53).
+    let seed = [0.0, crate::model::MAX_SEED as f64];
+    out.push(bound(options, "seed", seed, true));
+    out.push(bound("SimulationRequest", "seed", seed, true));
     let limits = super::Limits::default();
     out.push(bound(
         "GET /v1/fits",

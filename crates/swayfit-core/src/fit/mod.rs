@@ -4,6 +4,7 @@
 //! Nelder–Mead with fminsearch semantics, common random numbers, K_N profiled
 //! out in closed form, and refits over seeds for uncertainty).
 
+mod adequacy;
 mod debiased;
 mod entry;
 mod flat;
@@ -19,6 +20,9 @@ mod spectral;
 mod target;
 mod whittle;
 
+pub use adequacy::{
+    ADEQUACY_BANDS_HZ, BAND_LEVEL, BandAdequacy, MIN_BAND_TEST_LINES, band_adequacy, band_verdict,
+};
 pub use debiased::{
     DebiasedLines, EXACT_BELOW_HZ, KERNEL_REACH_HZ, MAX_EXACT_LINES, MIN_EXACT_LINES,
     exact_line_count,

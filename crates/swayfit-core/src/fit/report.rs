@@ -147,6 +147,10 @@ pub struct FitReport {
     pub correlation: Option<Correlation>,
     /// The whitened periodogram's statistics (spectral, all trials pooled).
     pub goodness_of_fit: Option<GoodnessOfFit>,
+    /// Spectral: the whitened periodogram's mean in fixed bands, each
+    /// against its own interval; "good" only when every band is inside.
+    #[serde(default)]
+    pub band_adequacy: Vec<super::BandAdequacy>,
     /// Each trial's periodogram beside the model's spectrum (spectral).
     pub spectra: Vec<TrialSpectrum>,
     /// Each trial's own fit when several trials were fitted jointly.
@@ -271,6 +275,7 @@ impl FitReport {
             confidence: None,
             correlation: None,
             goodness_of_fit: None,
+            band_adequacy: Vec::new(),
             norms: None,
             spectra: Vec::new(),
             trials: Vec::new(),

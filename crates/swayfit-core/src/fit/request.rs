@@ -214,7 +214,6 @@ pub struct FitOverrides {
     /// Start point (default center-normal).
     pub start: Option<ParamOverrides>,
     /// Noise seed shared by every evaluation (default 1, at most 2⁵³ − 1).
-    #[cfg_attr(feature = "openapi", schema(maximum = 9_007_199_254_740_991_u64))]
     pub seed: Option<u64>,
     /// Simulated duration per evaluation, s (default 800, at most 3600).
     pub duration_s: Option<f64>,

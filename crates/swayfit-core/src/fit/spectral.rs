@@ -2,6 +2,7 @@
 //! the model's spectrum, several trials jointly and each on its own, and
 //! the report's comparison with the fitted model's expected measures.
 
+use super::adequacy::{band_adequacy, band_verdict};
 use super::debiased::exact_line_count;
 use super::lab_filter::detect_lab_filter;
 use super::nelder_mead::StopReason;
@@ -275,11 +276,16 @@ pub(crate) fn fit_spectral(
         step_s,
         &mut notes,
     );
+    let taper_inflation = periodograms.iter().map(|p| p.taper_inflation).sum::<f64>()
+        / periodograms.len().max(1) as f64;
+    let bands = band_adequacy(&joint.spectra, taper_inflation);
+    let quality = band_verdict(quality, &bands, &mut notes);
     Ok(FitReport {
         band_hz: Some(opts.band_hz),
         confidence: joint.confidence,
         correlation: joint.correlation,
         goodness_of_fit: Some(joint.goodness_of_fit),
+        band_adequacy: bands,
         spectra: joint.spectra,
         trials: per_trial,
         likelihood: Some(opts.likelihood),

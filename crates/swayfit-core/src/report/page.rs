@@ -317,6 +317,16 @@ fn quality(r: &FitReport) -> Markup {
             }
             @if r.quality == Verdict::Poor { " " span.flag { "The model explains this recording poorly: read the parameters with care." } }
         }
+        @if !r.band_adequacy.is_empty() {
+            p {
+                "Band by band (data over model, 1 ideal, with the range a fitting model gives): "
+                @for (i, b) in r.band_adequacy.iter().enumerate() {
+                    @if i > 0 { "; " }
+                    @if b.inside { (b.describe()) } @else { span.flag { (b.describe()) } }
+                }
+                "."
+            }
+        }
     }
 }
 
