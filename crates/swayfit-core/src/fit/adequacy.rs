@@ -191,7 +191,7 @@ mod tests {
     #[test]
     fn a_model_that_fits_passes_every_band_and_a_band_misfit_is_named() {
         let good = band_adequacy(&[spectrum(1.0)], 1.12);
-        assert_eq!(good.len(), 4);
+        assert_eq!(good.len(), 5);
         assert!(good.iter().all(|b| b.inside), "{good:?}");
         assert_eq!(good[0].lines, 5, "1/60 to 0.1 Hz (exclusive)");
         let mut notes = Vec::new();
@@ -207,11 +207,16 @@ mod tests {
             !fast.inside && (fast.data_over_model - 0.43).abs() < 0.05,
             "{fast:?}"
         );
+        let between = &low[3];
+        assert!(
+            !between.inside && (between.data_over_model - 0.43).abs() < 0.06,
+            "{between:?}"
+        );
         assert!(low[..3].iter().all(|b| b.inside));
         let mut notes = Vec::new();
         assert_eq!(band_verdict(Verdict::Good, &low, &mut notes), Verdict::Fair);
         assert!(
-            notes[0].contains("1 of 4 bands") && notes[0].contains("2–5 Hz: data 0.4"),
+            notes[0].contains("2 of 5 bands") && notes[0].contains("Hz: data 0.4"),
             "{notes:?}"
         );
         // A poor fit stays poor.

@@ -323,7 +323,7 @@ mod tests {
         let text = to_csv_styled(&[row], CsvStyle::SemicolonDecimalComma).unwrap();
         let line = text.lines().nth(1).unwrap();
         assert!(
-            line.starts_with("S01/EO1.txt;\"v2.1; b\";;;;;;;failed;60,5;100;"),
+            line.starts_with("S01/EO1.txt;\"v2.1; b\";;;;;;;;failed;60,5;100;"),
             "{line}"
         );
         assert!(line.ends_with(";3.5 is out of range"), "{line}");
@@ -352,10 +352,10 @@ mod tests {
         let mut lines = text.lines();
         let head = lines.next().unwrap();
         assert!(
-            head.starts_with("file,label,subject,age_years,sex,vision,surface,trial,status,duration_s,rate_hz,method,engine,kp_nm_per_deg,kp_lo_nm_per_deg,kp_hi_nm_per_deg")
+            head.starts_with("file,label,subject,age_years,sex,vision,surface,trial,body,status,duration_s,rate_hz,method,engine,kp_nm_per_deg,kp_lo_nm_per_deg,kp_hi_nm_per_deg")
         );
         let row = lines.next().unwrap();
-        assert!(row.starts_with("\"a, b.csv\",,,,,,,,failed,"), "{row}");
+        assert!(row.starts_with("\"a, b.csv\",,,,,,,,,failed,"), "{row}");
         assert!(
             row.ends_with("\"line 3, column 2: 'x' is not a number\""),
             "{row}"
