@@ -288,6 +288,62 @@ mod whittle {
         assert_eq!(measures.method, Method::Measures);
     }
 
+    /// One physiology: a measures fit of a recording carries the spectral
+    /// estimate of the same recording, is labelled exploratory, is never
+    /// good when the two disagree by more than the spectral interval, and
+    /// takes the declared lab filter (or refuses it, with simulations).
+    #[test]
+    fn a_measures_fit_of_a_recording_carries_the_spectral_estimate() {
+        let t = real_trial("BDS00001.txt");
+        let r = fit(&t, Method::Measures, None, SpectralLikelihood::Debiased);
+        let s = r
+            .spectral_estimate
+            .as_ref()
+            .expect("the spectral estimate beside");
+        let spectral = fit(&t, Method::Spectral, None, SpectralLikelihood::Debiased);
+        assert_eq!(s.params, spectral.params);
+        assert!(
+            r.notes.iter().any(|n| n.contains("exploratory")),
+            "{:?}",
+            r.notes
+        );
+        let kp = s.confidence.as_ref().unwrap().params[&ParamName::Kp];
+        let off = (kp.lo - r.params.kp).max(r.params.kp - kp.hi).max(0.0);
+        if off > kp.hi - kp.lo {
+            assert_ne!(r.quality, Verdict::Good, "{:?}", r.notes);
+            assert!(
+                r.notes
+                    .iter()
+                    .any(|n| n.contains("the two methods disagree"))
+            );
+        }
+        // The declared lab filter reaches the analytic engine's measures.
+        let protocol = Protocol::matched(60.0, None);
+        let m = compute_measures(&t.cop_ap_mm, t.rate_hz, &protocol).unwrap();
+        let target = Target::from_measures(protocol, &m.measures);
+        let filtered = FitOptions {
+            method: Some(Method::Measures),
+            lab_filter: Some(swayfit::measures::LabFilter::declared(5.0, 4).unwrap()),
+            ..FitOptions::default()
+        };
+        let input = FitInput::Recording {
+            trials: std::slice::from_ref(&t),
+            measures: &target,
+        };
+        let f = run_fit(input, &filtered, &|_| {}, &CancelToken::new()).unwrap();
+        assert_eq!(f.lab_filter, filtered.lab_filter);
+        assert_ne!(
+            f.params, r.params,
+            "the filter changed what the model is matched with"
+        );
+        let simulated = FitOptions {
+            engine: Some(swayfit::fit::Engine::Simulation),
+            ..filtered
+        };
+        let e = run_fit(input, &simulated, &|_| {}, &CancelToken::new()).unwrap_err();
+        assert!(e.to_string().contains("lab_lowpass_hz"), "{e}");
+    }
+
     fn trial(truth: &ControlParams, seed: u64) -> Trial {
         let cfg = SimConfig {
             duration_s: 180.0,

@@ -132,13 +132,14 @@ pub fn router(state: AppState) -> Router {
     with_security_headers(app).layer(request_trace())
 }
 
-/// Every answer tells the browser to sniff nothing, frame nothing and load
+/// Every answer tells the browser to sniff nothing, be framed only by this
+/// service's own pages (the upload page shows the report in a frame) and load
 /// only this service's own scripts, styles and images (the pages embed
 /// theirs; the report draws with inline SVG), and to send no referrer.
 fn with_security_headers(app: Router) -> Router {
     use axum::http::{HeaderValue, header};
     use tower_http::set_header::SetResponseHeaderLayer;
-    const CSP: &str = "default-src 'self'; script-src 'self' 'unsafe-inline'; style-src 'self' 'unsafe-inline'; img-src 'self' data: blob:; connect-src 'self'; object-src 'none'; base-uri 'none'; form-action 'self'; frame-ancestors 'none'";
+    const CSP: &str = "default-src 'self'; script-src 'self' 'unsafe-inline'; style-src 'self' 'unsafe-inline'; img-src 'self' data: blob:; connect-src 'self'; object-src 'none'; base-uri 'none'; form-action 'self'; frame-ancestors 'self'";
     app.layer(SetResponseHeaderLayer::if_not_present(
         header::CONTENT_SECURITY_POLICY,
         HeaderValue::from_static(CSP),
@@ -149,7 +150,7 @@ fn with_security_headers(app: Router) -> Router {
     ))
     .layer(SetResponseHeaderLayer::overriding(
         header::X_FRAME_OPTIONS,
-        HeaderValue::from_static("DENY"),
+        HeaderValue::from_static("SAMEORIGIN"),
     ))
     .layer(SetResponseHeaderLayer::overriding(
         header::REFERRER_POLICY,

@@ -134,10 +134,10 @@ async fn answers_carry_security_headers_and_an_open_document_asks_no_key() {
         let r = app.client.get(app.url(path)).send().await.unwrap();
         let h = r.headers();
         assert_eq!(h["x-content-type-options"], "nosniff", "{path}");
-        assert_eq!(h["x-frame-options"], "DENY", "{path}");
+        assert_eq!(h["x-frame-options"], "SAMEORIGIN", "{path}");
         assert_eq!(h["referrer-policy"], "no-referrer", "{path}");
         let csp = h["content-security-policy"].to_str().unwrap();
-        assert!(csp.contains("frame-ancestors 'none'"), "{path}: {csp}");
+        assert!(csp.contains("frame-ancestors 'self'"), "{path}: {csp}");
     }
     let (_, doc) = app.get_json("/openapi.json").await;
     assert!(

@@ -6,8 +6,9 @@ use super::options::{CancelToken, FitError, FitOptions, Progress, Trial, check_d
 use super::report::{Engine, FitReport, Method, ModelSdf};
 use super::spectral::{fit_spectral, validate_spectral};
 use super::target::Target;
+use super::whittle::SpectralLikelihood;
 use crate::measures::Protocol;
-use crate::model::{SimConfig, simulate};
+use crate::model::{ParamName, SimConfig, simulate};
 use crate::spectral::{ExpectedEngine, ExpectedError};
 
 /// What a fit is given.
@@ -54,8 +55,9 @@ pub fn run_fit(
     validate_fit(input, opts)?;
     let mut report = match (input.method(opts), input) {
         (Method::Measures, FitInput::Measures(t)) => fit_with_hooks(t, opts, progress, cancel),
-        (Method::Measures, FitInput::Recording { measures, .. }) => {
+        (Method::Measures, FitInput::Recording { trials, measures }) => {
             fit_with_hooks(measures, opts, progress, cancel)
+                .map(|r| beside_the_spectral_estimate(r, trials, measures, opts, cancel))
         }
         (Method::Spectral, FitInput::Measures(_)) => Err(FitError::Options {
             field: "method",
@@ -69,11 +71,70 @@ pub fn run_fit(
         FitInput::Recording { trials, .. } => trials.first(),
         FitInput::Measures(_) => None,
     };
+    if report.method == Method::Measures {
+        // The declared lab filter went into the analytic engine's measures.
+        report.lab_filter = opts.lab_filter;
+    }
     if report.model_sdf.is_none() {
         report.model_sdf = model_sdf(&report, first);
     }
     report.axis = first.map(|t| t.axis);
     Ok(report)
+}
+
+/// A measures-method fit of a recording with the spectral estimate of the
+/// same trials beside it: labelled exploratory, and never "good" when its
+/// K_P or τ_d lies farther from the spectral 95 % interval than that
+/// interval is wide (two methods, two physiologies, said).
+fn beside_the_spectral_estimate(
+    mut r: FitReport,
+    trials: &[Trial],
+    measures: &Target,
+    opts: &FitOptions,
+    cancel: &CancelToken,
+) -> FitReport {
+    let likelihood = SpectralLikelihood::Debiased;
+    let spectral = FitOptions {
+        method: Some(Method::Spectral),
+        likelihood,
+        band_hz: likelihood.default_band_hz(),
+        free: FitOptions::default_free(Method::Spectral, likelihood),
+        replicates: 1,
+        ..opts.clone()
+    };
+    r.notes.push("Fitted by the measures method, exploratory for a recording: a handful of sway measures determine K_P, K_D and τ_d far less than the recording's spectrum does. The spectral method (the default) is recommended; its estimate of the same recording is under spectral_estimate.".into());
+    let s = match super::spectral::fit_spectral(trials, measures, &spectral, &|_| {}, cancel) {
+        Ok(s) => s,
+        Err(e) => {
+            r.notes.push(format!(
+                "The spectral estimate of the same recording could not be made: {e}"
+            ));
+            return r;
+        }
+    };
+    for p in [ParamName::Kp, ParamName::Delay] {
+        let Some(i) = s.confidence.as_ref().and_then(|c| c.params.get(&p)) else {
+            continue;
+        };
+        let v = r.params.get(p);
+        let off = (i.lo - v).max(v - i.hi).max(0.0);
+        if off > i.hi - i.lo {
+            r.notes.push(format!(
+                "{p} is {v:.3} {unit} here but {:.3} [{:.3}, {:.3}] {unit} by the spectral method: the two methods disagree by more than the spectral interval is wide, so this fit is not rated good.",
+                s.params.get(p),
+                i.lo,
+                i.hi,
+                unit = p.unit()
+            ));
+            r.quality = r.quality.max(super::Verdict::Fair);
+        }
+    }
+    r.spectral_estimate = Some(super::report::SpectralEstimate {
+        params: s.params,
+        confidence: s.confidence,
+        quality: s.quality,
+    });
+    r
 }
 
 /// The fitted model's expected SDF (spec §12) for the first trial's length
@@ -119,6 +180,12 @@ pub fn validate_fit(input: FitInput<'_>, opts: &FitOptions) -> Result<(), FitErr
             t.validate()?;
             opts.validate(t)?;
             check_determined(t, opts)?;
+            if opts.lab_filter.is_some() && opts.resolved_engine() == Engine::Simulation {
+                return Err(FitError::Options {
+                    field: "lab_lowpass_hz",
+                    reason: "the simulation engine does not pass the model's sway through the lab's filter; use engine analytic (the default without replicates), whose expected measures go through it, or the spectral method".into(),
+                });
+            }
         }
     }
     let cfg = SimConfig {

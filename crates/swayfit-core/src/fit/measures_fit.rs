@@ -103,14 +103,22 @@ impl<'a> Evaluator<'a> {
                     reason: e.to_string(),
                 })?,
             ),
-            Engine::Analytic => MeasureSource::Analytic(Box::new(
-                ExpectedEngine::new(&target.protocol, &opts.body, &cfg).map_err(|e| {
-                    FitError::Options {
-                        field: "duration_s",
-                        reason: e.to_string(),
-                    }
-                })?,
-            )),
+            Engine::Analytic => {
+                let engine =
+                    ExpectedEngine::new(&target.protocol, &opts.body, &cfg).map_err(|e| {
+                        FitError::Options {
+                            field: "duration_s",
+                            reason: e.to_string(),
+                        }
+                    })?;
+                // The recording went through the lab's filter: so do the
+                // model's expected measures (spec §13).
+                let engine = match opts.lab_filter {
+                    Some(f) => engine.with_output_filter(move |hz| f.power_gain(hz)),
+                    None => engine,
+                };
+                MeasureSource::Analytic(Box::new(engine))
+            }
         };
         Ok(Evaluator {
             target,

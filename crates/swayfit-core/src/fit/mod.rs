@@ -39,8 +39,8 @@ pub use periodogram::{
 };
 pub use report::{
     Confidence, Correlation, Engine, FitReport, FittedLines, GoodnessOfFit, Interval, KiComparison,
-    Method, ModelSdf, ParamStats, RepeatSpread, Residual, SDF_MAX_LAG_S, TrialFit, TrialSpectrum,
-    Uncertainty, Verdict,
+    Method, ModelSdf, ParamStats, RepeatSpread, Residual, SDF_MAX_LAG_S, SpectralEstimate,
+    TrialFit, TrialSpectrum, Uncertainty, Verdict,
 };
 pub use request::{
     FitLimits, FitOverrides, FitPlan, FitRequest, FitSource, FitSummary, MAX_LABEL_CHARS,

@@ -179,6 +179,10 @@ pub struct FitReport {
     /// beside `confidence`, whose intervals are within-trial.
     #[serde(default)]
     pub repeat_spread: Option<RepeatSpread>,
+    /// A measures-method fit of a recording: the spectral estimate of the
+    /// same recording beside it (the measures method is exploratory there).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub spectral_estimate: Option<SpectralEstimate>,
     /// What the fit does not determine and how to read it.
     pub notes: Vec<String>,
     /// The fitted model's expected SDF for the (first) trial as processed:
@@ -285,11 +289,27 @@ impl FitReport {
             ki_comparison: None,
             lab_filter: None,
             repeat_spread: None,
+            spectral_estimate: None,
             notes: c.notes,
             model_sdf: None,
             axis: None,
         }
     }
+}
+
+/// The spectral method's estimate of a recording that was fitted by the
+/// measures method: the physiology the recording's spectrum gives.
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[cfg_attr(feature = "openapi", schema(example = json!({
+    "params": {"kp": 24.7, "kd": 5.9, "ki": 2.1, "delay": 0.129, "kn": 610.0, "kpas": 0.0, "bpas": 0.0},
+    "confidence": {"level": 0.95, "params": {"kp": {"se_log": 0.063, "lo": 21.8, "hi": 27.9, "poorly_determined": false}}},
+    "quality": "fair"})))]
+pub struct SpectralEstimate {
+    pub params: ControlParams,
+    /// Its Fisher 95 % intervals.
+    pub confidence: Option<Confidence>,
+    pub quality: Verdict,
 }
 
 /// The periodogram lines a spectral fit used.
