@@ -133,13 +133,14 @@ pub fn router(state: AppState) -> Router {
 }
 
 /// Every answer tells the browser to sniff nothing, be framed only by this
-/// service's own pages (the upload page shows the report in a frame) and load
+/// service's own pages (the upload page shows the report in a frame: its own
+/// URL, or with an API key a blob: of the report fetched with the key) and load
 /// only this service's own scripts, styles and images (the pages embed
 /// theirs; the report draws with inline SVG), and to send no referrer.
 fn with_security_headers(app: Router) -> Router {
     use axum::http::{HeaderValue, header};
     use tower_http::set_header::SetResponseHeaderLayer;
-    const CSP: &str = "default-src 'self'; script-src 'self' 'unsafe-inline'; style-src 'self' 'unsafe-inline'; img-src 'self' data: blob:; connect-src 'self'; object-src 'none'; base-uri 'none'; form-action 'self'; frame-ancestors 'self'";
+    const CSP: &str = "default-src 'self'; script-src 'self' 'unsafe-inline'; style-src 'self' 'unsafe-inline'; img-src 'self' data: blob:; connect-src 'self'; frame-src 'self' blob:; object-src 'none'; base-uri 'none'; form-action 'self'; frame-ancestors 'self'";
     app.layer(SetResponseHeaderLayer::if_not_present(
         header::CONTENT_SECURITY_POLICY,
         HeaderValue::from_static(CSP),
