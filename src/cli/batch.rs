@@ -239,10 +239,8 @@ pub fn run(a: BatchArgs) -> Result<()> {
     }
     let names: Vec<&str> = files.iter().map(|i| i.name.as_str()).collect();
     let matched = match_subjects(&table, &names).with_context(|| {
-        format!(
-            "{}",
-            a.subjects.as_deref().unwrap_or(Path::new("")).display()
-        )
+        let path = a.subjects.as_deref().unwrap_or(Path::new(""));
+        path.display().to_string()
     })?;
     let bar = progress_bar(files.len());
     if a.subjects.is_some() {

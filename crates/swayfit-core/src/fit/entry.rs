@@ -3,7 +3,7 @@
 
 use super::measures_fit::fit_with_hooks;
 use super::options::{CancelToken, FitError, FitOptions, Progress, Trial, check_determined};
-use super::report::{Engine, FitReport, Method, ModelSdf};
+use super::report::{Engine, FitReport, Method, ModelSdf, SpectralEstimate, Verdict};
 use super::spectral::{fit_spectral, validate_spectral};
 use super::target::Target;
 use super::whittle::SpectralLikelihood;
@@ -103,7 +103,7 @@ fn beside_the_spectral_estimate(
         ..opts.clone()
     };
     r.notes.push("Fitted by the measures method, exploratory for a recording: a handful of sway measures determine K_P, K_D and τ_d far less than the recording's spectrum does. The spectral method (the default) is recommended; its estimate of the same recording is under spectral_estimate.".into());
-    let s = match super::spectral::fit_spectral(trials, measures, &spectral, &|_| {}, cancel) {
+    let s = match fit_spectral(trials, measures, &spectral, &|_| {}, cancel) {
         Ok(s) => s,
         Err(e) => {
             r.notes.push(format!(
@@ -126,10 +126,10 @@ fn beside_the_spectral_estimate(
                 i.hi,
                 unit = p.unit()
             ));
-            r.quality = r.quality.max(super::Verdict::Fair);
+            r.quality = r.quality.max(Verdict::Fair);
         }
     }
-    r.spectral_estimate = Some(super::report::SpectralEstimate {
+    r.spectral_estimate = Some(SpectralEstimate {
         params: s.params,
         confidence: s.confidence,
         quality: s.quality,
