@@ -264,3 +264,79 @@ fn exact_sensitivity_matches_the_spec_and_simulated_differences() {
         }
     }
 }
+
+/// The expected measures of a line-removed record (spec §12) against the
+/// mean over 2000 simulated 60-s trials measured the same way: within the
+/// agreement table's goals (docs/methods.md: 2 % for the exact and
+/// second-order measures, 10 % for the approximations) or 4 standard errors.
+/// Each trial is the second minute of a 120-s simulation: the spec's start
+/// (§5, the equilibrium for n(0)) leaves the first minute's slow sway
+/// short of its stationary variance (by ~8 % at centre-normal).
+#[test]
+fn expected_measures_of_a_line_removed_record_match_simulated_trials() {
+    use MeasureName::*;
+    use swayfit::measures::Detrend;
+    use swayfit::spectral::ExpectedEngine;
+    let cfg = SimConfig {
+        duration_s: 60.0,
+        ..SimConfig::default()
+    };
+    let p = ControlParams::center_normal();
+    let line_removed = Protocol {
+        detrend: Some(Detrend::Line),
+        ..Protocol::full_record()
+    };
+    let engine = |protocol: &Protocol| {
+        ExpectedEngine::new(protocol, &Body::default(), &cfg)
+            .unwrap()
+            .measures(&p)
+            .unwrap()
+    };
+    let (expected, mean_removed) = (engine(&line_removed), engine(&Protocol::full_record()));
+    let trials = 2000;
+    let twice = SimConfig {
+        duration_s: 120.0,
+        ..cfg
+    };
+    let measured: Vec<SwayMeasures> = (0..trials)
+        .map(|seed| {
+            let s =
+                simulate_with_noise(&p, &Body::default(), &twice, &noise_for(900 + seed, &twice))
+                    .unwrap();
+            let second_minute = &s.cop_ap_mm[s.cop_ap_mm.len() / 2..];
+            compute_measures(second_minute, s.rate_hz, &line_removed)
+                .unwrap()
+                .measures
+        })
+        .collect();
+    let n = trials as f64;
+    for name in MeasureName::ALL {
+        let mean = measured.iter().map(|m| m.get(name)).sum::<f64>() / n;
+        let var = measured
+            .iter()
+            .map(|m| (m.get(name) - mean).powi(2))
+            .sum::<f64>()
+            / (n - 1.0);
+        let se = (var / n).sqrt() / mean.abs();
+        let e = expected.get(name);
+        // The second-order terms of MFREQ and CFREQ are +2.5 % and −1.6 %
+        // on these trials with only the mean removed, too.
+        let goal: f64 = match name {
+            MAXD | P50 | P95 | TC | XC => 0.10,
+            MFREQ | CFREQ => 0.03,
+            _ => 0.02,
+        };
+        let gap = e / mean - 1.0;
+        println!("{name}: expected {e:.4}, simulated {mean:.4} ({gap:+.4} ± {se:.4})");
+        assert!(
+            gap.abs() < goal.max(4.0 * se),
+            "{name}: expected {e:.4}, simulated {mean:.4} ± {se:.4}"
+        );
+    }
+    // The removal matters at 60 s: the RMS loses several per cent, the
+    // velocity nothing.
+    let rms = expected.get(RMS) / mean_removed.get(RMS);
+    assert!(rms < 0.97, "RMS ×{rms}");
+    let mv = expected.get(MV) / mean_removed.get(MV);
+    assert!((mv - 1.0).abs() < 1e-3, "MV ×{mv}");
+}

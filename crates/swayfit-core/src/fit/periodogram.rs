@@ -41,20 +41,9 @@ pub fn tukey_window(n: usize, share: f64) -> Vec<f64> {
 
 /// `x` minus its least-squares line.
 pub fn detrend_linear(x: &[f64]) -> Vec<f64> {
-    let n = x.len() as f64;
-    let t_mean = (n - 1.0) / 2.0;
-    let x_mean = x.iter().sum::<f64>() / n;
-    let (mut sxy, mut sxx) = (0.0, 0.0);
-    for (t, v) in x.iter().enumerate() {
-        let dt = t as f64 - t_mean;
-        sxy += dt * (v - x_mean);
-        sxx += dt * dt;
-    }
-    let slope = if sxx > 0.0 { sxy / sxx } else { 0.0 };
-    x.iter()
-        .enumerate()
-        .map(|(t, v)| v - x_mean - slope * (t as f64 - t_mean))
-        .collect()
+    let mut out = x.to_vec();
+    crate::measures::remove_line(&mut out);
+    out
 }
 
 /// The tapered periodogram of `x` (mm, `rate_hz`) on the lines in `[lo, hi]` Hz.

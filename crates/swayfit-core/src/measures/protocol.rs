@@ -12,9 +12,9 @@
 use super::diffusion::{SdfLines, sdf_fast};
 use super::filter::lowpass_first_order;
 use super::names::SwayMeasures;
-use super::remove_mean;
 use super::spectrum::{Band, SpectrumMeasures, one_sided_psd, spectrum_measures};
 use super::time_domain::time_domain;
+use super::{remove_line, remove_mean};
 use serde::{Deserialize, Serialize};
 use std::fmt;
 use std::str::FromStr;
@@ -122,6 +122,39 @@ impl FromStr for ProtocolKind {
     }
 }
 
+/// What each segment has removed before it is measured (spec §7).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[cfg_attr(feature = "openapi", schema(example = json!("line")))]
+#[serde(rename_all = "kebab-case")]
+pub enum Detrend {
+    /// The mean: the measures as the literature computes them.
+    #[default]
+    Mean,
+    /// The least-squares line: the record as the spectral fit sees it (spec
+    /// §11 step 1), so that a slow drift the fit leaves out is left out of
+    /// the comparison too. A recording's fit compares with these.
+    Line,
+}
+
+impl Detrend {
+    /// Wire name.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Detrend::Mean => "mean",
+            Detrend::Line => "line",
+        }
+    }
+
+    /// Removes it from `x` in place.
+    pub fn apply(self, x: &mut [f64]) {
+        match self {
+            Detrend::Mean => remove_mean(x),
+            Detrend::Line => remove_line(x),
+        }
+    }
+}
+
 fn default_short() -> [f64; 2] {
     [0.0, 0.5]
 }
@@ -152,6 +185,10 @@ pub struct Protocol {
     #[serde(default = "default_long")]
     #[cfg_attr(feature = "openapi", schema(min_items = 2, max_items = 2))]
     pub sdf_long_s: [f64; 2],
+    /// What each segment has removed before it is measured: `mean` (absent)
+    /// or `line`; a recording's fit compares with `line` unless told.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub detrend: Option<Detrend>,
 }
 
 /// A protocol by name (its default settings) or with its settings: every
@@ -190,7 +227,13 @@ impl Protocol {
             lowpass_hz: None,
             sdf_short_s: default_short(),
             sdf_long_s: default_long(),
+            detrend: None,
         }
+    }
+
+    /// What each segment has removed (the mean unless told).
+    pub fn removal(&self) -> Detrend {
+        self.detrend.unwrap_or_default()
     }
 
     /// The paper's default pipeline.
@@ -295,10 +338,10 @@ pub struct MeasureReport {
     pub measures: SwayMeasures,
 }
 
-fn prepare(x: &[f64], lowpass: Option<f64>, rate_hz: f64) -> Vec<f64> {
+fn prepare(x: &[f64], rule: SegmentRule, rate_hz: f64) -> Vec<f64> {
     let mut s = x.to_vec();
-    remove_mean(&mut s);
-    if let Some(fc) = lowpass {
+    rule.detrend.apply(&mut s);
+    if let Some(fc) = rule.lowpass_hz {
         lowpass_first_order(&mut s, fc, rate_hz);
         remove_mean(&mut s);
     }
@@ -410,6 +453,8 @@ pub(crate) struct SegmentRule {
     pub segment_s: Option<f64>,
     /// First-order low-pass applied to each segment, Hz.
     pub lowpass_hz: Option<f64>,
+    /// Removed from each segment before the filter.
+    pub detrend: Detrend,
 }
 
 impl SegmentRule {
@@ -442,9 +487,11 @@ pub(crate) struct PipelineShape {
 impl Protocol {
     /// This protocol's pipeline shape (spec §7).
     pub(crate) fn shape(&self) -> PipelineShape {
+        let detrend = self.removal();
         let whole = |lowpass_hz| SegmentRule {
             segment_s: None,
             lowpass_hz,
+            detrend,
         };
         match self.name {
             ProtocolKind::FullRecord => PipelineShape {
@@ -458,6 +505,7 @@ impl Protocol {
                 frequency: SegmentRule {
                     segment_s: Some(PRIETO_SEGMENT_S),
                     lowpass_hz: Some(PRIETO_LOWPASS_HZ),
+                    detrend,
                 },
                 band: Band::PRIETO,
                 average_spectra: true,
@@ -466,6 +514,7 @@ impl Protocol {
                 let rule = SegmentRule {
                     segment_s: self.segment_s,
                     lowpass_hz: self.lowpass_hz,
+                    detrend,
                 };
                 PipelineShape {
                     time_domain: rule,
@@ -507,7 +556,7 @@ fn segments(trials: &[&[f64]], rate_hz: f64, protocol: &Protocol) -> Segments {
                 Some(_) => split(t, rule.cut(t.len(), rate_hz).0).collect::<Vec<_>>(),
                 None => vec![*t],
             })
-            .map(|s| prepare(s, rule.lowpass_hz, rate_hz))
+            .map(|s| prepare(s, rule, rate_hz))
             .collect()
     };
     let time_domain = prepared(shape.time_domain);

@@ -18,7 +18,13 @@
 //!   E[D(m)] = ∫ S(f)·2(1 − cos 2πfm/f_s) df, by composite Gauss–Legendre
 //!   quadrature on (0, f_s/2) (exact for a stationary record);
 //! - the in-band lines of the segment spectra, times the low-pass's power gain
-//!   where the protocol filters.
+//!   where the protocol filters;
+//! - where the protocol removes each segment's least-squares line
+//!   (`detrend = line`, the record as the spectral fit sees it), the line's
+//!   share in every kernel, exactly: with Q(θ) = Σ s sin θs the ramp's
+//!   transform (s the centred sample index), the variance loses
+//!   Q²/(nΣs²), each line's amplitude gains ∓c_k Q and the SDF the removed
+//!   slope's increments (`Segment` in `quadrature.rs`).
 //!
 //! Linear measures (POWER, DS, DL) are then exact expectations; MD, MV are
 //! exact for a Gaussian process (E|x| = √(2/π)σ); RMS, RMSV, MFREQ, CFREQ and
@@ -39,8 +45,8 @@ use super::spectrum::{SampledSpectrum, SpectrumError};
 use super::stability::stability;
 use super::transfer::{Complex, LinearLoop};
 use crate::measures::{
-    LineWeights, MeasureError, MeasureName, MeasureReport, Protocol, SdfLines, SegmentRule,
-    SwayMeasures, lowpass_power_gain,
+    Detrend, LineWeights, MeasureError, MeasureName, MeasureReport, Protocol, SdfLines,
+    SegmentRule, SwayMeasures, lowpass_power_gain,
 };
 use crate::model::{Body, ControlParams, ModelError, SimConfig};
 use periodogram::*;
@@ -238,10 +244,12 @@ impl ExpectedEngine {
         let td = Segment {
             samples: td_len,
             rate_hz,
+            detrend: shape.time_domain.detrend,
         };
         let fseg = Segment {
             samples: f_len,
             rate_hz,
+            detrend: shape.frequency.detrend,
         };
 
         // Exact lines per segment length, and where the integral takes over.
@@ -390,13 +398,16 @@ impl ExpectedEngine {
             .collect();
         // 2(1 − cos mω) = 4 sin²(mω/2), with sin(mω/2) carried from lag to
         // lag by a rotation: no cosine per lag and node (a 10-s SDF is 1001
-        // lags × ~900 nodes), and no cancellation at small mω.
+        // lags × ~900 nodes), and no cancellation at small mω; a removed
+        // line's share from the same half angle.
+        let seg = self.time_domain.segment;
         let mut sdf = vec![0.0; max_lag + 1];
-        for (omega, ws) in weighted {
+        for (ws, ramp) in weighted.into_iter().zip(&self.time_domain.ramps) {
+            let omega = ws.0;
             let (sin_half, cos_half) = (0.5 * omega).sin_cos();
             let (mut s, mut c) = (0.0f64, 1.0f64);
-            for d in sdf.iter_mut() {
-                *d += 4.0 * ws * s * s;
+            for (m, d) in sdf.iter_mut().enumerate() {
+                *d += ws.1 * seg.sdf_kernel(m, (s, c), *ramp);
                 (s, c) = (s * cos_half + c * sin_half, c * cos_half - s * sin_half);
             }
         }
@@ -522,11 +533,17 @@ mod tests {
             alias_terms: 6,
         };
         let (cfg, body) = (SimConfig::default(), Body::default());
+        let line = |p: Protocol| Protocol {
+            detrend: Some(Detrend::Line),
+            ..p
+        };
         for protocol in [
             Protocol::full_record(),
             Protocol::prieto1996(),
             Protocol::matched(60.0, None),
             Protocol::matched(30.0, Some(5.0)),
+            line(Protocol::full_record()),
+            line(Protocol::matched(20.0, Some(5.0))),
         ] {
             let a = ExpectedEngine::new(&protocol, &body, &cfg).unwrap();
             let b = ExpectedEngine::with_resolution(&protocol, &body, &cfg, fine).unwrap();

@@ -3,9 +3,11 @@
 use super::*;
 
 /// The expected periodogram E[G_k] of lines k of one segment length (spec
-/// §12): the Fejér kernel integrated exactly at anchor lines, the leakage
+/// §12): the Fejér kernel (with the line's share where the segment's line is
+/// removed) integrated exactly at anchor lines, the leakage
 /// L_k = E[G_k] − g(f_k)S(f_k) interpolated in ln k between them (it varies
-/// smoothly, as the slow sway's sidelobes do).
+/// smoothly, as the slow sway's sidelobes do). The lobe a row leaves out
+/// carries ∫K_k less what the row holds.
 #[derive(Debug, Clone)]
 pub(super) struct ExpectedPeriodogram {
     /// The lines k (consecutive), and the filter gain at each.
@@ -21,6 +23,8 @@ pub(super) struct Anchor {
     pub(super) row: Vec<f64>,
     /// Σ_j w_j K_k(f_j): the kernel mass the nodes carry.
     pub(super) mass: f64,
+    /// ∫ K_k: 1, or less where the segment's line is removed.
+    pub(super) line_mass: f64,
 }
 
 /// Anchor lines: every line up to FINE_LINES + 1, then 8 % apart, and the last.
@@ -77,7 +81,12 @@ impl ExpectedPeriodogram {
                         kw * gain(f)
                     })
                     .collect();
-                Anchor { k, row, mass }
+                Anchor {
+                    k,
+                    row,
+                    mass,
+                    line_mass: seg.line_mass(k),
+                }
             })
             .collect();
         ExpectedPeriodogram {
@@ -96,7 +105,10 @@ impl ExpectedPeriodogram {
         let leak: Vec<(f64, f64)> = self
             .anchors
             .iter()
-            .map(|a| ((a.k as f64).ln(), dot(&a.row, nodes) - a.mass * own(a.k)))
+            .map(|a| {
+                let kept = dot(&a.row, nodes) - (a.mass + 1.0 - a.line_mass) * own(a.k);
+                ((a.k as f64).ln(), kept)
+            })
             .collect();
         let mut out = Vec::with_capacity(self.lines.len());
         let mut seg = 0;

@@ -20,6 +20,10 @@ pub(super) struct TimeDomainPlan {
     pub(super) sdf: [Vec<f64>; 4],
     /// g·w over the nodes: E[D(m)] for any lag (the report's SDF curve).
     pub(super) spectral_mass: Vec<f64>,
+    /// The segment and, per node, the removed line's share (zero where only
+    /// the mean is removed), for the SDF at any lag.
+    pub(super) segment: Segment,
+    pub(super) ramps: Vec<RampAt>,
 }
 
 /// The frequency measures of one segment length and band (spec §12).
@@ -62,22 +66,38 @@ impl TimeDomainPlan {
             .iter()
             .zip(&q.weights)
             .zip(&q.panels)
-            .map(|((&f, &w), &(_, hi))| {
-                w * gain(f) * seg.mean_removal_kernel(f, hi <= fine_end + 1e-9)
-            })
+            .map(|((&f, &w), &(_, hi))| w * gain(f) * seg.removal_kernel(f, hi <= fine_end + 1e-9))
             .collect();
+        // A removed line takes its share of the lowest lines' power
+        // (Segment::line_mass), and so of V's scatter.
         let variance_sq = SpectralSum {
             lines: (0..at.lines)
-                .map(|k| (gain(line_f(k)) * df).powi(2))
+                .map(|k| (gain(line_f(k)) * df * seg.line_mass(k + 1)).powi(2))
                 .collect(),
             nodes: q.weights_for(at.split_hz, nyquist, |f| gain(f).powi(2) * df),
         };
         let band = MAXD_CROSSING_BAND_HZ.min(nyquist);
         let crossing = q.weights_for(0.0, band, |f| {
-            gain(f) * f * f * seg.mean_removal_kernel(f, false).max(0.0)
+            gain(f) * f * f * seg.removal_kernel(f, false).max(0.0)
         });
-        let increment_kernel = |f: f64| 4.0 * (PI * f / seg.rate_hz).sin().powi(2);
-        let increments = q.weights_for(0.0, nyquist, |f| gain(f) * increment_kernel(f));
+        let ramps: Vec<RampAt> = q
+            .freqs_hz
+            .iter()
+            .zip(&q.panels)
+            .map(|(&f, &(_, hi))| seg.ramp_at(f, hi <= fine_end + 1e-9))
+            .collect();
+        // The increments' variance is the SDF at one lag (the removed line's
+        // slope included).
+        let increments = q
+            .freqs_hz
+            .iter()
+            .zip(q.weights_for(0.0, nyquist, gain))
+            .zip(&ramps)
+            .map(|((&f, w), ramp)| {
+                let half = (PI * f / seg.rate_hz).sin_cos();
+                w * seg.sdf_kernel(1, half, *ramp)
+            })
+            .collect();
         TimeDomainPlan {
             line_set: at.line_set,
             samples: seg.samples,
@@ -85,8 +105,10 @@ impl TimeDomainPlan {
             variance_sq,
             increments,
             crossing,
-            sdf: sdf_kernels(q, &at, gain),
+            sdf: sdf_kernels(q, &at, &ramps, gain),
             spectral_mass: q.weights_for(0.0, nyquist, gain),
+            segment: seg,
+            ramps,
         }
     }
 
@@ -121,23 +143,26 @@ impl TimeDomainPlan {
 }
 
 /// Weights over the nodes of the SDF lines' intercepts and slopes:
-/// E[D(m)] = ∫ S(f)·2(1 − cos 2πfm/f_s) df and each line is linear in D.
+/// E[D(m)] = ∫ S(f)·k_m(f) df with k_m the lag's kernel
+/// ([`Segment::sdf_kernel`]), and each line is linear in D.
 pub(super) fn sdf_kernels(
     q: &Quadrature,
     at: &TimeDomainLayout,
+    ramps: &[RampAt],
     gain: impl Fn(f64) -> f64 + Copy,
 ) -> [Vec<f64>; 4] {
-    let rate_hz = at.segment.rate_hz;
+    let seg = at.segment;
+    let rate_hz = seg.rate_hz;
     let short = LineWeights::new(at.max_lag + 1, rate_hz, at.short_s.0, at.short_s.1);
     let long = LineWeights::new(at.max_lag + 1, rate_hz, at.long_s.0, at.long_s.1);
-    // Σ_m c_m·2(1 − cos mω) for each weight vector, by rotating e^{imω}.
-    let kernel = |w: &LineWeights, f: f64| -> (f64, f64) {
-        let omega = 2.0 * PI * f / rate_hz;
-        let step = Complex::from_polar(1.0, omega);
-        let mut z = Complex::from_polar(1.0, omega * w.first_lag as f64);
+    // Σ_m c_m·k_m(f) for each weight vector, e^{imθ/2} carried by rotation.
+    let kernel = |w: &LineWeights, f: f64, ramp: RampAt| -> (f64, f64) {
+        let half_theta = PI * f / rate_hz;
+        let step = Complex::from_polar(1.0, half_theta);
+        let mut z = Complex::from_polar(1.0, half_theta * w.first_lag as f64);
         let (mut ki, mut ks) = (0.0, 0.0);
-        for (ci, cs) in w.intercept.iter().zip(&w.slope) {
-            let d = 2.0 * (1.0 - z.re);
+        for (m, (ci, cs)) in (w.first_lag..).zip(w.intercept.iter().zip(&w.slope)) {
+            let d = seg.sdf_kernel(m, (z.im, z.re), ramp);
             ki += ci * d;
             ks += cs * d;
             z *= step;
@@ -145,10 +170,10 @@ pub(super) fn sdf_kernels(
         (ki, ks)
     };
     let mut out: [Vec<f64>; 4] = Default::default();
-    let all = q.weights_for(0.0, at.segment.nyquist_hz(), gain);
-    for (f, w) in q.freqs_hz.iter().zip(all) {
-        let (a1, b1) = kernel(&short, *f);
-        let (a2, b2) = kernel(&long, *f);
+    let all = q.weights_for(0.0, seg.nyquist_hz(), gain);
+    for ((f, w), ramp) in q.freqs_hz.iter().zip(all).zip(ramps) {
+        let (a1, b1) = kernel(&short, *f, *ramp);
+        let (a2, b2) = kernel(&long, *f, *ramp);
         for (o, k) in out.iter_mut().zip([a1, b1, a2, b2]) {
             o.push(w * k);
         }
