@@ -339,3 +339,44 @@ fn a_batch_whose_every_file_failed_exits_non_zero_and_says_why() {
     let (_, records) = read_table(&out);
     assert_eq!(records.len(), 2);
 }
+
+/// One lab, one filter: the BDS trials show their lab's low-pass, a model
+/// trial (no filter) does not; in one batch the filter found on most files
+/// is applied to it, its row and the batch's summary say so.
+#[test]
+fn a_lab_filter_found_on_most_files_is_applied_to_the_rest() {
+    let dir = tempfile::tempdir().unwrap();
+    let session = dir.path().join("day");
+    for name in ["BDS00001.txt", "BDS00004.txt", "BDS00007.txt"] {
+        put(&session.join(name), &real(name));
+    }
+    let sim = Command::new(env!("CARGO_BIN_EXE_swayfit"))
+        .args(["simulate", "--duration", "60", "--seed", "7"])
+        .output()
+        .unwrap();
+    assert!(sim.status.success());
+    put(&session.join("model.csv"), &sim.stdout);
+    let out = dir.path().join("t.csv");
+    let (code, stderr) = batch_outcome(&[session.as_os_str(), "--out".as_ref(), out.as_os_str()]);
+    assert_eq!(code, Some(0), "{stderr}");
+    assert!(
+        stderr.contains("was detected on 3 of the 4 fitted files: applied to the 1"),
+        "{stderr}"
+    );
+    let (header, rows) = read_table(&out);
+    let col = |name: &str| header.iter().position(|h| h == name).unwrap();
+    let (file, hz, source) = (
+        col("file"),
+        col("lab_lowpass_hz"),
+        col("lab_lowpass_source"),
+    );
+    for r in &rows {
+        let expected = if &r[file] == "model.csv" {
+            "session"
+        } else {
+            "detected"
+        };
+        assert_eq!(&r[source], expected, "{r:?}");
+        assert!(r[hz].parse::<f64>().is_ok_and(|f| f > 5.0), "{r:?}");
+    }
+}

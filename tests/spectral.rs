@@ -511,4 +511,87 @@ mod whittle {
             "noisy good {noisy_good}/{runs}"
         );
     }
+
+    /// A real trial as the service reads it, with `ramp_mm` added from its
+    /// first sample to its last, fitted through the request door (which
+    /// compares with the line-removed record unless told otherwise).
+    fn fit_with_ramp(name: &str, ramp_mm: f64) -> FitReport {
+        use swayfit::fit::{FitLimits, FitRequest, FitSource, RecordingOptions, TrialUpload};
+        let t = real_trial(name);
+        let n = t.cop_ap_mm.len();
+        let csv: String = std::iter::once("time_s,cop_ap_mm\n".to_string())
+            .chain(t.cop_ap_mm.iter().enumerate().map(|(i, v)| {
+                let ramp = ramp_mm * i as f64 / (n - 1) as f64;
+                format!("{:.4},{:.6}\n", i as f64 / t.rate_hz, v + ramp)
+            }))
+            .collect();
+        let request = FitRequest {
+            source: FitSource::Recordings(vec![TrialUpload {
+                name: name.into(),
+                bytes: csv.into_bytes(),
+            }]),
+            reading: RecordingOptions::default(),
+            overrides: Default::default(),
+        };
+        let planned = request.plan(&FitLimits::unbounded()).unwrap();
+        planned.plan.run(1, &|_| {}, &CancelToken::new()).unwrap()
+    }
+
+    /// Issue: a 40-mm ramp left the parameters unchanged and turned 3 red
+    /// bars into 11. Compared with the record as the fit saw it, the ramp
+    /// changes neither the parameters nor any residual; it is reported
+    /// (slope, share, a note) and the raw measures beside show it.
+    #[test]
+    fn a_ramp_changes_no_residual_and_is_reported() {
+        let (plain, ramped) = (
+            fit_with_ramp("BDS00004.txt", 0.0),
+            fit_with_ramp("BDS00004.txt", 40.0),
+        );
+        assert_eq!(plain.protocol.removal(), swayfit::measures::Detrend::Line);
+        for p in [ParamName::Kp, ParamName::Kd, ParamName::Delay] {
+            let (a, b) = (plain.params.get(p), ramped.params.get(p));
+            assert!((a / b - 1.0).abs() < 1e-6, "{p}: {a} vs {b}");
+        }
+        let red = |r: &FitReport| {
+            r.residuals
+                .iter()
+                .filter(|x| x.ln_ratio.is_some_and(|l| l.abs() > 0.25f64.ln_1p()))
+                .count()
+        };
+        assert_eq!(red(&plain), red(&ramped));
+        for (a, b) in plain.residuals.iter().zip(&ramped.residuals) {
+            assert!(
+                (a.target / b.target - 1.0).abs() < 1e-6,
+                "{}: {} vs {}",
+                a.measure,
+                a.target,
+                b.target
+            );
+            assert!(a.z.is_some(), "{}: every residual has a z", a.measure);
+        }
+        let rms = |r: &FitReport| {
+            r.residuals
+                .iter()
+                .find(|x| x.measure == MeasureName::RMS)
+                .unwrap()
+                .clone()
+        };
+        let (rp, rr) = (rms(&plain), rms(&ramped));
+        assert!(rr.raw.unwrap() > 2.0 * rp.raw.unwrap(), "{rp:?} vs {rr:?}");
+        let line = &ramped.removed_lines[0];
+        let duration_s = ramped.duration_s;
+        let expected_slope = 40.0 / duration_s;
+        let own = plain.removed_lines[0].slope_mm_per_s;
+        assert!(
+            (line.slope_mm_per_s - own - expected_slope).abs() < 0.01 * expected_slope,
+            "{line:?}, own {own}"
+        );
+        assert!(line.rms_share > 0.25 && line.beyond_model, "{line:?}");
+        assert!(
+            ramped.notes.iter().any(|n| n.contains("drifts")),
+            "{:#?}",
+            ramped.notes
+        );
+        assert!(!plain.notes.iter().any(|n| n.contains("drifts")));
+    }
 }

@@ -15,14 +15,15 @@ use swayfit_core::fit::{
     CancelToken, FitError, FitLimits, FitOverrides, FitRequest, FitSource, FlatOptions, PlanError,
     RecordingOptions, Target, TrialUpload,
 };
-use swayfit_core::measures::{MeasureError, Protocol, ProtocolKind, compute_measures};
+use swayfit_core::measures::{LabFilter, MeasureError, Protocol, ProtocolKind, compute_measures};
 use swayfit_core::model::{Body, ModelError, ParamOverrides, SimConfig, simulate};
 use swayfit_core::norms::{
     NormsTable, Placeable, SubjectMatch, SubjectRow, match_subjects, read_subjects,
 };
 use swayfit_core::recording::{Recording, RecordingError, RecordingLimits, read_recording_bytes};
 use swayfit_core::report::{
-    FileOutcome, SessionFile, in_parallel, measures_document, session_files, to_csv,
+    FileOutcome, SessionFile, SessionLabFilter, in_parallel, measures_document, session_files,
+    to_csv,
 };
 use swayfit_core::spectral::{ExpectedError, expected_measures};
 
@@ -443,14 +444,30 @@ fn batch(
         let warnings = Mutex::new(left_out);
         let work: Vec<(&SessionFile, Option<&SubjectRow>)> =
             files.iter().zip(matched.rows.iter().copied()).collect();
-        let outcomes = in_parallel(&work, jobs, |&(f, row)| {
+        let fit_one = |f: &SessionFile, row: Option<&SubjectRow>, session: Option<LabFilter>| {
             let row = row.cloned();
             let (mut r, mut o) = (reading.clone(), overrides.clone());
             if let Some(s) = &row {
                 s.apply(&mut r, &mut o);
             }
-            fit_file(f, row, r, o, &warnings)
-        });
+            fit_file(f, row, r, o, session, &warnings)
+        };
+        let mut outcomes = in_parallel(&work, jobs, |&(f, row)| fit_one(f, row, None));
+        // One lab, one filter: found on most files, applied to the rest.
+        if let Some(shared) = SessionLabFilter::of(&outcomes) {
+            let again: Vec<usize> = (0..outcomes.len())
+                .filter(|i| shared.wants(&outcomes[*i]))
+                .collect();
+            let refitted = in_parallel(&again, jobs, |&i| {
+                fit_one(work[i].0, work[i].1, Some(shared.filter))
+            });
+            for (i, o) in again.iter().zip(refitted) {
+                outcomes[*i] = o;
+            }
+            if let Ok(mut w) = warnings.lock() {
+                w.push(format!("batch: {}", shared.summary(again.len())));
+            }
+        }
         let table: Vec<_> = outcomes.iter().map(|o| o.row(label.as_deref())).collect();
         let csv = to_csv(&table).map_err(|e| Problem::new("internal", e.to_string()))?;
         Ok((csv, warnings.into_inner().unwrap_or_default()))
@@ -467,6 +484,7 @@ fn fit_file(
     subject: Option<SubjectRow>,
     reading: RecordingOptions,
     overrides: FitOverrides,
+    session_filter: Option<LabFilter>,
     warnings: &Mutex<Vec<String>>,
 ) -> FileOutcome {
     let fitted = (|| -> Result<_, String> {
@@ -480,7 +498,7 @@ fn fit_file(
             reading,
             overrides,
         };
-        let planned = request.plan(&FitLimits::unbounded()).map_err(|e| match e {
+        let mut planned = request.plan(&FitLimits::unbounded()).map_err(|e| match e {
             PlanError::Reading { error, .. } => format!("{}: {error}", f.name),
             other => other.to_string(),
         })?;
@@ -490,6 +508,7 @@ fn fit_file(
                 w.push(format!("{}: warning: {x}", f.name));
             }
         }
+        planned.plan = planned.plan.with_session_lab_filter(session_filter);
         let report = planned
             .plan
             .run(1, &|_| {}, &CancelToken::new())

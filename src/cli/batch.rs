@@ -14,11 +14,11 @@ use swayfit::fit::{
     CancelToken, FitOverrides, FitReport, FitRequest, FitSource, Method, RecordingOptions,
     RecordingSummary, Trial,
 };
-use swayfit::measures::ProtocolKind;
+use swayfit::measures::{LabFilter, ProtocolKind};
 use swayfit::norms::{NormsTable, SubjectMatch, SubjectRow, match_subjects, read_subjects};
 use swayfit::report::{
-    CsvStyle, ReportInput, ResultRow, SessionTrial, file_name, in_parallel, render, render_session,
-    session, session_files, to_csv_styled,
+    CsvStyle, ReportInput, ResultRow, SessionLabFilter, SessionTrial, file_name, in_parallel,
+    render, render_session, session, session_files, to_csv_styled,
 };
 
 #[derive(Debug, Args)]
@@ -82,13 +82,14 @@ pub(super) fn expand(inputs: &[PathBuf]) -> Result<Vec<Input>> {
 /// One file's outcome.
 pub(super) use swayfit::report::FileOutcome as Outcome;
 
-/// One file fitted on its own under `reading` and `overrides`; its
-/// warnings, named by the file, go to `warn`.
+/// One file fitted on its own under `reading` and `overrides` (and the
+/// session's lab low-pass where it has none of its own); its warnings,
+/// named by the file, go to `warn`.
 pub(super) fn fit_file(
     input: &Input,
     subject: Option<SubjectRow>,
-    reading: RecordingOptions,
-    overrides: FitOverrides,
+    (reading, overrides): (RecordingOptions, FitOverrides),
+    session_filter: Option<LabFilter>,
     warn: &dyn Fn(&str),
 ) -> Outcome {
     let (path, file) = (&input.path, input.name.clone());
@@ -102,7 +103,8 @@ pub(super) fn fit_file(
             reading,
             overrides,
         };
-        let planned = plan(request, &|w| warn(&format!("{file}: warning: {w}")))?;
+        let mut planned = plan(request, &|w| warn(&format!("{file}: warning: {w}")))?;
+        planned.plan = planned.plan.with_session_lab_filter(session_filter);
         let report = planned.plan.run(1, &|_| {}, &CancelToken::new())?;
         let recording = planned.summary.recording;
         let trial = planned
@@ -250,10 +252,10 @@ pub fn run(a: BatchArgs) -> Result<()> {
     }
     let work: Vec<(&Input, Option<&SubjectRow>)> =
         files.iter().zip(matched.rows.iter().copied()).collect();
-    let outcomes = in_parallel(&work, job_count(a.jobs), |&(input, row)| {
+    let fit_one = |input: &Input, row: Option<&SubjectRow>, session: Option<LabFilter>| {
         let row = row.cloned();
-        let o = match file_options(&a, row.as_ref()) {
-            Ok((reading, overrides)) => fit_file(input, row, reading, overrides, &|w| say(&bar, w)),
+        match file_options(&a, row.as_ref()) {
+            Ok(options) => fit_file(input, row, options, session, &|w| say(&bar, w)),
             Err(e) => Outcome {
                 file: input.name.clone(),
                 subject: row,
@@ -262,12 +264,10 @@ pub fn run(a: BatchArgs) -> Result<()> {
                 report: None,
                 error: Some(format!("{e:#}")),
             },
-        };
-        if let Some(d) = &a.report_dir
-            && let Err(e) = write_report(d, &o, a.label.as_deref(), &a.subject)
-        {
-            say(&bar, &format!("{}: report not written: {e:#}", o.file));
         }
+    };
+    let mut outcomes = in_parallel(&work, job_count(a.jobs), |&(input, row)| {
+        let o = fit_one(input, row, None);
         if let Some(e) = &o.error {
             say(&bar, &format!("{}: {e}", o.file));
         }
@@ -275,6 +275,26 @@ pub fn run(a: BatchArgs) -> Result<()> {
         bar.inc(1);
         o
     });
+    // One lab, one filter: found on most files, applied to the rest.
+    if let Some(shared) = SessionLabFilter::of(&outcomes) {
+        let again: Vec<usize> = (0..outcomes.len())
+            .filter(|i| shared.wants(&outcomes[*i]))
+            .collect();
+        let refitted = in_parallel(&again, job_count(a.jobs), |&i| {
+            fit_one(work[i].0, work[i].1, Some(shared.filter))
+        });
+        for (i, o) in again.iter().zip(refitted) {
+            outcomes[*i] = o;
+        }
+        say(&bar, &format!("batch: {}", shared.summary(again.len())));
+    }
+    if let Some(d) = &a.report_dir {
+        for o in &outcomes {
+            if let Err(e) = write_report(d, o, a.label.as_deref(), &a.subject) {
+                say(&bar, &format!("{}: report not written: {e:#}", o.file));
+            }
+        }
+    }
     bar.finish_with_message("done");
     let rows: Vec<ResultRow<'_>> = outcomes.iter().map(|o| o.row(a.label.as_deref())).collect();
     let style = if a.semicolons {

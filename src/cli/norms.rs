@@ -118,7 +118,7 @@ fn fit_all(files: &[(Input, Option<SubjectRow>)], jobs: Option<usize>) -> Vec<Ou
     let bar = progress_bar(files.len());
     let out = in_parallel(files, job_count(jobs), |(input, row)| {
         let (reading, overrides) = default_fit(row.as_ref());
-        let o = fit_file(input, row.clone(), reading, overrides, &|_| {});
+        let o = fit_file(input, row.clone(), (reading, overrides), None, &|_| {});
         if let Some(e) = &o.error {
             super::batch::say(&bar, &format!("{}: {e}", o.file));
         }

@@ -127,14 +127,19 @@ fn band_interval(lines: usize, taper_inflation: f64) -> Option<(f64, f64)> {
     Some((g.inverse_cdf(tail), g.inverse_cdf(1.0 - tail)))
 }
 
+/// The band outside its interval by the most, if any: the one the note
+/// names and the spectrum figure shades.
+pub fn worst_band(bands: &[BandAdequacy]) -> Option<&BandAdequacy> {
+    bands
+        .iter()
+        .filter(|b| !b.inside)
+        .max_by(|a, b| a.excess().total_cmp(&b.excess()))
+}
+
 /// The verdict with the bands: never "good" when a band is outside its
 /// interval, and the worst band named in a note.
 pub fn band_verdict(verdict: Verdict, bands: &[BandAdequacy], notes: &mut Vec<String>) -> Verdict {
-    let worst = bands
-        .iter()
-        .filter(|b| !b.inside)
-        .max_by(|a, b| a.excess().total_cmp(&b.excess()));
-    let Some(worst) = worst else {
+    let Some(worst) = worst_band(bands) else {
         return verdict;
     };
     let outside = bands.iter().filter(|b| !b.inside).count();

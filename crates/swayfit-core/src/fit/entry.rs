@@ -1,13 +1,14 @@
 //! The one entry point of a fit: what it is given, its checks, and the
 //! choice between the spectral and the measures method.
 
+use super::comparison::{Comparison, DRIFT_CHI2_95, drift_note, removed_lines};
 use super::measures_fit::fit_with_hooks;
 use super::options::{CancelToken, FitError, FitOptions, Progress, Trial, check_determined};
 use super::report::{Engine, FitReport, Method, ModelSdf, SpectralEstimate, Verdict};
 use super::spectral::{fit_spectral, validate_spectral};
 use super::target::Target;
 use super::whittle::SpectralLikelihood;
-use crate::measures::Protocol;
+use crate::measures::{Detrend, Protocol, SwayMeasures};
 use crate::model::{ParamName, SimConfig, simulate};
 use crate::spectral::{ExpectedEngine, ExpectedError};
 
@@ -79,7 +80,47 @@ pub fn run_fit(
         report.model_sdf = model_sdf(&report, first);
     }
     report.axis = first.map(|t| t.axis);
+    if let FitInput::Recording { trials, .. } = input {
+        compare_with_the_record(&mut report, trials, opts.seed);
+    }
     Ok(report)
+}
+
+/// The residuals of a recording's fit against the record as it was
+/// compared (spec §7): each trial's removed line reported (and noted when
+/// large), the raw measures beside the line-removed ones, and each
+/// residual's z on the measure's sampling spread when no SD was given.
+fn compare_with_the_record(r: &mut FitReport, trials: &[Trial], seed: u64) {
+    if trials.is_empty() || !r.has_estimate() {
+        return;
+    }
+    let mut model = SwayMeasures::zero();
+    for row in &r.residuals {
+        model.set(row.measure, row.simulated.unwrap_or(0.0));
+    }
+    let c = Comparison::of_trials(trials, &r.protocol, &r.params, &r.body, Some(&model), seed);
+    r.removed_lines = removed_lines(trials);
+    for line in &mut r.removed_lines {
+        line.beyond_model = c
+            .model_line_var_mm2
+            .is_some_and(|v| line.rms_mm.powi(2) > DRIFT_CHI2_95 * v);
+    }
+    if r.protocol.removal() == Detrend::Line {
+        r.notes.extend(drift_note(&r.removed_lines));
+    }
+    for row in &mut r.residuals {
+        row.raw = c.raw.map(|m| m.get(row.measure));
+        row.sampling_sd = c
+            .sampling_sd
+            .map(|m| m.get(row.measure))
+            .filter(|sd| sd.is_finite() && *sd > 0.0);
+        if row.z.is_none() {
+            row.z = row
+                .simulated
+                .zip(row.sampling_sd)
+                .map(|(s, sd)| (s - row.target) / sd);
+        }
+    }
 }
 
 /// A measures-method fit of a recording with the spectral estimate of the
@@ -148,7 +189,12 @@ fn model_sdf(r: &FitReport, trial: Option<&Trial>) -> Option<ModelSdf> {
         duration_s,
         ..SimConfig::default()
     };
-    let engine = ExpectedEngine::new(&Protocol::full_record(), &r.body, &config).ok()?;
+    // The whole trial, with what the comparison removed from it.
+    let protocol = Protocol {
+        detrend: r.protocol.detrend,
+        ..Protocol::full_record()
+    };
+    let engine = ExpectedEngine::new(&protocol, &r.body, &config).ok()?;
     let engine = match r.lab_filter {
         Some(f) => engine.with_output_filter(move |hz| f.power_gain(hz)),
         None => engine,

@@ -5,6 +5,7 @@
 //! out in closed form, and refits over seeds for uncertainty).
 
 mod adequacy;
+mod comparison;
 mod debiased;
 mod entry;
 mod flat;
@@ -22,7 +23,9 @@ mod whittle;
 
 pub use adequacy::{
     ADEQUACY_BANDS_HZ, BAND_LEVEL, BandAdequacy, MIN_BAND_TEST_LINES, band_adequacy, band_verdict,
+    worst_band,
 };
+pub use comparison::{DRIFT_NOTE_SHARE, RemovedLine};
 pub use debiased::{
     DebiasedLines, EXACT_BELOW_HZ, KERNEL_REACH_HZ, MAX_EXACT_LINES, MIN_EXACT_LINES,
     exact_line_count,
@@ -40,7 +43,7 @@ pub use periodogram::{
 pub use report::{
     Confidence, Correlation, Engine, FitReport, FittedLines, GoodnessOfFit, Interval, KiComparison,
     Method, ModelSdf, ParamStats, RepeatSpread, Residual, SDF_MAX_LAG_S, SpectralEstimate,
-    TrialFit, TrialSpectrum, Uncertainty, Verdict,
+    TrialFit, TrialSpectrum, UNBOUNDED_SPAN, Uncertainty, Verdict,
 };
 pub use request::{
     FitLimits, FitOverrides, FitPlan, FitRequest, FitSource, FitSummary, MAX_LABEL_CHARS,

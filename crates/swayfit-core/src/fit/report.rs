@@ -26,12 +26,22 @@ pub struct Residual {
     pub ratio: Option<f64>,
     /// ln(simulated / target).
     pub ln_ratio: Option<f64>,
-    /// (simulated − target) / sd, when an SD was given.
+    /// (simulated − target) / sd: the SD given with the target, else (for a
+    /// recording) `sampling_sd`.
     pub z: Option<f64>,
     /// Weight used.
     pub weight: f64,
     /// This measure's share of the objective (0–1).
     pub share: Option<f64>,
+    /// The recording's measure with only its mean removed (the target is the
+    /// line-removed record's, as the fit saw it), same unit.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub raw: Option<f64>,
+    /// How much the recording's measure scatters from trial to trial if the
+    /// fitted model is right (its trials' mean), same unit: simulated trials
+    /// of the same length and protocol at the estimate.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sampling_sd: Option<f64>,
 }
 
 /// Spread of one parameter over replicate fits.
@@ -183,6 +193,10 @@ pub struct FitReport {
     /// same recording beside it (the measures method is exploratory there).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub spectral_estimate: Option<SpectralEstimate>,
+    /// The least-squares line removed from each recorded trial before the
+    /// comparison (and, by the spectral fit, before the fit).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub removed_lines: Vec<super::RemovedLine>,
     /// What the fit does not determine and how to read it.
     pub notes: Vec<String>,
     /// The fitted model's expected SDF for the (first) trial as processed:
@@ -248,6 +262,31 @@ impl FitReport {
         self.iterations > 0
     }
 
+    /// A spectral report at centre-normal with nothing else in it, for
+    /// the tests of what is built from reports.
+    #[cfg(test)]
+    pub(crate) fn for_tests() -> FitReport {
+        FitReport::new(FitCore {
+            params: ControlParams::center_normal(),
+            body: Body::default(),
+            free: vec![ParamName::Kp],
+            method: Method::Spectral,
+            objective: 0.0,
+            kn_profiled: true,
+            iterations: 1,
+            evaluations: 1,
+            stop_reason: StopReason::Tolerance,
+            quality: Verdict::Good,
+            started: std::time::Instant::now(),
+            seed: 1,
+            duration_s: 60.0,
+            protocol: Protocol::full_record(),
+            residuals: Vec::new(),
+            at_bound: Vec::new(),
+            notes: Vec::new(),
+        })
+    }
+
     /// The one constructor: the common part with the gains per m_B g d_B,
     /// the units and the wall time; every method-specific part empty.
     pub(crate) fn new(c: FitCore) -> FitReport {
@@ -290,6 +329,7 @@ impl FitReport {
             lab_filter: None,
             repeat_spread: None,
             spectral_estimate: None,
+            removed_lines: Vec::new(),
             notes: c.notes,
             model_sdf: None,
             axis: None,
@@ -547,6 +587,30 @@ pub struct Interval {
     pub poorly_determined: bool,
 }
 
+/// The standard normal's 97.5 % point: the 95 % intervals' z.
+pub(crate) const Z_95: f64 = 1.959_963_985;
+
+/// An interval spanning more than this factor either way of its estimate
+/// has no upper end worth a number: K_I on a short trial can reach
+/// se_log ≈ 80, an upper end of 10^60 Nm/(s deg).
+pub const UNBOUNDED_SPAN: f64 = 1000.0;
+
+impl Interval {
+    /// The upper end, or None when the interval is unbounded for practical
+    /// purposes (wider than ×[`UNBOUNDED_SPAN`]).
+    pub fn bounded_hi(&self) -> Option<f64> {
+        (self.hi.is_finite() && Z_95 * self.se_log <= UNBOUNDED_SPAN.ln()).then_some(self.hi)
+    }
+
+    /// "15.100–18.400", or "0.000–unbounded" (three decimals).
+    pub fn text(&self) -> String {
+        match self.bounded_hi() {
+            Some(hi) => format!("{:.3}–{hi:.3}", self.lo),
+            None => format!("{:.3}–unbounded", self.lo),
+        }
+    }
+}
+
 /// Confidence intervals of the free parameters.
 #[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
@@ -680,6 +744,8 @@ pub(crate) fn residual_rows(
                 share: term
                     .filter(|_| objective > 0.0 && objective.is_finite())
                     .map(|v| v / objective),
+                raw: None,
+                sampling_sd: None,
             }
         })
         .collect()
@@ -688,6 +754,25 @@ pub(crate) fn residual_rows(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn an_interval_wider_than_a_thousandfold_has_no_upper_number() {
+        let kp = Interval {
+            se_log: 0.05,
+            lo: 15.1,
+            hi: 18.4,
+            poorly_determined: false,
+        };
+        assert_eq!(kp.text(), "15.100–18.400");
+        let ki = Interval {
+            se_log: 80.0,
+            lo: 0.0,
+            hi: 2.65e66,
+            poorly_determined: true,
+        };
+        assert_eq!(ki.bounded_hi(), None);
+        assert_eq!(ki.text(), "0.000–unbounded");
+    }
 
     #[test]
     fn an_estimate_at_a_bound_or_unconverged_is_never_good() {

@@ -11,8 +11,8 @@ use super::{
     SpectralLikelihood, Target, TargetError, Trial, run_fit, validate_fit,
 };
 use crate::measures::{
-    DEFAULT_LAB_FILTER_ORDER, LabFilter, MeasureError, MeasureName, PlanarMeasures, Protocol,
-    ProtocolInput, ProtocolKind, compute_measures_trials,
+    DEFAULT_LAB_FILTER_ORDER, Detrend, LabFilter, MeasureError, MeasureName, PlanarMeasures,
+    Protocol, ProtocolInput, ProtocolKind, compute_measures_trials,
 };
 use crate::model::{Body, ControlParams, ParamName, ParamOverrides};
 use crate::norms::{NormsTable, Placeable, ReferenceQuery, Sex, Surface, Vision};
@@ -178,6 +178,7 @@ impl RecordingOptions {
         Ok(Protocol {
             sdf_short_s: chosen.sdf_short_s,
             sdf_long_s: chosen.sdf_long_s,
+            detrend: chosen.detrend,
             ..crate::recording::recording_protocol(chosen.name, segment_s, lowpass_hz, recs)
         })
     }
@@ -336,6 +337,18 @@ pub struct FitPlan {
     /// Who stood and how, and the recordings' 2-D panel: the report places
     /// its result against the reference (none when nothing was said).
     pub reference: Option<PlanReference>,
+}
+
+impl FitPlan {
+    /// The plan with a session's lab low-pass (found on most files of its
+    /// batch, [`crate::report::SessionLabFilter`]) where it has none of
+    /// its own: the fit then treats it as declared and says where it came from.
+    pub fn with_session_lab_filter(mut self, filter: Option<LabFilter>) -> Self {
+        if self.options.lab_filter.is_none() {
+            self.options.lab_filter = filter;
+        }
+        self
+    }
 }
 
 /// What a fit's result is placed against the norms with.
@@ -565,13 +578,16 @@ fn check_reported_target(target: &Target, o: &FitOverrides) -> Result<(), PlanEr
 
 /// The recordings' measures under their protocol: the measures method's
 /// target and the comparison a spectral report shows (measures that cannot
-/// be used are left out, with why).
+/// be used are left out, with why). Unless the protocol says otherwise,
+/// each segment's line is removed: the record as the spectral fit sees it,
+/// so that a drift it leaves out is left out of the comparison too.
 fn recording_target(
     recs: &[Recording],
     reading: &RecordingOptions,
     o: &FitOverrides,
 ) -> Result<(Target, Vec<String>), PlanError> {
-    let protocol = reading.protocol(ProtocolKind::Matched, recs)?;
+    let mut protocol = reading.protocol(ProtocolKind::Matched, recs)?;
+    protocol.detrend = protocol.detrend.or(Some(Detrend::Line));
     let slices: Vec<&[f64]> = recs.iter().map(|r| r.cop_ap_mm.as_slice()).collect();
     let m = compute_measures_trials(&slices, recs[0].rate_hz, &protocol)?;
     Ok(Target::for_recording(

@@ -260,7 +260,10 @@ pub(crate) fn fit_spectral(
         expected_measures(&joint.params, &opts.body, trials, measures, lab_filter);
     let mut notes = notes(&joint, opts, trials.len());
     notes.extend(ki_note(ki_comparison.as_ref(), &joint));
-    notes.push(lab_filter_note(lab_filter));
+    notes.push(lab_filter_note(
+        lab_filter,
+        velocity_gap(model_measures.as_ref(), measures),
+    ));
     if model_measures.is_none() {
         notes.push("The fitted model has no expected measures for this protocol and record length (an unstable or edge parameter set): the residuals show the recording's measures only.".into());
     }
@@ -421,7 +424,7 @@ fn p_value_text(p: f64) -> String {
 }
 
 /// What the residuals' filter is (spec §13).
-fn lab_filter_note(f: Option<LabFilter>) -> String {
+fn lab_filter_note(f: Option<LabFilter>, velocity_gap: Option<f64>) -> String {
     match f {
         Some(LabFilter {
             lowpass_hz,
@@ -437,8 +440,38 @@ fn lab_filter_note(f: Option<LabFilter>) -> String {
         }) => format!(
             "A lab low-pass near {lowpass_hz:.1} Hz (order about {order}) was detected: above the fitted band the recording's power falls below the model's from there. The model's measures passed through it; declare lab_lowpass_hz (CLI --lab-lowpass-hz) if the lab's filter is known."
         ),
-        None => "No lab low-pass was declared or detected: if the lab's software filtered the COP, the velocity measures (MV, RMSV, MFREQ) of the unfiltered model may exceed the recording's; declare it with lab_lowpass_hz (CLI --lab-lowpass-hz).".into(),
+        Some(LabFilter {
+            lowpass_hz,
+            order,
+            source: LabFilterSource::Session,
+        }) => format!(
+            "A lab low-pass near {lowpass_hz:.1} Hz (order about {order}), detected on most files of this session, was applied here, where this file's own periodogram did not show it clearly (one lab, one filter). Declare lab_lowpass_hz (CLI --lab-lowpass-hz) if the lab's filter is known."
+        ),
+        None => match velocity_gap {
+            Some(gap) if gap.abs() > VELOCITY_GAP_NOTE.ln() => format!(
+                "No lab low-pass was declared or detected, and the model's velocity measures are ×{:.2} the recording's: if the lab's software filtered the COP before export, declare lab_lowpass_hz (and lab_lowpass_order; CLI --lab-lowpass-hz) — a filter lowers the recording's velocity and not its sway.",
+                gap.exp()
+            ),
+            _ => "No lab low-pass was declared or detected: if the lab's software filtered the COP, the velocity measures (MV, RMSV, MFREQ) of the unfiltered model may exceed the recording's; declare it with lab_lowpass_hz (CLI --lab-lowpass-hz).".into(),
+        },
     }
+}
+
+/// Model over recording for MV and RMSV above which (or below its
+/// inverse), with no lab filter known, the note asks for one.
+pub const VELOCITY_GAP_NOTE: f64 = 1.3;
+
+/// The larger |ln(model / recording)| of MV and RMSV, signed.
+fn velocity_gap(model: Option<&SwayMeasures>, measures: &Target) -> Option<f64> {
+    let model = model?;
+    [MeasureName::MV, MeasureName::RMSV]
+        .into_iter()
+        .filter_map(|m| {
+            let t = measures.measures.get(&m)?.value;
+            let v = model.get(m);
+            (t > 0.0 && v > 0.0).then(|| (v / t).ln())
+        })
+        .max_by(|a, b| a.abs().total_cmp(&b.abs()))
 }
 
 /// What the reader of a spectral fit should know.
@@ -459,9 +492,8 @@ fn notes(e: &WhittleEstimate, opts: &FitOptions, trials: usize) -> Vec<String> {
         for (p, i) in &c.params {
             if i.poorly_determined {
                 notes.push(format!(
-                    "{p} is poorly determined by this recording: its 95 % interval is {:.3}–{:.3} {}.",
-                    i.lo,
-                    i.hi,
+                    "{p} is poorly determined by this recording: its 95 % interval is {} {}.",
+                    i.text(),
                     p.unit()
                 ));
             }
@@ -509,4 +541,38 @@ fn notes(e: &WhittleEstimate, opts: &FitOptions, trials: usize) -> Vec<String> {
         notes.push(format!("{trials} trials fitted jointly (shared parameters); each trial's own fit is under trials."));
     }
     notes
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// With no filter known, a velocity gap beyond 30 % asks for the
+    /// lab's filter by name; a small one gets the general hint.
+    #[test]
+    fn a_velocity_gap_without_a_filter_asks_for_lab_lowpass_hz() {
+        let mut target = Target::from_measures(Protocol::full_record(), &SwayMeasures::zero());
+        for (m, v) in [(MeasureName::MV, 10.0), (MeasureName::RMSV, 12.0)] {
+            target.measures.get_mut(&m).unwrap().value = v;
+        }
+        let mut model = SwayMeasures::zero();
+        model.set(MeasureName::MV, 16.0);
+        model.set(MeasureName::RMSV, 13.0);
+        let gap = velocity_gap(Some(&model), &target);
+        assert!((gap.unwrap() - 1.6f64.ln()).abs() < 1e-12);
+        let note = lab_filter_note(None, gap);
+        assert!(
+            note.contains("×1.60") && note.contains("declare lab_lowpass_hz"),
+            "{note}"
+        );
+        model.set(MeasureName::MV, 11.0);
+        let small = lab_filter_note(None, velocity_gap(Some(&model), &target));
+        assert!(!small.contains("×"), "{small}");
+        let session = LabFilter {
+            lowpass_hz: 10.0,
+            order: 8,
+            source: LabFilterSource::Session,
+        };
+        assert!(lab_filter_note(Some(session), gap).contains("most files of this session"));
+    }
 }

@@ -9,6 +9,7 @@ use super::debiased::DebiasedLines;
 use super::nelder_mead::{NelderMead, NmSettings, StopReason};
 use super::options::{CancelToken, FitOptions, Progress};
 use super::periodogram::Periodogram;
+use super::report::Z_95;
 use super::report::{Confidence, Correlation, GoodnessOfFit, Interval, TrialSpectrum, Verdict};
 use crate::measures::LabFilter;
 use crate::model::{ANALYSIS_RATE_HZ, Body, ControlParams, NOISE_TAU_S, ParamName, SimConfig};
@@ -25,8 +26,6 @@ pub const DEFAULT_BAND_HZ: [f64; 2] = [0.05, 5.0];
 pub const DEBIASED_BAND_HZ: [f64; 2] = [0.0, 5.0];
 /// Coverage of the reported intervals.
 pub const CONFIDENCE_LEVEL: f64 = 0.95;
-/// The standard normal quantile for [`CONFIDENCE_LEVEL`].
-const Z_95: f64 = 1.959_963_985;
 /// se_log above which a parameter is flagged as not determined (×/÷ 1.5 at 95 %).
 pub const POORLY_DETERMINED_SE_LOG: f64 = 0.2;
 /// Parameters that spontaneous sway does not determine (spec §11: the bound

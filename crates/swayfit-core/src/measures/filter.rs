@@ -58,8 +58,9 @@ pub struct LabFilter {
     /// Butterworth order (1–8; 4 is the common choice; a zero-phase
     /// forward–backward run of order N is order 2N here).
     pub order: u32,
-    /// How it became known: declared by the user, or detected from the
-    /// recording's periodogram above the fitted band.
+    /// How it became known: declared by the user, detected from the
+    /// recording's periodogram above the fitted band, or found on most files
+    /// of the same session and applied to this one.
     #[serde(default)]
     pub source: LabFilterSource,
 }
@@ -73,6 +74,9 @@ pub enum LabFilterSource {
     #[default]
     Declared,
     Detected,
+    /// Detected on most files of a batch, applied where a file's own
+    /// periodogram did not show it clearly (one lab, one filter).
+    Session,
 }
 
 impl LabFilter {

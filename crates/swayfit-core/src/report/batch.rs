@@ -5,6 +5,7 @@
 
 use super::ResultRow;
 use crate::fit::{FitReport, RecordingSummary, Trial};
+use crate::measures::{LabFilter, LabFilterSource};
 use crate::norms::SubjectRow;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
@@ -95,6 +96,62 @@ fn walk(root: &Path, dir: &Path, out: &mut Vec<SessionFile>) -> Result<(), Sessi
         }
     }
     Ok(())
+}
+
+/// A lab low-pass detected on most fitted files of a session (spec §13):
+/// one lab exports with one filter, so the files where it was not found
+/// clearly are fitted again with it (source `session`), and the batch says so.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SessionLabFilter {
+    /// The median detected cut-off and the most common detected order.
+    pub filter: LabFilter,
+    /// Files it was detected on, and files fitted.
+    pub found_on: usize,
+    pub fitted: usize,
+}
+
+impl SessionLabFilter {
+    /// The filter of `outcomes`, when it was detected on more than half of
+    /// the fitted files and some fitted file has none.
+    pub fn of(outcomes: &[FileOutcome]) -> Option<SessionLabFilter> {
+        let fitted: Vec<&FitReport> = outcomes.iter().filter_map(|o| o.report.as_ref()).collect();
+        let mut found: Vec<LabFilter> = fitted
+            .iter()
+            .filter_map(|r| r.lab_filter)
+            .filter(|f| f.source == LabFilterSource::Detected)
+            .collect();
+        let without = fitted.iter().filter(|r| r.lab_filter.is_none()).count();
+        if 2 * found.len() <= fitted.len() || without == 0 {
+            return None;
+        }
+        found.sort_by(|a, b| a.lowpass_hz.total_cmp(&b.lowpass_hz));
+        let lowpass_hz = found[found.len() / 2].lowpass_hz;
+        let order = (1..=crate::measures::MAX_LAB_FILTER_ORDER)
+            .max_by_key(|o| (found.iter().filter(|f| f.order == *o).count(), *o))
+            .unwrap_or(crate::measures::DEFAULT_LAB_FILTER_ORDER);
+        Some(SessionLabFilter {
+            filter: LabFilter {
+                lowpass_hz,
+                order,
+                source: LabFilterSource::Session,
+            },
+            found_on: found.len(),
+            fitted: fitted.len(),
+        })
+    }
+
+    /// Whether `o` is fitted again with it: fitted, and with no filter.
+    pub fn wants(&self, o: &FileOutcome) -> bool {
+        o.report.as_ref().is_some_and(|r| r.lab_filter.is_none())
+    }
+
+    /// What the batch says of it.
+    pub fn summary(&self, refitted: usize) -> String {
+        format!(
+            "a lab low-pass near {:.1} Hz (order {}) was detected on {} of the {} fitted files: applied to the {refitted} where it was not found (their notes say so); declare lab_lowpass_hz if the lab's filter is known",
+            self.filter.lowpass_hz, self.filter.order, self.found_on, self.fitted
+        )
+    }
 }
 
 /// One file's outcome: its fit, or why there is none.
@@ -191,5 +248,50 @@ mod tests {
             .collect();
         std::fs::remove_dir_all(&dir).unwrap();
         assert_eq!(names, ["S01/EO1.txt", "S01/deep/EC1.txt", "a.txt"]);
+    }
+}
+
+#[cfg(test)]
+mod session_filter_tests {
+    use super::*;
+    use crate::fit::FitReport;
+
+    fn outcome(filter: Option<(f64, u32, LabFilterSource)>) -> FileOutcome {
+        let mut report = FitReport::for_tests();
+        report.lab_filter = filter.map(|(lowpass_hz, order, source)| LabFilter {
+            lowpass_hz,
+            order,
+            source,
+        });
+        FileOutcome {
+            file: "f".into(),
+            subject: None,
+            trial: None,
+            recording: None,
+            report: Some(report),
+            error: None,
+        }
+    }
+
+    #[test]
+    fn a_filter_on_most_files_is_the_sessions_and_not_on_half() {
+        use LabFilterSource::Detected;
+        let most = [
+            outcome(Some((10.0, 8, Detected))),
+            outcome(Some((9.0, 8, Detected))),
+            outcome(Some((11.0, 4, Detected))),
+            outcome(None),
+        ];
+        let s = SessionLabFilter::of(&most).unwrap();
+        assert_eq!((s.filter.lowpass_hz, s.filter.order), (10.0, 8));
+        assert_eq!(s.filter.source, LabFilterSource::Session);
+        assert_eq!((s.found_on, s.fitted), (3, 4));
+        assert!(s.wants(&most[3]) && !s.wants(&most[0]));
+        assert!(s.summary(1).contains("3 of the 4"));
+        let half = [outcome(Some((10.0, 8, Detected))), outcome(None)];
+        assert!(SessionLabFilter::of(&half).is_none());
+        // Declared everywhere: nothing to add.
+        let declared = [outcome(Some((10.0, 4, LabFilterSource::Declared)))];
+        assert!(SessionLabFilter::of(&declared).is_none());
     }
 }

@@ -16,6 +16,8 @@ pub struct FigureError {
 const SIZE: (u32, u32) = (720, 320);
 const DATA: RGBColor = RGBColor(40, 90, 160);
 const MODEL: RGBColor = RGBColor(200, 70, 40);
+/// The band the model misses most, shaded on the spectrum.
+const WORST_BAND: RGBColor = RGBColor(230, 160, 20);
 const FONT: (&str, u32) = ("sans-serif", 15);
 
 /// Draws into an SVG string with `draw`, naming errors after `figure`.
@@ -133,11 +135,13 @@ pub fn cop_trace(
 }
 
 /// (b) Periodogram and the fitted model's spectrum, log–log, on the band.
+/// `worst_hz`, when given, is shaded: the band the model misses most.
 pub fn spectrum(
     freqs_hz: &[f64],
     periodogram: &[f64],
     model: &[f64],
     band_hz: [f64; 2],
+    worst_hz: Option<[f64; 2]>,
 ) -> Result<String, FigureError> {
     let (x0, x1) = log_range(freqs_hz.iter().copied().chain(band_hz));
     let (y0, y1) = log_range(periodogram.iter().chain(model).copied());
@@ -159,6 +163,17 @@ pub fn spectrum(
             .y_desc("PSD (mm²/Hz)")
             .label_style(FONT)
             .draw()?;
+        if let Some([lo, hi]) = worst_hz {
+            chart
+                .draw_series(std::iter::once(Rectangle::new(
+                    [(lo.max(x0), y0), (hi.min(x1), y1)],
+                    WORST_BAND.mix(0.18).filled(),
+                )))?
+                .label("band farthest from the model")
+                .legend(|(x, y)| {
+                    Rectangle::new([(x, y - 4), (x + 20, y + 4)], WORST_BAND.mix(0.3).filled())
+                });
+        }
         for edge in band_hz {
             chart.draw_series(LineSeries::new(
                 vec![(edge, y0), (edge, y1)],

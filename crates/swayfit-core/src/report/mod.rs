@@ -14,7 +14,8 @@ mod session;
 mod table;
 
 pub use batch::{
-    FileOutcome, SessionFile, SessionFilesError, file_name, in_parallel, session_files,
+    FileOutcome, SessionFile, SessionFilesError, SessionLabFilter, file_name, in_parallel,
+    session_files,
 };
 pub use document::measures_document;
 pub use figures::FigureError;

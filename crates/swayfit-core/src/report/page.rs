@@ -5,7 +5,7 @@ use super::figures::{self, FigureError, NormMark, SdfLine};
 use crate::fit::{
     FitReport, Method, RecordingSummary, SDF_MAX_LAG_S, SpectralLikelihood, Trial, Verdict,
 };
-use crate::measures::{LabFilterSource, LineWeights, Protocol, sdf_fast};
+use crate::measures::{Detrend, LabFilterSource, LineWeights, Protocol, sdf_fast};
 use crate::model::{ANALYSIS_RATE_HZ, ParamName};
 use crate::norms::Standing;
 use crate::recording::Axis;
@@ -69,6 +69,10 @@ pub fn render(input: ReportInput<'_>) -> Result<String, FigureError> {
                     h2 { "Clinical 2-D measures" }
                     (planar_table(&p))
                 }
+                @if !r.residuals.is_empty() && r.has_estimate() {
+                    h2 { "The model against the record" }
+                    (residual_table(r))
+                }
                 h2 { "Against people like this subject" }
                 (norms_section(r.norms.as_ref()))
                 h2 { "Figures" }
@@ -127,7 +131,11 @@ fn header(input: ReportInput<'_>) -> Markup {
     html! {
         dl.meta {
             dt { "Method" } dd { (method) }
-            dt { "Protocol" } dd { (r.protocol.name.as_str()) }
+            dt { "Protocol" } dd { (r.protocol.name.as_str())
+                @if r.protocol.removal() == Detrend::Line { ", each segment's least-squares line removed (the record as the spectral fit sees it)" } }
+            @if !r.removed_lines.is_empty() {
+                dt { "Removed line" } dd { (removed_lines_line(&r.removed_lines)) }
+            }
             @if !sources.is_empty() {
                 dt { "Recording" } dd { (sources.join(", ")) }
             }
@@ -145,6 +153,7 @@ fn header(input: ReportInput<'_>) -> Markup {
                 dt { "Lab low-pass" } dd { (format!("{:.1} Hz, order {} ({})", f.lowpass_hz, f.order, match f.source {
                     LabFilterSource::Declared => "declared",
                     LabFilterSource::Detected => "detected from the periodogram above the band",
+                    LabFilterSource::Session => "detected on most files of this session, applied here",
                 })) }
             }
             @if let Some(c) = input.created_at {
@@ -176,6 +185,75 @@ fn axis_line(rec: &RecordingSummary) -> String {
     line
 }
 
+/// Each trial's removed line: slope and share of the raw RMS.
+fn removed_lines_line(lines: &[crate::fit::RemovedLine]) -> String {
+    lines
+        .iter()
+        .map(|l| {
+            let name = if lines.len() > 1 {
+                format!("{}: ", l.trial)
+            } else {
+                String::new()
+            };
+            format!(
+                "{name}{:+.3} mm/s, {:.0} % of the raw RMS",
+                l.slope_mm_per_s,
+                100.0 * l.rms_share
+            )
+        })
+        .collect::<Vec<_>>()
+        .join("; ")
+}
+
+/// Each measure: the record as compared, the raw record, the model, and
+/// how far apart on the measure's own scatter.
+fn residual_table(r: &FitReport) -> Markup {
+    let raw = r.residuals.iter().any(|x| x.raw.is_some());
+    let what = if r.protocol.removal() == Detrend::Line {
+        "line removed"
+    } else {
+        "mean removed"
+    };
+    let recorded = if r.method == Method::Measures && r.removed_lines.is_empty() {
+        "target".to_string()
+    } else {
+        format!("recording ({what})")
+    };
+    let number = |v: f64| format!("{v:.4}");
+    html! {
+        table #residuals {
+            thead { tr {
+                th { "measure" } th { (recorded) }
+                @if raw { th { "raw (mean removed)" } }
+                th { "model" } th { "model / record" } th { "z" } th { "unit" }
+            } }
+            tbody {
+                @for x in &r.residuals {
+                    tr {
+                        td { (x.measure.as_str()) }
+                        td { (number(x.target)) }
+                        @if raw { td { @if let Some(v) = x.raw { (number(v)) } } }
+                        td { @if let Some(v) = x.simulated { (number(v)) } @else { "–" } }
+                        td { @if let Some(v) = x.ratio { (format!("{v:.3}")) } }
+                        td { @if let Some(z) = x.z {
+                            (format!("{z:+.1}"))
+                            @if z.abs() > 3.0 { " " span.flag { "beyond 3" } }
+                        } }
+                        td { (x.measure.unit()) }
+                    }
+                }
+            }
+        }
+        p.hint {
+            "Both sides are the record as the fit saw it: the same length, protocol"
+            @if r.protocol.removal() == Detrend::Line { ", least-squares line" }
+            @if r.lab_filter.is_some() { " and lab low-pass" }
+            ". z is the difference over the SD given with the target or, for a recording, over how much one such trial's measure scatters under the fitted model (simulated trials of the same length); |z| ≤ 2 is what chance gives."
+            @if raw { " The raw column keeps the drift the fit leaves out, for comparison with other tools." }
+        }
+    }
+}
+
 /// The 2-D panel of the recording(s), as balance labs tabulate it.
 fn planar_table(p: &crate::measures::PlanarMeasures) -> Markup {
     let rows = [
@@ -201,12 +279,20 @@ fn planar_table(p: &crate::measures::PlanarMeasures) -> Markup {
     }
 }
 
-fn interval(r: &FitReport, p: ParamName) -> Option<(f64, f64)> {
+/// A parameter's 95 % interval as the table shows it.
+fn interval(r: &FitReport, p: ParamName) -> Option<String> {
     if let Some(c) = &r.confidence {
-        return c.params.get(&p).map(|i| (i.lo, i.hi));
+        return c.params.get(&p).map(|i| match i.bounded_hi() {
+            Some(hi) => format!("{:.4} – {hi:.4}", i.lo),
+            None => format!("{:.4} – unbounded", i.lo),
+        });
     }
     let s = r.uncertainty.as_ref()?.params.get(&p)?;
-    Some((s.mean - 1.96 * s.sd, s.mean + 1.96 * s.sd))
+    Some(format!(
+        "{:.4} – {:.4}",
+        s.mean - 1.96 * s.sd,
+        s.mean + 1.96 * s.sd
+    ))
 }
 
 fn parameter_table(r: &FitReport) -> Markup {
@@ -229,7 +315,7 @@ fn parameter_table(r: &FitReport) -> Markup {
                     tr {
                         td { (p.as_str()) }
                         td { (format!("{:.4}", r.params.get(p))) }
-                        td { @if let Some((lo, hi)) = interval(r, p) { (format!("{lo:.4} – {hi:.4}")) } @else if free { "–" } @else { "fixed" } }
+                        td { @if let Some(text) = interval(r, p) { (text) } @else if free { "–" } @else { "fixed" } }
                         @if let Some(spread) = &r.repeat_spread {
                             td { @if let Some(sd) = spread.sd_log.get(&p) { (format!("±{:.0} %", 100.0 * sd)) } }
                         }
@@ -342,8 +428,22 @@ fn figure_list(input: ReportInput<'_>) -> Result<Vec<(&'static str, String, Stri
         ));
     }
     if let (Some(s), Some(band)) = (r.spectra.first(), r.band_hz) {
-        out.push(("figure-spectrum", format!("Tapered periodogram of {} and the fitted model's spectrum; the fit used the band between the vertical lines ({}–{} Hz).", s.trial, band[0], band[1]),
-            figures::spectrum(&s.freqs_hz, &s.periodogram_mm2_per_hz, &s.model_mm2_per_hz, band)?));
+        let model = match r.likelihood {
+            Some(SpectralLikelihood::Debiased) => {
+                "the fitted model's expected periodogram of the same tapered, line-removed record"
+            }
+            _ => "the fitted model's spectrum",
+        };
+        let worst = crate::fit::worst_band(&r.band_adequacy);
+        let worst_text = worst.map_or(String::new(), |b| {
+            format!(
+                " The shaded band is the one farthest from the model: {}.",
+                b.describe()
+            )
+        });
+        out.push(("figure-spectrum", format!("Tapered periodogram of {}{} and {model}; the fit used the band between the vertical lines ({}–{} Hz).{worst_text}", s.trial,
+            if r.lab_filter.is_some() { " (through the lab's low-pass on both sides)" } else { "" }, band[0], band[1]),
+            figures::spectrum(&s.freqs_hz, &s.periodogram_mm2_per_hz, &s.model_mm2_per_hz, band, worst.map(|b| [b.from_hz, b.to_hz]))?));
     }
     if let Some(caption) = diffusion_caption(r, input.trials.first()) {
         out.push((
@@ -359,11 +459,11 @@ fn figure_list(input: ReportInput<'_>) -> Result<Vec<(&'static str, String, Stri
         .collect();
     if !residuals.is_empty() {
         let model = if r.method == Method::Spectral {
-            "the fitted model's expected measures (no simulation) for this recording as processed: its length, protocol and lab low-pass"
+            "the fitted model's expected measures (no simulation) for this recording as the fit saw it: its length, protocol, removed line and lab low-pass, on both sides"
         } else {
             "the model's"
         };
-        out.push(("figure-residuals", format!("Each measure's ln(model / target), {model}: 0 is a perfect match; red bars are more than 25 % off."),
+        out.push(("figure-residuals", format!("Each measure's ln(model / target), {model}: 0 is a perfect match; red bars are more than 25 % off (see z in the table for what chance gives)."),
             figures::residual_bars(&residuals)?));
     }
     if let Some(n) = r.norms.as_ref().filter(|n| !n.entries.is_empty()) {
@@ -398,6 +498,9 @@ fn figure_list(input: ReportInput<'_>) -> Result<Vec<(&'static str, String, Stri
 fn diffusion_caption(r: &FitReport, trial: Option<&Trial>) -> Option<String> {
     let model = r.model_sdf.as_ref().is_some_and(|m| !m.sdf_mm2.is_empty());
     let what = match (trial.is_some(), model) {
+        (true, true) if r.protocol.removal() == Detrend::Line => {
+            "the recording's with its least-squares line removed (with its short- and long-term lines) and the fitted model's expectation for such a record"
+        }
         (true, true) => {
             "the recording's (with its short- and long-term lines) and the fitted model's expectation"
         }
@@ -429,7 +532,7 @@ fn diffusion_figure(r: &FitReport, trial: Option<&Trial>) -> Result<String, Figu
     let lag_s: Vec<f64> = (0..=max_lag).map(|m| m as f64 / rate_hz).collect();
     let data = trial.map(|t| {
         let mut x = t.cop_ap_mm.clone();
-        crate::measures::remove_mean(&mut x);
+        r.protocol.removal().apply(&mut x);
         sdf_fast(&x, max_lag)
     });
     let lines = data.as_ref().map_or_else(Vec::new, |d| {

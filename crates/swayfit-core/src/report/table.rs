@@ -63,6 +63,9 @@ pub fn header() -> Vec<String> {
             "whitened_variance",
             "rms_mm",
             "mv_mm_s",
+            "drift_mm_s",
+            "lab_lowpass_hz",
+            "lab_lowpass_source",
         ]
         .map(String::from),
     );
@@ -165,14 +168,15 @@ pub fn cells(row: &ResultRow<'_>) -> Vec<String> {
         let interval = r.and_then(|r| r.confidence.as_ref()?.params.get(&p).copied());
         c.push(number(r.map(|r| r.params.get(p))));
         c.push(number(interval.map(|i| i.lo)));
-        c.push(number(interval.map(|i| i.hi)));
+        c.push(number(interval.and_then(|i| i.bounded_hi())));
     }
+    // The recording's measure as other tools give it (mean removed only).
     let measure = |m: MeasureName| {
         r.and_then(|r| {
             r.residuals
                 .iter()
                 .find(|x| x.measure == m)
-                .map(|x| x.target)
+                .map(|x| x.raw.unwrap_or(x.target))
         })
     };
     c.push(number(r.map(|r| r.kp_over_mgh)));
@@ -188,6 +192,18 @@ pub fn cells(row: &ResultRow<'_>) -> Vec<String> {
     })));
     c.push(number(measure(MeasureName::RMS)));
     c.push(number(measure(MeasureName::MV)));
+    c.push(number(
+        r.and_then(|r| r.removed_lines.first())
+            .map(|l| l.slope_mm_per_s),
+    ));
+    let filter = r.and_then(|r| r.lab_filter);
+    c.push(number(filter.map(|f| f.lowpass_hz)));
+    c.push(filter.map_or(String::new(), |f| {
+        serde_json::to_value(f.source)
+            .ok()
+            .and_then(|v| v.as_str().map(String::from))
+            .unwrap_or_default()
+    }));
     c.extend(recording_cells(row.recording));
     c.extend(norms_cells(r));
     c.push(text_cell(row.error.unwrap_or("")));
