@@ -26,6 +26,11 @@ pub struct RecordingArgs {
     /// The axis to analyse: ap (default) or ml; --column then names its column.
     #[arg(long)]
     pub axis: Option<Axis>,
+    /// Removed from each segment before it is measured: mean (the
+    /// literature's measures; default of `measures`) or line (default of a
+    /// fit's comparison: the record as the spectral fit sees it).
+    #[arg(long)]
+    pub detrend: Option<swayfit::measures::Detrend>,
     /// Forces-and-moments files: how far below the plate's surface the origin
     /// of its moments lies, mm (default 0).
     #[arg(long)]
@@ -75,6 +80,7 @@ impl RecordingArgs {
             protocol: Some(protocol.into()),
             segment_s,
             lowpass_hz,
+            detrend: self.detrend,
             axis: self.axis,
             plate_origin_z_mm: self.plate_origin_z_mm,
             plate: self.plate,
@@ -121,12 +127,15 @@ pub struct MeasuresArgs {
 
 pub(super) fn run_measures(a: MeasuresArgs) -> Result<()> {
     let rec = a.recording.read(&a.file)?;
-    let protocol = recording_protocol(
-        a.protocol,
-        a.segment_s,
-        a.lowpass_hz,
-        std::slice::from_ref(&rec),
-    );
+    let protocol = Protocol {
+        detrend: a.recording.detrend,
+        ..recording_protocol(
+            a.protocol,
+            a.segment_s,
+            a.lowpass_hz,
+            std::slice::from_ref(&rec),
+        )
+    };
     let report = compute_measures(&rec.cop_ap_mm, rec.rate_hz, &protocol)?;
     let query = a.recording.options(a.protocol, None, None).reference();
     query.check().map_err(anyhow::Error::msg)?;

@@ -200,3 +200,51 @@ async fn swagger_ui_is_pointed_at_the_document() {
         .await;
     assert!(js.contains("\"url\": \"/openapi.json\""), "{js}");
 }
+
+/// A drifting recording over HTTP: the answer compares the line-removed
+/// record on both sides, reports the removed line and says it drifts;
+/// every residual has its raw value and a z on the sampling spread.
+/// `protocol.detrend = "mean"` asks for the classic comparison instead.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_drifting_recording_is_compared_as_fitted_and_said() {
+    let app = TestApp::spawn(1).await;
+    // 4 cm (40 mm) of ramp over the trial, in the file's own cm.
+    let ramped = bds_columns("BDS00004.txt", "Time[s]\tCOPx[cm]", |t, x| {
+        format!("{t}\t{}", x.parse::<f64>().unwrap() + 4.0 * t / 60.0)
+    });
+    let result = |(s, _, v): (u16, String, serde_json::Value)| {
+        assert_eq!(s, 202, "{v}");
+        let id = v["id"].as_str().unwrap().to_string();
+        let app = &app;
+        async move { app.wait_finished(&id, Duration::from_secs(60)).await["result"].clone() }
+    };
+    let r = result(post_csv(&app, "/v1/fits", ramped.clone()).await).await;
+    assert_eq!(r["protocol"]["detrend"], "line", "{}", r["protocol"]);
+    let line = &r["removed_lines"][0];
+    assert!(
+        line["slope_mm_per_s"].as_f64().unwrap() > 0.5 && line["beyond_model"] == true,
+        "{line}"
+    );
+    let notes = r["notes"].to_string();
+    assert!(notes.contains("drifts"), "{notes}");
+    for x in r["residuals"].as_array().unwrap() {
+        assert!(x["raw"].is_number() && x["z"].is_number(), "{x}");
+        assert!(x["sampling_sd"].as_f64().unwrap() > 0.0, "{x}");
+    }
+    let rms = |r: &serde_json::Value, key: &str| {
+        r["residuals"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|x| x["measure"] == "RMS")
+            .unwrap()[key]
+            .as_f64()
+            .unwrap()
+    };
+    assert!(rms(&r, "raw") > 1.5 * rms(&r, "target"));
+    // The classic comparison, asked for: the raw record on the recording's side.
+    let m = result(post_csv(&app, "/v1/fits?detrend=mean", ramped).await).await;
+    assert_eq!(m["protocol"]["detrend"], "mean", "{}", m["protocol"]);
+    assert!(m["residuals"][0]["raw"].is_null());
+    assert!((rms(&m, "target") / rms(&r, "raw") - 1.0).abs() < 1e-9);
+}

@@ -101,6 +101,12 @@ pub struct RecordingOptions {
     pub segment_s: Option<f64>,
     /// `matched` first-order low-pass, Hz.
     pub lowpass_hz: Option<f64>,
+    /// What each segment has removed before it is measured: `mean` (the
+    /// measures as the literature computes them, the default of measures)
+    /// or `line` (the default of a recording's fit: the record as the
+    /// spectral fit sees it, so a drift it leaves out is left out of the
+    /// comparison too).
+    pub detrend: Option<Detrend>,
     /// The axis to analyse: `ap` (default) or `ml` (the same model in the
     /// frontal plane, descriptive there); `column` then names its column.
     pub axis: Option<Axis>,
@@ -175,10 +181,20 @@ impl RecordingOptions {
         };
         let segment_s = once("segment_s", chosen.segment_s, self.segment_s)?;
         let lowpass_hz = once("lowpass_hz", chosen.lowpass_hz, self.lowpass_hz)?;
+        let detrend = match (chosen.detrend, self.detrend) {
+            (Some(a), Some(b)) if a != b => {
+                return Err(MeasureError::ChoiceTwice {
+                    name: "detrend",
+                    in_protocol: a.as_str(),
+                    beside: b.as_str(),
+                });
+            }
+            (a, b) => a.or(b),
+        };
         Ok(Protocol {
             sdf_short_s: chosen.sdf_short_s,
             sdf_long_s: chosen.sdf_long_s,
-            detrend: chosen.detrend,
+            detrend,
             ..crate::recording::recording_protocol(chosen.name, segment_s, lowpass_hz, recs)
         })
     }

@@ -39,7 +39,6 @@ pub fn remove_mean(x: &mut [f64]) {
     }
 }
 
-
 /// The least-squares line of `x` against the sample index: its slope per
 /// sample and its value at the record's centre (the mean).
 pub fn least_squares_line(x: &[f64]) -> (f64, f64) {

@@ -54,6 +54,15 @@ pub enum MeasureError {
         in_protocol: f64,
         beside: f64,
     },
+    /// A choice given both inside the protocol object and beside it.
+    #[error(
+        "{name} is given twice, {in_protocol} in the protocol object and {beside} beside it; give it once"
+    )]
+    ChoiceTwice {
+        name: &'static str,
+        in_protocol: &'static str,
+        beside: &'static str,
+    },
     /// A sample is NaN or infinite.
     #[error("sample {index} is not a finite number")]
     NonFinite { index: usize },
@@ -67,9 +76,9 @@ impl MeasureError {
     pub fn code(&self) -> &'static str {
         match self {
             MeasureError::TooShort { .. } => "recording-too-short",
-            MeasureError::InvalidSetting { .. } | MeasureError::SettingTwice { .. } => {
-                "invalid-protocol"
-            }
+            MeasureError::InvalidSetting { .. }
+            | MeasureError::SettingTwice { .. }
+            | MeasureError::ChoiceTwice { .. } => "invalid-protocol",
             MeasureError::NonFinite { .. } => "not-finite",
             MeasureError::NoSway => "no-sway",
         }
@@ -135,6 +144,17 @@ pub enum Detrend {
     /// §11 step 1), so that a slow drift the fit leaves out is left out of
     /// the comparison too. A recording's fit compares with these.
     Line,
+}
+
+impl FromStr for Detrend {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s.trim().to_ascii_lowercase().as_str() {
+            "mean" => Ok(Detrend::Mean),
+            "line" | "linear" => Ok(Detrend::Line),
+            _ => Err(format!("unknown detrend '{s}': expected mean or line")),
+        }
+    }
 }
 
 impl Detrend {
