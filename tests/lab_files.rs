@@ -279,3 +279,136 @@ fn an_unnamed_axis_is_warned_about() {
     );
     assert!(rec.planar.is_none());
 }
+
+/// A BDS trial's forces and moments with the moments multiplied by
+/// `scale` and their unit written as `unit`: in the header's brackets, on
+/// a units row under the header, or nowhere.
+fn moments_as(text: &str, scale: f64, unit: Option<&str>, units_row: bool) -> String {
+    let forces = forces_only(text);
+    let mut lines = forces.lines();
+    let header: Vec<&str> = lines.next().unwrap().split('\t').collect();
+    let names: Vec<String> = header
+        .iter()
+        .map(|h| {
+            let bare = h.split('[').next().unwrap();
+            match (bare.starts_with('M'), unit, units_row) {
+                (true, Some(u), false) => format!("{bare}[{u}]"),
+                (true, _, _) => bare.to_string(),
+                (false, _, true) => bare.to_string(),
+                (false, _, false) => h.to_string(),
+            }
+        })
+        .collect();
+    let mut out = names.join("\t") + "\n";
+    if units_row {
+        let row: Vec<&str> = header
+            .iter()
+            .map(|h| match h.chars().next() {
+                Some('T') => "s",
+                Some('F') => "N",
+                _ => unit.unwrap_or("Nm"),
+            })
+            .collect();
+        out += &(row.join("\t") + "\n");
+    }
+    for l in lines {
+        let cells: Vec<String> = l
+            .split('\t')
+            .enumerate()
+            .map(|(i, c)| {
+                if (4..7).contains(&i) {
+                    format!("{}", c.trim().parse::<f64>().unwrap() * scale)
+                } else {
+                    c.to_string()
+                }
+            })
+            .collect();
+        out += &(cells.join("\t") + "\n");
+    }
+    out
+}
+
+/// Every listed spelling of N·m, N·cm and N·mm, in the header or on a
+/// units row, gives the same COP as the trial's own N·m moments.
+#[test]
+fn moment_units_are_read_in_every_spelling() {
+    let text = real("BDS00001.txt");
+    let reference = read(&forces_only(&text), ReadOptions::default()).cop_ap_mm;
+    let spellings = [
+        ("N.mm", 1000.0),
+        ("Nmm", 1000.0),
+        ("N·mm", 1000.0),
+        ("N.cm", 100.0),
+        ("Ncm", 100.0),
+        ("N.m", 1.0),
+        ("Nm", 1.0),
+    ];
+    for (unit, scale) in spellings {
+        for units_row in [false, true] {
+            let rec = read(
+                &moments_as(&text, scale, Some(unit), units_row),
+                ReadOptions::default(),
+            );
+            let worst = rec
+                .cop_ap_mm
+                .iter()
+                .zip(&reference)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max);
+            assert!(worst < 1e-6, "{unit} (units row {units_row}): {worst} mm");
+            assert!(
+                !rec.warnings.iter().any(|w| w.contains("assumed N·m")),
+                "{unit} (units row {units_row}): {:?}",
+                rec.warnings
+            );
+        }
+    }
+}
+
+/// Moments in N·mm with no unit anywhere: refused with the unit they look
+/// like and the option that works; with it, the trial's own COP.
+#[test]
+fn moments_without_units_are_refused_with_the_unit_they_look_like() {
+    use swayfit::recording::MomentUnits;
+    let text = real("BDS00001.txt");
+    let reference = read(&forces_only(&text), ReadOptions::default()).cop_ap_mm;
+    let bare = moments_as(&text, 1000.0, None, false);
+    let e = read_recording(&bare, &ReadOptions::default()).unwrap_err();
+    assert_eq!(e.code(), "implausible-units");
+    assert!(
+        e.to_string()
+            .contains("the moments look like N·mm: pass moment_units=Nmm"),
+        "{e}"
+    );
+    // units= is for COP columns and says so; it does not change the refusal.
+    let e = read_recording(
+        &bare,
+        &ReadOptions {
+            units: Some(swayfit::recording::Units::Cm),
+            ..Default::default()
+        },
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains("moment_units=Nmm"), "{e}");
+    let rec = read(
+        &bare,
+        ReadOptions {
+            moment_units: Some(MomentUnits::Nmm),
+            ..Default::default()
+        },
+    );
+    let worst = rec
+        .cop_ap_mm
+        .iter()
+        .zip(&reference)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    assert!(worst < 1e-6, "{worst} mm");
+    // N·m moments without a unit: read, and the assumption said.
+    let plain = read(&moments_as(&text, 1.0, None, false), ReadOptions::default());
+    assert!(
+        plain.warnings.iter().any(|w| w.contains("assumed N·m")),
+        "{:?}",
+        plain.warnings
+    );
+}

@@ -77,6 +77,7 @@ pub fn in_flag_words(message: &str) -> String {
     let mut out = message.to_string();
     for (api, cli) in [
         ("time_units=", "--time-units "),
+        ("moment_units=", "--moment-units "),
         ("units=", "--units "),
         ("pass time_units", "pass --time-units"),
         ("pass units", "pass --units"),

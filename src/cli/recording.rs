@@ -31,6 +31,10 @@ pub struct RecordingArgs {
     /// fit's comparison: the record as the spectral fit sees it).
     #[arg(long)]
     pub detrend: Option<swayfit::measures::Detrend>,
+    /// Forces-and-moments files: the moments' unit (Nm, Ncm or Nmm) when
+    /// neither their header nor a units row says (default N·m, assumed).
+    #[arg(long)]
+    pub moment_units: Option<swayfit::recording::MomentUnits>,
     /// Forces-and-moments files: how far below the plate's surface the origin
     /// of its moments lies, mm (default 0).
     #[arg(long)]
@@ -82,6 +86,7 @@ impl RecordingArgs {
             lowpass_hz,
             detrend: self.detrend,
             axis: self.axis,
+            moment_units: self.moment_units,
             plate_origin_z_mm: self.plate_origin_z_mm,
             plate: self.plate,
             age: self.reference.age,

@@ -248,3 +248,69 @@ async fn a_drifting_recording_is_compared_as_fitted_and_said() {
     assert!(m["residuals"][0]["raw"].is_null());
     assert!((rms(&m, "target") / rms(&r, "raw") - 1.0).abs() < 1e-9);
 }
+
+/// Moments in N·mm without a unit (a BDS trial's, ×1000): refused with
+/// the unit they look like; `moment_units=Nmm` reads the trial's own
+/// measures. The command line says the same in its own words.
+#[tokio::test]
+async fn moments_without_units_name_the_unit_they_look_like() {
+    let app = TestApp::spawn(1).await;
+    let text = real_recording("BDS00001.txt");
+    let mut out = String::from("Time\tFx\tFy\tFz\tMx\tMy\tMz\n");
+    for line in text.lines().skip(1).filter(|l| !l.trim().is_empty()) {
+        let c: Vec<f64> = line
+            .split('\t')
+            .take(7)
+            .map(|x| x.trim().parse().unwrap())
+            .collect();
+        out.push_str(&format!(
+            "{}\t{}\t{}\t{}\t{}\t{}\t{}\n",
+            c[0],
+            c[1],
+            c[2],
+            c[3],
+            c[4] * 1000.0,
+            c[5] * 1000.0,
+            c[6] * 1000.0
+        ));
+    }
+    let (s, _, v) = post_csv(&app, "/v1/measures", out.clone()).await;
+    assert_eq!(s, 422, "{v}");
+    assert_eq!(problem_type(&v), "implausible-units");
+    assert!(
+        v["detail"]
+            .as_str()
+            .unwrap()
+            .contains("look like N·mm: pass moment_units=Nmm"),
+        "{v}"
+    );
+    let (s, _, fixed) = post_csv(&app, "/v1/measures?moment_units=Nmm", out.clone()).await;
+    assert_eq!(s, 200, "{fixed}");
+    let (_, _, own) = post_csv(&app, "/v1/measures", real_recording("BDS00001.txt")).await;
+    let mv = |v: &serde_json::Value| v["measures"]["MV"].as_f64().unwrap();
+    assert!(
+        (mv(&fixed) / mv(&own) - 1.0).abs() < 1e-5,
+        "{fixed} vs {own}"
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("nmm.txt");
+    std::fs::write(&path, &out).unwrap();
+    let cli = std::process::Command::new(env!("CARGO_BIN_EXE_swayfit"))
+        .arg("measures")
+        .arg(&path)
+        .output()
+        .unwrap();
+    assert!(!cli.status.success());
+    let stderr = String::from_utf8_lossy(&cli.stderr);
+    assert!(stderr.contains("pass --moment-units Nmm"), "{stderr}");
+    let cli = std::process::Command::new(env!("CARGO_BIN_EXE_swayfit"))
+        .args(["measures", "--moment-units", "Nmm"])
+        .arg(&path)
+        .output()
+        .unwrap();
+    assert!(
+        cli.status.success(),
+        "{}",
+        String::from_utf8_lossy(&cli.stderr)
+    );
+}

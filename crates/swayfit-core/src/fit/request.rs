@@ -17,8 +17,8 @@ use crate::measures::{
 use crate::model::{Body, ControlParams, ParamName, ParamOverrides};
 use crate::norms::{NormsTable, Placeable, ReferenceQuery, Sex, Surface, Vision};
 use crate::recording::{
-    Axis, ReadOptions, Recording, RecordingError, RecordingLimits, TimeUnits, Units, UnitsSource,
-    read_recording_bytes,
+    Axis, MomentUnits, ReadOptions, Recording, RecordingError, RecordingLimits, TimeUnits, Units,
+    UnitsSource, read_recording_bytes,
 };
 use serde::{Deserialize, Deserializer, Serialize};
 use std::collections::BTreeMap;
@@ -110,6 +110,10 @@ pub struct RecordingOptions {
     /// The axis to analyse: `ap` (default) or `ml` (the same model in the
     /// frontal plane, descriptive there); `column` then names its column.
     pub axis: Option<Axis>,
+    /// Forces-and-moments files: the moments' unit (`Nm`, `Ncm`, `Nmm`)
+    /// when neither their header nor a units row says (default N·m, assumed
+    /// and said; a refusal names the unit implausible moments look like).
+    pub moment_units: Option<MomentUnits>,
     /// Forces-and-moments files: how far below the plate's top surface the
     /// origin of its moments lies, mm (default 0: moments at the surface).
     pub plate_origin_z_mm: Option<f64>,
@@ -153,6 +157,7 @@ impl RecordingOptions {
             axis: self.axis.unwrap_or_default(),
             plate_origin_z_mm: self.plate_origin_z_mm.unwrap_or(0.0),
             plate: self.plate,
+            moment_units: self.moment_units,
         }
     }
 

@@ -10,7 +10,7 @@
 
 use super::columns::{force_or_moment, list_columns, normalise, requested_column};
 use super::error::RecordingError;
-use super::units::tokens;
+use super::units::{MomentUnits, UnitsSource, tokens};
 use serde::{Deserialize, Serialize};
 use std::fmt;
 use std::str::FromStr;
@@ -97,10 +97,17 @@ pub(super) struct MomentColumns {
     pub shear: Option<usize>,
     /// −1 for AP (−My), +1 for ML (+Mx).
     pub sign: f64,
-    /// The moment column's unit in N·mm (1000 for N·m), and whether its
-    /// header said so.
-    pub moment_to_nmm: f64,
-    pub moment_unit_stated: bool,
+    /// The moment column's unit and where it came from (the header's name
+    /// or units row, the `moment_units` option, or N·m assumed).
+    pub units: MomentUnits,
+    pub units_source: UnitsSource,
+}
+
+impl MomentColumns {
+    /// The moment column's unit in N·mm (1000 for N·m).
+    pub fn moment_to_nmm(&self) -> f64 {
+        self.units.to_nmm()
+    }
 }
 
 /// Where one axis' COP comes from.
@@ -162,21 +169,11 @@ fn force_moment_axis(name: &str) -> Option<(char, char)> {
     Some((kind, axis))
 }
 
-/// The moment unit in N·mm, from the header's bracket (`[Nm]`, `(N.mm)`).
-fn moment_unit(name: &str) -> Option<f64> {
+/// The moment unit the header's bracket states (`[Nm]`, `(N.mm)`, `[N·cm]`).
+fn moment_unit(name: &str) -> Option<MomentUnits> {
     let (a, b) = (name.find(['[', '(']), name.rfind([']', ')']));
-    let unit: String = match (a, b) {
-        (Some(a), Some(b)) if b > a => name[a + 1..b]
-            .chars()
-            .filter(|c| c.is_ascii_alphanumeric())
-            .collect::<String>()
-            .to_ascii_lowercase(),
-        _ => return None,
-    };
-    match unit.as_str() {
-        "nm" => Some(1000.0),
-        "ncm" => Some(10.0),
-        "nmm" => Some(1.0),
+    match (a, b) {
+        (Some(a), Some(b)) if b > a => name[a + 1..b].parse().ok(),
         _ => None,
     }
 }
@@ -212,8 +209,12 @@ fn moment_source(names: &[String], axis: Axis) -> Option<AxisColumns> {
             moment,
             shear,
             sign,
-            moment_to_nmm: unit.unwrap_or(1000.0),
-            moment_unit_stated: unit.is_some(),
+            units: unit.unwrap_or(MomentUnits::Nm),
+            units_source: if unit.is_some() {
+                UnitsSource::Header
+            } else {
+                UnitsSource::Assumed
+            },
         }),
         reason: format!(
             "no COP column: computed from the plate's moment and vertical force ({name}), the plate's {} taken as {}",
@@ -394,7 +395,7 @@ mod tests {
             panic!("{ap:?}")
         };
         assert_eq!((m.fz, m.moment, m.shear, m.sign), (3, 5, Some(1), -1.0));
-        assert_eq!(m.moment_to_nmm, 1000.0);
+        assert_eq!(m.moment_to_nmm(), 1000.0);
         assert_eq!(ap.name, "-My[Nm]/Fz[N]");
         let ml = other_axis(&n, Some(0), &ap).unwrap();
         let CopSource::Moments(m) = &ml.source else {

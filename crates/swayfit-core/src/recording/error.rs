@@ -1,6 +1,6 @@
 //! What can be wrong with a recording, with the line and column it is at.
 
-use super::units::Units;
+use super::units::{MomentUnits, Units};
 
 /// Why a recording cannot be read. Lines and columns count from 1.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -177,8 +177,32 @@ pub enum RecordingError {
         rms_mm * 10.0
     )]
     UnitsAmbiguous { column: String, rms_mm: f64 },
+    /// The COP from the moments is implausible in the moment unit used:
+    /// names the unit the values look like.
+    #[error(
+        "with the moments of '{column}' read as {} the sway has an RMS of {rms_mm:.4} mm, implausible for quiet standing (0.5–50 mm); {}",
+        units.words(),
+        moment_hint(looks_like)
+    )]
+    ImplausibleMoments {
+        column: String,
+        rms_mm: f64,
+        units: MomentUnits,
+        looks_like: Option<MomentUnits>,
+    },
     #[error("{0}")]
     Resampling(String),
+}
+
+/// What the values of an implausible moment COP look like.
+fn moment_hint(looks_like: &Option<MomentUnits>) -> String {
+    match looks_like {
+        Some(u) => format!(
+            "the moments look like {}: pass moment_units={u}",
+            u.words()
+        ),
+        None => "check that the columns are the plate's moments and vertical force, or pass moment_units (Nm, Ncm or Nmm)".into(),
+    }
 }
 
 /// The message of [`RecordingError::RateOutOfRange`]: where the rate came
@@ -229,7 +253,9 @@ impl RecordingError {
             RecordingError::DecompressedTooLarge { .. } => "decompressed-too-large",
             RecordingError::OffPlate { .. } => "off-plate",
             RecordingError::TooShort { .. } => "recording-too-short",
-            RecordingError::ImplausibleSway { .. } => "implausible-units",
+            RecordingError::ImplausibleSway { .. } | RecordingError::ImplausibleMoments { .. } => {
+                "implausible-units"
+            }
             RecordingError::TooManyLines { .. } => "too-many-lines",
             RecordingError::RateOutOfRange { .. } => "rate-out-of-range",
             RecordingError::TooLong { .. } => "recording-too-long",

@@ -64,7 +64,8 @@ fn is_numeric_row(line: &str, delim: Delim) -> bool {
     !cells.is_empty() && cells.iter().all(|c| parse_cell(c, decimal_comma).is_some())
 }
 
-/// A cell that names a unit (`s`, `ms`, `cm`, `[N]`, `Nm`…), as a units row has.
+/// A cell that names a unit (`s`, `ms`, `cm`, `[N]`, `Nm`, `N.mm`, `N·cm`…),
+/// as a units row has.
 fn unit_token(cell: &str) -> Option<String> {
     let c = cell
         .trim()
@@ -74,9 +75,8 @@ fn unit_token(cell: &str) -> Option<String> {
         "s", "ms", "us", "µs", "sec", "mm", "cm", "m", "n", "nm", "n.m", "n*m", "deg", "%", "v",
         "kg",
     ];
-    UNITS
-        .contains(&c.to_lowercase().as_str())
-        .then(|| c.to_lowercase())
+    let moment = c.parse::<super::units::MomentUnits>().is_ok();
+    (moment || UNITS.contains(&c.to_lowercase().as_str())).then(|| c.to_lowercase())
 }
 
 /// Detects delimiter, preamble, header and units row. The data start at the

@@ -31,7 +31,7 @@ pub use read::{
     recording_protocol,
 };
 pub use resample::resample;
-pub use units::{TimeUnits, Units, UnitsSource};
+pub use units::{MomentUnits, TimeUnits, Units, UnitsSource};
 
 /// The first two recordings that are the same samples (the same file sent
 /// twice would count one trial's information twice and narrow every

@@ -22,11 +22,12 @@ use super::axis::{Axis, AxisColumns, CopSource, analysed_axis, other_axis};
 use super::columns::is_time_name;
 use super::error::RecordingError;
 use super::layout::{decode_text, detect_layout};
-use super::plausible::check_plausible;
+use super::plausible::{check_plausible, check_plausible_moments};
 use super::rate::{source_rate, time_scale};
 use super::rows::parse_rows;
 use super::units::{
-    TimeUnits, Units, UnitsSource, resolve_units, time_units_from_name, units_from_name,
+    MomentUnits, TimeUnits, Units, UnitsSource, resolve_units, time_units_from_name,
+    units_from_name,
 };
 use super::{ANALYSIS_RATE_HZ, RecordingLimits, resample::resample};
 use crate::measures::{
@@ -70,6 +71,9 @@ pub struct ReadOptions {
     /// time column skips, blank or NaN cells), with a warning; without it a
     /// gap is an error that says where it is.
     pub fill_gaps: bool,
+    /// Unit of the moment columns when neither their header nor a units
+    /// row says (default N·m, assumed and said).
+    pub moment_units: Option<MomentUnits>,
 }
 
 /// A recording read and brought to the analysis rate.
@@ -150,7 +154,8 @@ pub fn read_recording(text: &str, opts: &ReadOptions) -> Result<Recording, Recor
     opts.limits.check_lines(text)?;
     let layout = detect_layout(text)?;
     let mut warnings = layout_warnings(&layout);
-    let axes = choose_axes(&layout, opts)?;
+    let mut axes = choose_axes(&layout, opts)?;
+    resolve_moment_units(&mut axes, &layout, opts, &mut warnings);
     let wanted = axes.wanted(opts.fill_gaps);
     let mut samples = parse_rows(&layout, axes.time, &wanted)?;
     let unit_in_row = |col: usize| unit_in_row(&layout, col);
@@ -207,10 +212,59 @@ pub fn read_recording(text: &str, opts: &ReadOptions) -> Result<Recording, Recor
             units_source,
             units_certain: false,
             time_column: axes.time.map(|i| layout.names[i].clone()),
+            moment_units: match &axes.analysed.source {
+                CopSource::Moments(m) => Some((m.units, m.units_source)),
+                CopSource::Column(_) => None,
+            },
         },
         opts,
         warnings,
     )
+}
+
+/// Each moment-derived axis' unit: its header's (already read), else the
+/// units row's, else the `moment_units` option's, else N·m assumed (said).
+/// The option given over a stated unit wins, with a warning; `units`
+/// (a COP column's) does not apply to moments, and is said not to.
+fn resolve_moment_units(
+    axes: &mut Axes,
+    layout: &super::layout::Layout<'_>,
+    opts: &ReadOptions,
+    warnings: &mut Vec<String>,
+) {
+    let mut moments = false;
+    for axis in std::iter::once(&mut axes.analysed).chain(axes.other.as_mut()) {
+        let CopSource::Moments(m) = &mut axis.source else {
+            continue;
+        };
+        moments = true;
+        if m.units_source == UnitsSource::Assumed
+            && let Some(u) = unit_in_row(layout, m.moment).and_then(|u| u.parse().ok())
+        {
+            (m.units, m.units_source) = (u, UnitsSource::Header);
+        }
+        match (opts.moment_units, m.units_source) {
+            (Some(given), UnitsSource::Header) if given != m.units => {
+                warnings.push(format!(
+                    "the header says {} for '{}' but moment_units={given} was given; using {}",
+                    m.units.words(),
+                    layout.names[m.moment],
+                    given.words()
+                ));
+                (m.units, m.units_source) = (given, UnitsSource::Given);
+            }
+            (Some(given), _) => (m.units, m.units_source) = (given, UnitsSource::Given),
+            (None, _) => {}
+        }
+    }
+    if moments
+        && matches!(axes.analysed.source, CopSource::Moments(_))
+        && let Some(u) = opts.units
+    {
+        warnings.push(format!(
+            "units={u} applies to a COP column; this file's COP is computed from its moments, whose unit moment_units sets (Nm, Ncm or Nmm)"
+        ));
+    }
 }
 
 /// A recording's axes as read, before the common last stages.
@@ -232,6 +286,9 @@ pub(super) struct AxesRead {
     /// is warned about, not taken for a wrong unit.
     pub units_certain: bool,
     pub time_column: Option<String>,
+    /// A text file's COP from its moments: their unit and its source (the
+    /// plausibility check then names moment units, not length units).
+    pub moment_units: Option<(MomentUnits, UnitsSource)>,
 }
 
 /// The stages every reader ends with: long enough, in mm with the mean
@@ -257,7 +314,12 @@ pub(super) fn from_axes(
     } else {
         a.units_source
     };
-    check_plausible(&cop, a.units, stated, &a.column, &mut warnings)?;
+    match a.moment_units {
+        Some((units, source)) if !a.units_certain => {
+            check_plausible_moments(&cop, units, source, &a.column, &mut warnings)?
+        }
+        _ => check_plausible(&cop, a.units, stated, &a.column, &mut warnings)?,
+    }
     let other = a.other.and_then(|mut mm| {
         remove_mean(&mut mm);
         if mm.iter().all(|v| *v == 0.0) {
@@ -409,7 +471,7 @@ fn axis_values(
     Ok((0..fz.len())
         .map(|i| {
             let lever = shear.map_or(0.0, |f| origin_z_mm * f[i]);
-            (m.sign * moment[i] * m.moment_to_nmm - lever) / fz[i]
+            (m.sign * moment[i] * m.moment_to_nmm() - lever) / fz[i]
         })
         .collect())
 }
@@ -477,18 +539,13 @@ fn axis_units(
     match &axis.source {
         CopSource::Column(c) => resolve_units(given, &axis.name, unit_in_row(layout, *c), warnings),
         CopSource::Moments(m) => {
-            if !m.moment_unit_stated {
+            if m.units_source == UnitsSource::Assumed {
                 warnings.push(format!(
-                    "no units in the header of the moment in '{}'; assumed N·m (forces in N)",
+                    "no units for the moment in '{}' (header or units row) and no moment_units given; assumed N·m (forces in N)",
                     axis.name
                 ));
             }
-            let source = if m.moment_unit_stated {
-                UnitsSource::Header
-            } else {
-                UnitsSource::Assumed
-            };
-            (Units::Mm, source)
+            (Units::Mm, m.units_source)
         }
     }
 }

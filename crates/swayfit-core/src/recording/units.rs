@@ -119,6 +119,75 @@ pub(super) fn time_units_from_name(name: &str) -> Option<TimeUnits> {
     })
 }
 
+/// Unit of a plate's moment columns (the COP is M / Fz).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[cfg_attr(feature = "openapi", schema(example = json!("Nmm")))]
+pub enum MomentUnits {
+    Nm,
+    Ncm,
+    Nmm,
+}
+
+impl MomentUnits {
+    /// All of them, largest first.
+    pub const ALL: [MomentUnits; 3] = [MomentUnits::Nm, MomentUnits::Ncm, MomentUnits::Nmm];
+
+    /// Multiplier to N·mm.
+    pub fn to_nmm(self) -> f64 {
+        match self {
+            MomentUnits::Nm => 1000.0,
+            MomentUnits::Ncm => 10.0,
+            MomentUnits::Nmm => 1.0,
+        }
+    }
+
+    /// Wire name (`moment_units=Nmm`).
+    pub fn as_str(self) -> &'static str {
+        match self {
+            MomentUnits::Nm => "Nm",
+            MomentUnits::Ncm => "Ncm",
+            MomentUnits::Nmm => "Nmm",
+        }
+    }
+
+    /// As a reader writes it: N·m, N·cm, N·mm.
+    pub fn words(self) -> &'static str {
+        match self {
+            MomentUnits::Nm => "N·m",
+            MomentUnits::Ncm => "N·cm",
+            MomentUnits::Nmm => "N·mm",
+        }
+    }
+}
+
+impl fmt::Display for MomentUnits {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+impl FromStr for MomentUnits {
+    type Err = String;
+    /// `Nm`, `N.m`, `N·m`, `N*m`, `N m` and the same for cm and mm, any case.
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        let plain: String = s
+            .trim()
+            .chars()
+            .filter(|c| c.is_ascii_alphanumeric())
+            .collect::<String>()
+            .to_ascii_lowercase();
+        match plain.as_str() {
+            "nm" => Ok(MomentUnits::Nm),
+            "ncm" => Ok(MomentUnits::Ncm),
+            "nmm" => Ok(MomentUnits::Nmm),
+            _ => Err(format!(
+                "unknown moment units '{s}': expected Nm, Ncm or Nmm"
+            )),
+        }
+    }
+}
+
 /// Where the units came from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]

@@ -63,6 +63,7 @@ pub fn read_c3d(bytes: &[u8], opts: &ReadOptions) -> Result<Recording, Recording
     );
     super::read::from_axes(
         super::read::AxesRead {
+            moment_units: None,
             analysed: analysed.clone(),
             other: Some(other.clone()),
             rate_hz: rate,
