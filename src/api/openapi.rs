@@ -8,6 +8,8 @@ use utoipa::OpenApi;
     info(title = "swayfit", description = "Fits a model of human postural control (Maurer & Peterka 2005) to centre-of-pressure sway: sway measures of recordings, queued parameter fits with per-measure residuals and uncertainty, simulations, and the model's expected measures."),
     components(schemas(
         crate::recording::TimeUnits,
+        crate::recording::MomentUnits,
+        crate::measures::Detrend,
         crate::norms::Sex,
         crate::norms::Vision,
         crate::norms::Surface
