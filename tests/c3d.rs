@@ -339,6 +339,21 @@ mod crafted {
         }
     }
 
+    /// A group record with id −128 (no parameter can belong to it: their
+    /// ids run 1–127) is skipped, not negated past i8 (found by the
+    /// generated files below).
+    #[test]
+    fn a_group_numbered_minus_128_is_skipped() {
+        let groups = [craft::GROUPS[0], craft::GROUPS[1], (i8::MIN, "ODD")];
+        let bytes = craft::write(
+            &groups,
+            &craft::platform_records(1, Stored::I16(vec![1]), false),
+            &craft::standing_analog(6, 1, 3000, 100.0),
+        );
+        let rec = read_recording_bytes(&bytes, &ReadOptions::default());
+        assert!(rec.is_ok(), "{rec:?}");
+    }
+
     fn with_records(edit: impl Fn(&mut Vec<Record>)) -> Vec<u8> {
         let mut records = craft::platform_records(1, Stored::I16(vec![1]), false);
         edit(&mut records);

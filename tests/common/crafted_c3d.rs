@@ -83,7 +83,7 @@ pub fn write(groups: &[(i8, &str)], records: &[Record], analog: &Analog) -> Vec<
     let mut params = vec![1u8, 0x50, 0, 84];
     for (id, name) in groups {
         params.push(name.len() as u8);
-        params.push((-*id) as u8);
+        params.push(id.wrapping_neg() as u8);
         params.extend(name.as_bytes());
         params.extend(3i16.to_le_bytes());
         params.push(0);

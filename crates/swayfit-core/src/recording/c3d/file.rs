@@ -341,7 +341,10 @@ fn parameters(r: &Reader<'_>, start: usize) -> C3dResult<BTreeMap<String, Parame
         let body = offset_at + 2;
         let next_at = (next > 0).then(|| offset_at + next as usize);
         if id < 0 {
-            groups.insert(-id, name);
+            // Group −128 has no counterpart: parameter ids run 1–127.
+            if let Some(group) = id.checked_neg() {
+                groups.insert(group, name);
+            }
         } else if id > 0 {
             let (p, end) = parameter(&section, body)?;
             if let Some(next_at) = next_at.filter(|&n| end > n) {
