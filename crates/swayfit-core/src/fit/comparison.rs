@@ -22,14 +22,15 @@ pub const DRIFT_NOTE_SHARE: f64 = 0.25;
 /// value in 5 % of the model's trials.
 pub const DRIFT_CHI2_95: f64 = 3.841;
 
-/// Simulated trials at the estimate that set each measure's sampling spread.
-const SPREAD_TRIALS: u64 = 32;
+/// Simulated trials at the estimate that set each measure's sampling
+/// spread: its CV to about ±16 % (1/√(2·19)), for ~14 ms of a 60-s fit.
+const SPREAD_TRIALS: u64 = 20;
 /// Fewest of them that must stand (not fall) for a spread to be given.
-const SPREAD_MIN_STANDING: usize = 16;
+const SPREAD_MIN_STANDING: usize = 12;
 /// Simulated before each of them and left out, s: the spec's start (§5)
 /// leaves the slow sway short of its stationary variance for a while (the
 /// first minute ~8 % at centre-normal).
-const SPREAD_SETTLE_S: f64 = 30.0;
+const SPREAD_SETTLE_S: f64 = 20.0;
 
 /// The least-squares line removed from one trial before it was compared.
 #[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
