@@ -280,6 +280,14 @@ fn an_unnamed_axis_is_warned_about() {
     assert!(rec.planar.is_none());
 }
 
+/// The largest sample-by-sample difference of two COP traces, mm.
+fn largest_gap_mm(a: &[f64], b: &[f64]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max)
+}
+
 /// A BDS trial's forces and moments with the moments multiplied by
 /// `scale` and their unit written as `unit`: in the header's brackets, on
 /// a units row under the header, or nowhere.
@@ -349,12 +357,7 @@ fn moment_units_are_read_in_every_spelling() {
                 &moments_as(&text, scale, Some(unit), units_row),
                 ReadOptions::default(),
             );
-            let worst = rec
-                .cop_ap_mm
-                .iter()
-                .zip(&reference)
-                .map(|(a, b)| (a - b).abs())
-                .fold(0.0, f64::max);
+            let worst = largest_gap_mm(&rec.cop_ap_mm, &reference);
             assert!(worst < 1e-6, "{unit} (units row {units_row}): {worst} mm");
             assert!(
                 !rec.warnings.iter().any(|w| w.contains("assumed N·m")),
@@ -397,12 +400,7 @@ fn moments_without_units_are_refused_with_the_unit_they_look_like() {
             ..Default::default()
         },
     );
-    let worst = rec
-        .cop_ap_mm
-        .iter()
-        .zip(&reference)
-        .map(|(a, b)| (a - b).abs())
-        .fold(0.0, f64::max);
+    let worst = largest_gap_mm(&rec.cop_ap_mm, &reference);
     assert!(worst < 1e-6, "{worst} mm");
     // N·m moments without a unit: read, and the assumption said.
     let plain = read(&moments_as(&text, 1.0, None, false), ReadOptions::default());

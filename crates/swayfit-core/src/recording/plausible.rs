@@ -12,6 +12,11 @@ pub const PLAUSIBLE_RMS_MM: (f64, f64) = (0.5, 50.0);
 /// moments a factor 10 apart, the nearer one is named.
 const TYPICAL_RMS_MM: f64 = 5.0;
 
+/// The RMS of a mean-removed COP, mm.
+fn rms_mm(cop_mm: &[f64]) -> f64 {
+    (cop_mm.iter().map(|v| v * v).sum::<f64>() / cop_mm.len().max(1) as f64).sqrt()
+}
+
 /// Sway RMS outside [`PLAUSIBLE_RMS_MM`] means the units are wrong: an error
 /// that names the units under which it would be plausible, or, when the
 /// caller chose the units, a warning (an explicit choice wins). Units that
@@ -23,7 +28,7 @@ pub(super) fn check_plausible(
     column: &str,
     warnings: &mut Vec<String>,
 ) -> Result<(), RecordingError> {
-    let rms = (cop_mm.iter().map(|v| v * v).sum::<f64>() / cop_mm.len() as f64).sqrt();
+    let rms = rms_mm(cop_mm);
     let (lo, hi) = PLAUSIBLE_RMS_MM;
     let plausible = |r: f64| (lo..=hi).contains(&r);
     // Assumed mm that would be as plausible in cm is a guess, not a reading:
@@ -69,8 +74,7 @@ pub(super) fn check_plausible_moments(
     column: &str,
     warnings: &mut Vec<String>,
 ) -> Result<(), RecordingError> {
-    let rms = (cop_mm.iter().map(|v| v * v).sum::<f64>() / cop_mm.len() as f64).sqrt();
-    let (lo, hi) = PLAUSIBLE_RMS_MM;
+    let (rms, (lo, hi)) = (rms_mm(cop_mm), PLAUSIBLE_RMS_MM);
     if (lo..=hi).contains(&rms) {
         return Ok(());
     }
