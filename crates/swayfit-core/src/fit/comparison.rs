@@ -53,8 +53,16 @@ pub struct RemovedLine {
     pub beyond_model: bool,
 }
 
-/// Each trial's removed line.
-pub(crate) fn removed_lines(trials: &[Trial]) -> Vec<RemovedLine> {
+/// The RMS over a record of n samples of a line of `slope_per_sample`, mm:
+/// the centred index's RMS is √((n² − 1)/12) samples.
+fn line_rms_mm(slope_per_sample: f64, n: f64) -> f64 {
+    slope_per_sample.abs() * ((n * n - 1.0) / 12.0).max(0.0).sqrt()
+}
+
+/// Each trial's removed line, marked beyond the model when its variance
+/// exceeds [`DRIFT_CHI2_95`] times the fitted model's mean line variance
+/// (`model_line_var_mm2`, when known).
+pub(crate) fn removed_lines(trials: &[Trial], model_line_var_mm2: Option<f64>) -> Vec<RemovedLine> {
     trials
         .iter()
         .map(|t| {
@@ -62,8 +70,7 @@ pub(crate) fn removed_lines(trials: &[Trial]) -> Vec<RemovedLine> {
             let n = t.cop_ap_mm.len() as f64;
             let raw_rms =
                 (t.cop_ap_mm.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n.max(1.0)).sqrt();
-            // The centred index's RMS is √((n² − 1)/12) samples.
-            let line_rms = slope_per_sample.abs() * ((n * n - 1.0) / 12.0).max(0.0).sqrt();
+            let line_rms = line_rms_mm(slope_per_sample, n);
             RemovedLine {
                 trial: t.name.clone(),
                 slope_mm_per_s: slope_per_sample * t.rate_hz,
@@ -73,7 +80,8 @@ pub(crate) fn removed_lines(trials: &[Trial]) -> Vec<RemovedLine> {
                     0.0
                 },
                 rms_mm: line_rms,
-                beyond_model: false,
+                beyond_model: model_line_var_mm2
+                    .is_some_and(|v| line_rms * line_rms > DRIFT_CHI2_95 * v),
             }
         })
         .collect()
@@ -182,8 +190,7 @@ pub(crate) struct Sampled {
 /// The variance of a record's least-squares line over the record, mm².
 fn removed_line_variance(x: &[f64]) -> f64 {
     let (slope, _) = least_squares_line(x);
-    let n = x.len() as f64;
-    slope * slope * (n * n - 1.0) / 12.0
+    line_rms_mm(slope, x.len() as f64).powi(2)
 }
 
 /// What a residual row is set against beyond the target: the raw measures
@@ -206,7 +213,7 @@ impl Comparison {
         protocol: &Protocol,
         p: &ControlParams,
         body: &Body,
-        model: Option<&SwayMeasures>,
+        model: &SwayMeasures,
         seed: u64,
     ) -> Comparison {
         if trials.is_empty() {
@@ -217,12 +224,12 @@ impl Comparison {
             .map(|t| t.cop_ap_mm.len() as f64 / t.rate_hz)
             .fold(f64::INFINITY, f64::min);
         let sampled = sampling_cv(p, body, protocol, duration_s, seed);
-        let sampling_sd = model.zip(sampled.as_ref()).map(|(m, s)| {
+        let sampling_sd = sampled.as_ref().map(|s| {
             let mut sd = SwayMeasures::zero();
             for name in MeasureName::ALL {
                 sd.set(
                     name,
-                    s.cv.get(name) * m.get(name).abs() / (trials.len() as f64).sqrt(),
+                    s.cv.get(name) * model.get(name).abs() / (trials.len() as f64).sqrt(),
                 );
             }
             sd
@@ -253,7 +260,7 @@ mod tests {
     fn a_pure_ramp_is_all_line_and_a_sine_none() {
         // 0.5 mm/s over 20 s.
         let ramp = trial((0..2000).map(|t| 0.005 * t as f64).collect());
-        let mut l = removed_lines(&[ramp])[0].clone();
+        let mut l = removed_lines(&[ramp], None)[0].clone();
         assert!((l.slope_mm_per_s - 0.5).abs() < 1e-9, "{l:?}");
         assert!((l.rms_share - 1.0).abs() < 1e-9, "{l:?}");
         // 0.5 mm/s × 20 s: a 10-mm span, RMS 10/√12 mm.
@@ -266,7 +273,7 @@ mod tests {
                 .map(|t| (2.0 * std::f64::consts::PI * t as f64 / 100.0).cos())
                 .collect(),
         );
-        let l = &removed_lines(&[sine])[0];
+        let l = &removed_lines(&[sine], None)[0];
         assert!(l.rms_share < 0.01, "{l:?}");
         assert!(drift_note(std::slice::from_ref(l)).is_none());
     }

@@ -1,7 +1,7 @@
 //! The one entry point of a fit: what it is given, its checks, and the
 //! choice between the spectral and the measures method.
 
-use super::comparison::{Comparison, DRIFT_CHI2_95, drift_note, removed_lines};
+use super::comparison::{Comparison, drift_note, removed_lines};
 use super::measures_fit::fit_with_hooks;
 use super::options::{CancelToken, FitError, FitOptions, Progress, Trial, check_determined};
 use super::report::{Engine, FitReport, Method, ModelSdf, SpectralEstimate, Verdict};
@@ -98,13 +98,8 @@ fn compare_with_the_record(r: &mut FitReport, trials: &[Trial], seed: u64) {
     for row in &r.residuals {
         model.set(row.measure, row.simulated.unwrap_or(0.0));
     }
-    let c = Comparison::of_trials(trials, &r.protocol, &r.params, &r.body, Some(&model), seed);
-    r.removed_lines = removed_lines(trials);
-    for line in &mut r.removed_lines {
-        line.beyond_model = c
-            .model_line_var_mm2
-            .is_some_and(|v| line.rms_mm.powi(2) > DRIFT_CHI2_95 * v);
-    }
+    let c = Comparison::of_trials(trials, &r.protocol, &r.params, &r.body, &model, seed);
+    r.removed_lines = removed_lines(trials, c.model_line_var_mm2);
     if r.protocol.removal() == Detrend::Line {
         r.notes.extend(drift_note(&r.removed_lines));
     }
