@@ -115,6 +115,47 @@ pub fn query<T: serde::de::DeserializeOwned + Default>(raw: Option<&str>) -> Res
     }
 }
 
+/// The reading and fit options of a CSV upload's query string, by the
+/// core's flat spelling (every option by its JSON name; a refusal names it).
+pub fn flat_query(raw_query: &str) -> Result<crate::fit::FlatOptions, Problem> {
+    let pairs: Vec<(String, String)> = serde_urlencoded::from_str(raw_query).map_err(|e| {
+        Problem::of(
+            kind::INVALID_QUERY,
+            format!("{e}; see /docs for the parameters"),
+        )
+    })?;
+    crate::fit::FlatOptions::parse(pairs.iter().map(|(n, v)| (n.as_str(), v.as_str()))).map_err(
+        |e| {
+            Problem::of(
+                kind::INVALID_QUERY,
+                format!("{e}; see /docs for the parameters"),
+            )
+            .with_field(&e.name)
+        },
+    )
+}
+
+/// Only the reading options of a query string: a fit option there has no
+/// meaning (`/v1/measures`) and is refused by name.
+pub fn reading_query(raw_query: Option<&str>) -> Result<crate::fit::RecordingOptions, Problem> {
+    let flat = flat_query(raw_query.unwrap_or(""))?;
+    if flat.fit != crate::fit::FitOverrides::default() {
+        let name = serde_json::to_value(&flat.fit)
+            .ok()
+            .and_then(|v| {
+                v.as_object()
+                    .and_then(|o| o.iter().find(|(_, v)| !v.is_null()).map(|(k, _)| k.clone()))
+            })
+            .unwrap_or_default();
+        return Err(Problem::of(
+            kind::INVALID_QUERY,
+            format!("{name} is a fit option: measures take only reading options; see /docs for the parameters"),
+        )
+        .with_field(&name));
+    }
+    Ok(flat.reading)
+}
+
 /// Query parameters as `T`, rejected as a problem (400 naming the parameter).
 pub struct ProblemQuery<T>(pub T);
 

@@ -32,7 +32,7 @@ pub async fn post_measures(
     let kind = input::body_kind(req.headers(), "text/csv or multipart/form-data")?;
     let (trials, opts) = match kind {
         BodyKind::Csv => {
-            let opts: RecordingOptions = input::query(req.uri().query())?;
+            let opts: RecordingOptions = input::reading_query(req.uri().query())?;
             let body = input::bytes(req, &state).await?;
             (
                 vec![TrialUpload {

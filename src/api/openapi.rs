@@ -9,6 +9,7 @@ use utoipa::OpenApi;
     components(schemas(
         crate::recording::TimeUnits,
         crate::recording::MomentUnits,
+        crate::recording::PlateAxes,
         crate::measures::Detrend,
         crate::norms::Sex,
         crate::norms::Vision,

@@ -97,31 +97,13 @@ async fn measures_submission(
     FitSubmission::planned(request, state, fingerprint).await
 }
 
-/// The reading and fit options of a CSV upload's query string, by the
-/// core's flat spelling (every option by its JSON name).
-fn query_options(raw_query: &str) -> Result<FlatOptions, Problem> {
-    let pairs: Vec<(String, String)> = serde_urlencoded::from_str(raw_query).map_err(|e| {
-        Problem::of(
-            kind::INVALID_QUERY,
-            format!("{e}; see /docs for the parameters"),
-        )
-    })?;
-    FlatOptions::parse(pairs.iter().map(|(n, v)| (n.as_str(), v.as_str()))).map_err(|e| {
-        Problem::of(
-            kind::INVALID_QUERY,
-            format!("{e}; see /docs for the parameters"),
-        )
-        .with_field(&e.name)
-    })
-}
-
 /// One recording as `text/csv`, options in the query.
 async fn csv_submission(
     req: Request,
     state: &AppState,
     raw_query: &str,
 ) -> Result<FitSubmission, Problem> {
-    let FlatOptions { reading, fit } = query_options(raw_query)?;
+    let FlatOptions { reading, fit } = input::flat_query(raw_query)?;
     let body = input::bytes(req, state).await?;
     let fingerprint = input::fingerprint("csv", raw_query, &body);
     let request = crate::fit::FitRequest {
@@ -229,12 +211,12 @@ mod tests {
 
     #[test]
     fn a_bad_query_names_its_parameter() {
-        let p = query_options("seed=3&rate=fast").err().unwrap();
+        let p = input::flat_query("seed=3&rate=fast").err().unwrap();
         assert_eq!(p.status, 400);
         assert!(p.detail.contains("rate: expected a number"), "{}", p.detail);
-        let o = query_options("free=kp,kn&height_m=1.7&mass_kg=70&column=COPx").unwrap();
+        let o = input::flat_query("free=kp,kn&height_m=1.7&mass_kg=70&column=COPx").unwrap();
         assert_eq!(o.reading.column.as_deref(), Some("COPx"));
         assert!(o.fit.subject.is_some());
-        assert!(query_options("").unwrap() == FlatOptions::default());
+        assert!(input::flat_query("").unwrap() == FlatOptions::default());
     }
 }

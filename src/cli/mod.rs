@@ -78,6 +78,7 @@ pub fn in_flag_words(message: &str) -> String {
     for (api, cli) in [
         ("time_units=", "--time-units "),
         ("moment_units=", "--moment-units "),
+        ("axes=", "--axes "),
         ("units=", "--units "),
         ("pass time_units", "pass --time-units"),
         ("pass units", "pass --units"),

@@ -26,6 +26,10 @@ pub struct RecordingArgs {
     /// The axis to analyse: ap (default) or ml; --column then names its column.
     #[arg(long)]
     pub axis: Option<Axis>,
+    /// Which of the plate's axes is AP: x-ap (default: AMTI, Kistler, BDS)
+    /// or y-ap (Bertec).
+    #[arg(long)]
+    pub axes: Option<swayfit::recording::PlateAxes>,
     /// Removed from each segment before it is measured: mean (the
     /// literature's measures; default of `measures`) or line (default of a
     /// fit's comparison: the record as the spectral fit sees it).
@@ -86,6 +90,7 @@ impl RecordingArgs {
             lowpass_hz,
             detrend: self.detrend,
             axis: self.axis,
+            axes: self.axes,
             moment_units: self.moment_units,
             plate_origin_z_mm: self.plate_origin_z_mm,
             plate: self.plate,

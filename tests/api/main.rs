@@ -3,6 +3,8 @@
 
 #[path = "../common/mod.rs"]
 mod common;
+#[path = "../common/lab_day.rs"]
+mod day_files;
 
 mod access;
 mod bounded;
@@ -10,6 +12,7 @@ mod expected;
 mod fits;
 mod honest;
 mod lab;
+mod lab_day;
 mod limits;
 mod measures;
 mod meta;

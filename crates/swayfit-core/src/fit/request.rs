@@ -17,8 +17,8 @@ use crate::measures::{
 use crate::model::{Body, ControlParams, ParamName, ParamOverrides};
 use crate::norms::{NormsTable, Placeable, ReferenceQuery, Sex, Surface, Vision};
 use crate::recording::{
-    Axis, MomentUnits, ReadOptions, Recording, RecordingError, RecordingLimits, TimeUnits, Units,
-    UnitsSource, read_recording_bytes,
+    Axis, MomentUnits, PlateAxes, ReadOptions, Recording, RecordingError, RecordingLimits,
+    TimeUnits, Units, UnitsSource, read_recording_bytes,
 };
 use serde::{Deserialize, Deserializer, Serialize};
 use std::collections::BTreeMap;
@@ -110,6 +110,11 @@ pub struct RecordingOptions {
     /// The axis to analyse: `ap` (default) or `ml` (the same model in the
     /// frontal plane, descriptive there); `column` then names its column.
     pub axis: Option<Axis>,
+    /// Which of the plate's axes is AP: `x-ap` (default: AMTI, Kistler,
+    /// BDS) or `y-ap` (Bertec); text COP columns, forces and moments and
+    /// C3D plates alike. A file whose ML sways clearly more than its AP is
+    /// warned about.
+    pub axes: Option<PlateAxes>,
     /// Forces-and-moments files: the moments' unit (`Nm`, `Ncm`, `Nmm`)
     /// when neither their header nor a units row says (default N·m, assumed
     /// and said; a refusal names the unit implausible moments look like).
@@ -155,6 +160,7 @@ impl RecordingOptions {
             limits,
             fill_gaps: self.fill_gaps.unwrap_or(false),
             axis: self.axis.unwrap_or_default(),
+            axes: self.axes,
             plate_origin_z_mm: self.plate_origin_z_mm.unwrap_or(0.0),
             plate: self.plate,
             moment_units: self.moment_units,
@@ -328,6 +334,13 @@ pub struct RecordingSummary {
     /// The axis analysed (`ap` for summaries stored before the ML axis).
     #[serde(default)]
     pub axis: Axis,
+    /// Which of the plate's axes was taken as AP (`x-ap` for summaries
+    /// stored before the option).
+    #[serde(default)]
+    pub axes: PlateAxes,
+    /// Why: given, the default, or not needed (the columns are named).
+    #[serde(default)]
+    pub axes_reason: String,
     /// The column analysed (or the formula of a COP from forces and moments).
     pub column: String,
     /// Why that column: the header, the option or the convention.
@@ -693,6 +706,8 @@ fn recording_summary(recs: &[Recording], uploads: &[TrialUpload]) -> RecordingSu
         rate_hz: first.rate_hz,
         duration_s: recs.iter().map(|r| r.duration_s).sum(),
         axis: first.axis,
+        axes: first.axes,
+        axes_reason: first.axes_reason.clone(),
         column: first.column.clone(),
         column_reason: first.column_reason.clone(),
         other_column: first.other_column.clone(),

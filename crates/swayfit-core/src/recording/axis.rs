@@ -3,10 +3,12 @@
 //!
 //! Rules, in order, for the anterior–posterior axis (medio-lateral in
 //! brackets): a name with an `ap` (`ml`) token; a `COPx` (`COPy`) name; a
-//! bare `x` (`y`) — force plates put AP on x; the COP from the plate's
-//! moments, −My/Fz (Mx/Fz), with the plate's x as AP; for the analysed axis
-//! only, the only COP-like column, with a warning that the header does not
-//! say its axis. A force or moment column is never a COP column.
+//! bare `x` (`y`) — AMTI, Kistler and BDS plates put AP on x; the COP from
+//! the plate's moments, −My/Fz (Mx/Fz), with the plate's x as AP; for the
+//! analysed axis only, the only COP-like column, with a warning that the
+//! header does not say its axis. A force or moment column is never a COP
+//! column. With [`PlateAxes::YAp`] (Bertec) the plate's letters swap: AP
+//! is `COPy` or Mx/Fz, ML `COPx` or −My/Fz.
 
 use super::columns::{force_or_moment, list_columns, normalise, requested_column};
 use super::error::RecordingError;
@@ -53,11 +55,11 @@ impl Axis {
         }
     }
 
-    /// The plate's horizontal axis it lies on by convention.
-    fn plate_letter(self) -> char {
-        match self {
-            Axis::Ap => 'x',
-            Axis::Ml => 'y',
+    /// The plate's horizontal axis it lies on under `axes`.
+    pub(super) fn plate_letter(self, axes: PlateAxes) -> char {
+        match (self, axes) {
+            (Axis::Ap, PlateAxes::XAp) | (Axis::Ml, PlateAxes::YAp) => 'x',
+            (Axis::Ml, PlateAxes::XAp) | (Axis::Ap, PlateAxes::YAp) => 'y',
         }
     }
 
@@ -80,6 +82,59 @@ impl FromStr for Axis {
             "ap" => Ok(Axis::Ap),
             "ml" => Ok(Axis::Ml),
             _ => Err(format!("unknown axis '{s}': expected ap or ml")),
+        }
+    }
+}
+
+/// Which of the plate's horizontal axes is anterior–posterior: vendors
+/// differ, and a file does not say. `x-ap` (the default): AMTI, Kistler,
+/// BDS and most C3D plates; `y-ap`: Bertec, whose y points forward.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[cfg_attr(feature = "openapi", schema(example = json!("x-ap")))]
+pub enum PlateAxes {
+    /// AP on the plate's x, ML on its y (AMTI, Kistler, BDS).
+    #[default]
+    #[serde(rename = "x-ap")]
+    XAp,
+    /// AP on the plate's y, ML on its x (Bertec).
+    #[serde(rename = "y-ap")]
+    YAp,
+}
+
+impl PlateAxes {
+    /// Wire name.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            PlateAxes::XAp => "x-ap",
+            PlateAxes::YAp => "y-ap",
+        }
+    }
+
+    /// The convention in words, with the vendors that follow it.
+    pub fn words(self) -> &'static str {
+        match self {
+            PlateAxes::XAp => "AP on the plate's x (AMTI, Kistler, BDS)",
+            PlateAxes::YAp => "AP on the plate's y (Bertec)",
+        }
+    }
+}
+
+impl fmt::Display for PlateAxes {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+impl FromStr for PlateAxes {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s.trim().to_ascii_lowercase().as_str() {
+            "x-ap" => Ok(PlateAxes::XAp),
+            "y-ap" => Ok(PlateAxes::YAp),
+            _ => Err(format!(
+                "unknown axes '{s}': expected x-ap (AMTI, Kistler, BDS) or y-ap (Bertec)"
+            )),
         }
     }
 }
@@ -186,15 +241,17 @@ fn find_force_moment(names: &[String], kind: char, axis: char) -> Option<usize> 
 }
 
 /// The moments that give `axis`' COP, if the file has Fz and the moment.
-fn moment_source(names: &[String], axis: Axis) -> Option<AxisColumns> {
+fn moment_source(names: &[String], axis: Axis, axes: PlateAxes) -> Option<AxisColumns> {
     let fz = find_force_moment(names, 'f', 'z')?;
-    // AP (plate x) from My, ML (plate y) from Mx.
-    let (moment_axis, sign) = match axis {
-        Axis::Ap => ('y', -1.0),
-        Axis::Ml => ('x', 1.0),
+    // The plate's x from −My, its y from +Mx.
+    let letter = axis.plate_letter(axes);
+    let (moment_axis, sign) = if letter == 'x' {
+        ('y', -1.0)
+    } else {
+        ('x', 1.0)
     };
     let moment = find_force_moment(names, 'm', moment_axis)?;
-    let shear = find_force_moment(names, 'f', axis.plate_letter());
+    let shear = find_force_moment(names, 'f', letter);
     let unit = moment_unit(&names[moment]);
     let name = format!(
         "{}{}/{}",
@@ -217,9 +274,9 @@ fn moment_source(names: &[String], axis: Axis) -> Option<AxisColumns> {
             },
         }),
         reason: format!(
-            "no COP column: computed from the plate's moment and vertical force ({name}), the plate's {} taken as {}",
-            axis.plate_letter(),
-            axis.as_str().to_uppercase()
+            "no COP column: computed from the plate's moment and vertical force ({name}), the plate's {letter} taken as {} ({})",
+            axis.as_str().to_uppercase(),
+            axes_said(axes)
         ),
         name,
         ambiguous: false,
@@ -227,8 +284,13 @@ fn moment_source(names: &[String], axis: Axis) -> Option<AxisColumns> {
 }
 
 /// `axis`' COP column by its name, if the header names one.
-fn named_column(names: &[String], candidates: &[usize], axis: Axis) -> Option<AxisColumns> {
-    let letter = axis.plate_letter();
+fn named_column(
+    names: &[String],
+    candidates: &[usize],
+    axis: Axis,
+    axes: PlateAxes,
+) -> Option<AxisColumns> {
+    let letter = axis.plate_letter(axes);
     let column = |i: usize, reason: String| AxisColumns {
         axis,
         source: CopSource::Column(i),
@@ -252,8 +314,9 @@ fn named_column(names: &[String], candidates: &[usize], axis: Axis) -> Option<Ax
         return Some(column(
             i,
             format!(
-                "a COP{letter} name: force plates put {} on {letter}",
-                axis.as_str().to_uppercase()
+                "a COP{letter} name: {} on {letter} ({})",
+                axis.as_str().to_uppercase(),
+                axes_said(axes)
             ),
         ));
     }
@@ -264,11 +327,23 @@ fn named_column(names: &[String], candidates: &[usize], axis: Axis) -> Option<Ax
             column(
                 i,
                 format!(
-                    "named {letter}: force plates put {} on {letter}",
-                    axis.as_str().to_uppercase()
+                    "named {letter}: {} on {letter} ({})",
+                    axis.as_str().to_uppercase(),
+                    axes_said(axes)
                 ),
             )
         })
+}
+
+/// The convention as a reason says it: given, or the default and how to
+/// change it.
+pub(super) fn axes_said(axes: PlateAxes) -> String {
+    match axes {
+        PlateAxes::XAp => {
+            "the default axes=x-ap of AMTI, Kistler and BDS plates; Bertec: axes=y-ap".into()
+        }
+        PlateAxes::YAp => "axes=y-ap, as Bertec plates".into(),
+    }
 }
 
 /// The columns that are neither time nor a force or moment.
@@ -285,13 +360,14 @@ pub(super) fn analysed_axis(
     time: Option<usize>,
     requested: Option<&str>,
     axis: Axis,
+    axes: PlateAxes,
 ) -> Result<AxisColumns, RecordingError> {
     if let Some(req) = requested {
         let i = requested_column(names, req)?;
         if let Some(kind) = force_or_moment(&names[i]).or(force_moment_axis(&names[i])
             .map(|(k, _)| if k == 'f' { "a force" } else { "a moment" }))
         {
-            let hint = match moment_source(names, axis) {
+            let hint = match moment_source(names, axis, axes) {
                 Some(m) => format!(
                     "; leave column out and the {} COP is computed from the moments ({})",
                     axis.as_str().to_uppercase(),
@@ -315,11 +391,11 @@ pub(super) fn analysed_axis(
     }
     let candidates = cop_candidates(names, time);
     if let Some(found) =
-        named_column(names, &candidates, axis).or_else(|| moment_source(names, axis))
+        named_column(names, &candidates, axis, axes).or_else(|| moment_source(names, axis, axes))
     {
         return Ok(found);
     }
-    let other_named = named_column(names, &candidates, axis.other()).is_some();
+    let other_named = named_column(names, &candidates, axis.other(), axes).is_some();
     match candidates.as_slice() {
         [only] if !other_named => Ok(AxisColumns {
             axis,
@@ -344,6 +420,7 @@ pub(super) fn other_axis(
     names: &[String],
     time: Option<usize>,
     analysed: &AxisColumns,
+    axes: PlateAxes,
 ) -> Option<AxisColumns> {
     let taken = analysed.columns();
     let candidates: Vec<usize> = cop_candidates(names, time)
@@ -351,7 +428,8 @@ pub(super) fn other_axis(
         .filter(|i| !taken.contains(i))
         .collect();
     let axis = analysed.axis.other();
-    let found = named_column(names, &candidates, axis).or_else(|| moment_source(names, axis))?;
+    let found = named_column(names, &candidates, axis, axes)
+        .or_else(|| moment_source(names, axis, axes))?;
     // Both axes from one file: the same kind of source.
     let same_kind = matches!(
         (&analysed.source, &found.source),
@@ -374,30 +452,30 @@ mod tests {
     #[test]
     fn bds_columns_are_copx_for_ap_and_copy_for_ml() {
         let n = names(BDS);
-        let ap = analysed_axis(&n, Some(0), None, Axis::Ap).unwrap();
+        let ap = analysed_axis(&n, Some(0), None, Axis::Ap, PlateAxes::XAp).unwrap();
         assert_eq!(ap.source, CopSource::Column(7));
         assert!(
-            ap.reason.contains("force plates put AP on x"),
+            ap.reason.contains("AP on x (the default axes=x-ap"),
             "{}",
             ap.reason
         );
-        let ml = other_axis(&n, Some(0), &ap).unwrap();
+        let ml = other_axis(&n, Some(0), &ap, PlateAxes::XAp).unwrap();
         assert_eq!(ml.source, CopSource::Column(8));
-        let ml = analysed_axis(&n, Some(0), None, Axis::Ml).unwrap();
+        let ml = analysed_axis(&n, Some(0), None, Axis::Ml, PlateAxes::XAp).unwrap();
         assert_eq!(ml.name, "COPy[cm]");
     }
 
     #[test]
     fn forces_and_moments_give_the_cop() {
         let n = names("Time[s]\tFx[N]\tFy[N]\tFz[N]\tMx[Nm]\tMy[Nm]\tMz[Nm]");
-        let ap = analysed_axis(&n, Some(0), None, Axis::Ap).unwrap();
+        let ap = analysed_axis(&n, Some(0), None, Axis::Ap, PlateAxes::XAp).unwrap();
         let CopSource::Moments(m) = &ap.source else {
             panic!("{ap:?}")
         };
         assert_eq!((m.fz, m.moment, m.shear, m.sign), (3, 5, Some(1), -1.0));
         assert_eq!(m.moment_to_nmm(), 1000.0);
         assert_eq!(ap.name, "-My[Nm]/Fz[N]");
-        let ml = other_axis(&n, Some(0), &ap).unwrap();
+        let ml = other_axis(&n, Some(0), &ap, PlateAxes::XAp).unwrap();
         let CopSource::Moments(m) = &ml.source else {
             panic!()
         };
@@ -409,15 +487,43 @@ mod tests {
             "t\tforce_z\tmoment_y",
         ] {
             let n = names(h);
-            let ap = analysed_axis(&n, Some(0), None, Axis::Ap).unwrap();
+            let ap = analysed_axis(&n, Some(0), None, Axis::Ap, PlateAxes::XAp).unwrap();
             assert!(matches!(ap.source, CopSource::Moments(_)), "{h}");
         }
     }
 
     #[test]
+    fn bertec_axes_swap_the_plate_letters() {
+        let n = names(BDS);
+        let ap = analysed_axis(&n, Some(0), None, Axis::Ap, PlateAxes::YAp).unwrap();
+        assert_eq!(ap.name, "COPy[cm]");
+        assert!(ap.reason.contains("axes=y-ap"), "{}", ap.reason);
+        let ml = other_axis(&n, Some(0), &ap, PlateAxes::YAp).unwrap();
+        assert_eq!(ml.name, "COPx[cm]");
+        // From the moments: the plate's y (AP) is +Mx/Fz, its x (ML) −My/Fz.
+        let n = names("Time[s]\tFx[N]\tFy[N]\tFz[N]\tMx[Nm]\tMy[Nm]\tMz[Nm]");
+        let ap = analysed_axis(&n, Some(0), None, Axis::Ap, PlateAxes::YAp).unwrap();
+        let CopSource::Moments(m) = &ap.source else {
+            panic!("{ap:?}")
+        };
+        assert_eq!((m.moment, m.sign, m.shear), (4, 1.0, Some(2)));
+        let ml = other_axis(&n, Some(0), &ap, PlateAxes::YAp).unwrap();
+        let CopSource::Moments(m) = &ml.source else {
+            panic!()
+        };
+        assert_eq!((m.moment, m.sign, m.shear), (5, -1.0, Some(1)));
+        // Names that say the axis win over any convention.
+        let n = names("time\tcop_ml\tcop_ap");
+        let ap = analysed_axis(&n, Some(0), None, Axis::Ap, PlateAxes::YAp).unwrap();
+        assert_eq!(ap.name, "cop_ap");
+        assert_eq!("Y-AP".parse::<PlateAxes>(), Ok(PlateAxes::YAp));
+        assert!("y".parse::<PlateAxes>().is_err());
+    }
+
+    #[test]
     fn a_force_or_moment_is_never_the_cop() {
         let n = names(BDS);
-        let e = analysed_axis(&n, Some(0), Some("My[Nm]"), Axis::Ap).unwrap_err();
+        let e = analysed_axis(&n, Some(0), Some("My[Nm]"), Axis::Ap, PlateAxes::XAp).unwrap_err();
         assert!(
             matches!(
                 &e,
@@ -433,6 +539,7 @@ mod tests {
             Some(0),
             Some("Fz"),
             Axis::Ap,
+            PlateAxes::XAp,
         )
         .unwrap_err();
         assert!(e.to_string().contains("computed from the moments"), "{e}");
@@ -441,14 +548,20 @@ mod tests {
     #[test]
     fn an_unnamed_axis_is_said_to_be_a_guess() {
         let n = names("time\tsway");
-        let ap = analysed_axis(&n, Some(0), None, Axis::Ap).unwrap();
+        let ap = analysed_axis(&n, Some(0), None, Axis::Ap, PlateAxes::XAp).unwrap();
         assert!(ap.ambiguous);
-        assert!(other_axis(&n, Some(0), &ap).is_none());
+        assert!(other_axis(&n, Some(0), &ap, PlateAxes::XAp).is_none());
         let n = names("time\tcop_ap\tcop_ml");
-        let ml = analysed_axis(&n, Some(0), None, Axis::Ml).unwrap();
+        let ml = analysed_axis(&n, Some(0), None, Axis::Ml, PlateAxes::XAp).unwrap();
         assert_eq!(ml.name, "cop_ml");
         assert!(!ml.ambiguous);
-        let e = analysed_axis(&names("time\tcop_ap\tother\tmore"), Some(0), None, Axis::Ml);
+        let e = analysed_axis(
+            &names("time\tcop_ap\tother\tmore"),
+            Some(0),
+            None,
+            Axis::Ml,
+            PlateAxes::XAp,
+        );
         assert!(matches!(e, Err(RecordingError::NoAxisColumn { .. })));
         assert_eq!("ML".parse::<Axis>(), Ok(Axis::Ml));
         assert!("z".parse::<Axis>().is_err());

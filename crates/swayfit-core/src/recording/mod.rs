@@ -19,7 +19,7 @@ mod rows;
 mod standing;
 mod units;
 
-pub use axis::Axis;
+pub use axis::{Axis, PlateAxes};
 pub use container::{gunzip, unwrap_container};
 pub use error::RecordingError;
 pub use gaps::MAX_FILLED_GAP_S;
@@ -27,8 +27,8 @@ pub use layout::decode_text;
 pub use limits::RecordingLimits;
 pub use plausible::PLAUSIBLE_RMS_MM;
 pub use read::{
-    MAX_PLATE_ORIGIN_Z_MM, ReadOptions, Recording, read_recording, read_recording_bytes,
-    recording_protocol,
+    MAX_PLATE_ORIGIN_Z_MM, ReadOptions, Recording, SWAPPED_AXES_RATIO, read_recording,
+    read_recording_bytes, recording_protocol,
 };
 pub use resample::resample;
 pub use units::{MomentUnits, TimeUnits, Units, UnitsSource};

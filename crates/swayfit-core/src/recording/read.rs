@@ -18,7 +18,7 @@
 //! - gaps: samples the time column skips and blank or NaN cells are an
 //!   error with their line, or (`fill_gaps`) interpolated up to 0.1 s.
 
-use super::axis::{Axis, AxisColumns, CopSource, analysed_axis, other_axis};
+use super::axis::{Axis, AxisColumns, CopSource, PlateAxes, analysed_axis, other_axis};
 use super::columns::is_time_name;
 use super::error::RecordingError;
 use super::layout::{decode_text, detect_layout};
@@ -59,6 +59,8 @@ pub struct ReadOptions {
     pub limits: RecordingLimits,
     /// The axis to analyse (default AP; `column` then names its column).
     pub axis: Axis,
+    /// Which of the plate's axes is AP (default x, said; Bertec: y).
+    pub axes: Option<PlateAxes>,
     /// z₀, mm: how far below the plate's top surface the origin its moments
     /// are given about lies (COP = (sign·M − z₀·F) / Fz; default 0, moments
     /// at the surface, as BDS exports give them).
@@ -93,6 +95,10 @@ pub struct Recording {
     pub duration_s: f64,
     /// The axis analysed (`cop_ap_mm` holds it).
     pub axis: Axis,
+    /// Which of the plate's axes was taken as AP.
+    pub axes: PlateAxes,
+    /// Why: given, the default, or not needed (the header names the axes).
+    pub axes_reason: String,
     /// The column analysed: its header name, or the formula when the COP was
     /// computed from forces and moments (`-My[Nm]/Fz[N]`).
     pub column: String,
@@ -187,7 +193,7 @@ pub fn read_recording(text: &str, opts: &ReadOptions) -> Result<Recording, Recor
         opts.plate_origin_z_mm,
     )?;
     let analysed = grid.fill(raw, &mut warnings)?;
-    axis_warnings(&axes.analysed, &mut warnings);
+    axis_warnings(&axes.analysed, opts.axes.unwrap_or_default(), &mut warnings);
     let (units, units_source) = axis_units(&axes.analysed, opts.units, &layout, &mut warnings);
     let other = axes
         .other
@@ -201,6 +207,7 @@ pub fn read_recording(text: &str, opts: &ReadOptions) -> Result<Recording, Recor
             samples: rows,
             duration_s,
             axis: axes.analysed.axis,
+            axes_reason: axes_reason(opts.axes, &axes.analysed),
             column: axes.analysed.name.clone(),
             column_reason: axes.analysed.reason.clone(),
             other_column: axes
@@ -277,6 +284,7 @@ pub(super) struct AxesRead {
     pub samples: usize,
     pub duration_s: f64,
     pub axis: Axis,
+    pub axes_reason: String,
     pub column: String,
     pub column_reason: String,
     pub other_column: String,
@@ -332,6 +340,15 @@ pub(super) fn from_axes(
         }
         Some(mm)
     });
+    if let Some(o) = &other {
+        warnings.extend(swapped_axes_warning(
+            a.axis,
+            &cop,
+            o,
+            &a.column,
+            &a.other_column,
+        ));
+    }
     let planar = other
         .as_ref()
         .and_then(|o| planar_panel(a.axis, &cop, o, a.rate_hz, &mut warnings));
@@ -343,6 +360,8 @@ pub(super) fn from_axes(
         samples: a.samples,
         duration_s: a.duration_s,
         axis: a.axis,
+        axes: opts.axes.unwrap_or_default(),
+        axes_reason: a.axes_reason,
         column: a.column,
         column_reason: a.column_reason,
         other_column: other.is_some().then_some(a.other_column),
@@ -352,6 +371,64 @@ pub(super) fn from_axes(
         planar,
         warnings,
     })
+}
+
+/// The ML/AP RMS ratio above which the axes look swapped: quiet standing
+/// sways more front to back; of 161 BDS trials (feet apart) the largest
+/// ratio is 1.72 and one exceeds 1.5, while swapping their axes puts half
+/// of them above it.
+pub const SWAPPED_AXES_RATIO: f64 = 1.5;
+
+/// A warning when the column read as ML sways clearly more than the AP one
+/// (the plate's axes are likely the other way round).
+fn swapped_axes_warning(
+    axis: Axis,
+    analysed_mm: &[f64],
+    other_mm: &[f64],
+    analysed_name: &str,
+    other_name: &str,
+) -> Option<String> {
+    let rms = |v: &[f64]| (v.iter().map(|x| x * x).sum::<f64>() / v.len().max(1) as f64).sqrt();
+    let ((ap, ap_name), (ml, ml_name)) = match axis {
+        Axis::Ap => (
+            (rms(analysed_mm), analysed_name),
+            (rms(other_mm), other_name),
+        ),
+        Axis::Ml => (
+            (rms(other_mm), other_name),
+            (rms(analysed_mm), analysed_name),
+        ),
+    };
+    let ratio = ml / ap;
+    (ap > 0.0 && ratio > SWAPPED_AXES_RATIO).then(|| {
+        format!(
+            "the column read as ML ('{ml_name}', RMS {ml:.2} mm) sways {ratio:.1}× more than the AP one ('{ap_name}', RMS {ap:.2} mm); quiet standing sways more front to back: if the plate puts AP on its y (Bertec), pass axes=y-ap, or name the columns"
+        )
+    })
+}
+
+/// Why the plate's axes were taken as they were.
+fn axes_reason(given: Option<PlateAxes>, analysed: &AxisColumns) -> String {
+    if analysed.reason.starts_with("its name says")
+        || analysed.reason.starts_with("the column option")
+    {
+        return match given {
+            Some(a) => format!("axes={a} given, not needed: the column is named"),
+            None => "not needed: the column is named".into(),
+        };
+    }
+    plate_axes_reason(given)
+}
+
+/// Given, or the default and how to change it.
+pub(super) fn plate_axes_reason(given: Option<PlateAxes>) -> String {
+    match given {
+        Some(a) => format!("given: axes={a}, {}", a.words()),
+        None => format!(
+            "the default: {}; Bertec plates put AP on y (axes=y-ap)",
+            PlateAxes::XAp.words()
+        ),
+    }
 }
 
 /// The unit a row under the header gives column `col`, if any.
@@ -431,14 +508,15 @@ fn choose_axes(
     } else {
         None
     };
-    let analysed = analysed_axis(names, time, opts.column.as_deref(), opts.axis)?;
+    let plate_axes = opts.axes.unwrap_or_default();
+    let analysed = analysed_axis(names, time, opts.column.as_deref(), opts.axis, plate_axes)?;
     if time.is_some_and(|t| analysed.columns().contains(&t)) {
         time = None;
     }
     if time.is_none() && opts.rate_hz.is_none() {
         return Err(RecordingError::RateUnknown);
     }
-    let other = other_axis(names, time, &analysed);
+    let other = other_axis(names, time, &analysed, plate_axes);
     Ok(Axes {
         time,
         analysed,
@@ -495,7 +573,7 @@ fn check_on_plate(
 }
 
 /// Warnings about the analysed axis: a guess, or a name of the other axis.
-fn axis_warnings(axis: &AxisColumns, warnings: &mut Vec<String>) {
+fn axis_warnings(axis: &AxisColumns, plate_axes: PlateAxes, warnings: &mut Vec<String>) {
     let name = &axis.name;
     if axis.ambiguous {
         warnings.push(format!(
@@ -504,7 +582,9 @@ fn axis_warnings(axis: &AxisColumns, warnings: &mut Vec<String>) {
             axis.axis.words()
         ));
     }
-    if matches!(axis.source, CopSource::Column(_)) && looks_like(name, axis.axis.other()) {
+    if matches!(axis.source, CopSource::Column(_))
+        && looks_like(name, axis.axis.other(), plate_axes)
+    {
         warnings.push(format!(
             "column '{name}' looks {}; it is analysed as {}: pass axis={} if that is what it holds",
             axis.axis.other().words(),
@@ -515,12 +595,9 @@ fn axis_warnings(axis: &AxisColumns, warnings: &mut Vec<String>) {
 }
 
 /// True when a column's name says `axis` (`ML`, `COPy`, `y` for medio-lateral).
-fn looks_like(name: &str, axis: Axis) -> bool {
+fn looks_like(name: &str, axis: Axis, plate_axes: PlateAxes) -> bool {
     let n = super::columns::normalise(name);
-    let letter = match axis {
-        Axis::Ap => 'x',
-        Axis::Ml => 'y',
-    };
+    let letter = axis.plate_letter(plate_axes);
     super::units::tokens(name)
         .iter()
         .any(|t| t == axis.as_str())

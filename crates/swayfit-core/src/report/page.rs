@@ -182,6 +182,9 @@ fn axis_line(rec: &RecordingSummary) -> String {
     if let Some(other) = &rec.other_column {
         line.push_str(&format!("; {} column {other}", rec.axis.other().words()));
     }
+    if !rec.axes_reason.is_empty() {
+        line.push_str(&format!("; plate axes {} ({})", rec.axes, rec.axes_reason));
+    }
     line
 }
 

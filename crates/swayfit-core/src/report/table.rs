@@ -72,6 +72,7 @@ pub fn header() -> Vec<String> {
     h.extend(
         [
             "axis",
+            "plate_axes",
             "column",
             "ellipse_area_95_mm2",
             "mean_velocity_mm_s",
@@ -216,6 +217,7 @@ fn recording_cells(recording: Option<&RecordingSummary>) -> Vec<String> {
     let p = |f: fn(&crate::measures::PlanarMeasures) -> f64| number(panel.as_ref().map(f));
     vec![
         recording.map_or(String::new(), |r| r.axis.as_str().to_string()),
+        recording.map_or(String::new(), |r| r.axes.as_str().to_string()),
         text_cell(recording.map_or("", |r| r.column.as_str())),
         p(|m| m.ellipse_area_95_mm2),
         p(|m| m.mean_velocity_mm_s),
@@ -253,7 +255,7 @@ pub fn to_csv_styled(rows: &[ResultRow<'_>], style: CsvStyle) -> Result<String, 
         .from_writer(Vec::new());
     let names = header();
     /// The columns of text, whose dots stay (a file `1.5.txt`, a label `v2.1`).
-    const TEXT: [&str; 15] = [
+    const TEXT: [&str; 16] = [
         "file",
         "label",
         "subject",
@@ -266,6 +268,7 @@ pub fn to_csv_styled(rows: &[ResultRow<'_>], style: CsvStyle) -> Result<String, 
         "engine",
         "quality",
         "axis",
+        "plate_axes",
         "column",
         "norms_group",
         "error",

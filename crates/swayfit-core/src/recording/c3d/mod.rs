@@ -1,7 +1,8 @@
 //! C3D force-platform files: the file structure ([`file`], own code: the
 //! maintained Rust reader computes a wrong type-3 COP and ignores type-4
 //! calibration) and the plates' COP ([`platform`]), read into a
-//! [`Recording`] like a text file: the plate's x as AP, its y as ML, the
+//! [`Recording`] like a text file: the plate's x as AP, its y as ML (or
+//! the other way round with `axes=y-ap`), the
 //! analog rate brought to the analysis rate by the same band-limited
 //! resampler.
 
@@ -33,32 +34,25 @@ pub fn read_c3d(bytes: &[u8], opts: &ReadOptions) -> Result<Recording, Recording
     let cop = chosen_plate(&c3d, opts.plate, &mut warnings).map_err(bad)?;
     check_standing(&cop, rate)?;
     check_cop_plausible(&cop, rate)?;
-    let (analysed, other) = match opts.axis {
-        Axis::Ap => (&cop.x_mm, &cop.y_mm),
-        Axis::Ml => (&cop.y_mm, &cop.x_mm),
+    let (analysed, other) = match opts.axis.plate_letter(opts.axes.unwrap_or_default()) {
+        'x' => (&cop.x_mm, &cop.y_mm),
+        _ => (&cop.y_mm, &cop.x_mm),
     };
     let which = if cop.plate == 0 {
         "platforms net".to_string()
     } else {
         format!("platform {}", cop.plate)
     };
-    let name = |axis: Axis| {
-        format!(
-            "{which} {}",
-            match axis {
-                Axis::Ap => "x",
-                Axis::Ml => "y",
-            }
-        )
-    };
+    let plate_axes = opts.axes.unwrap_or_default();
+    let name = |axis: Axis| format!("{which} {}", axis.plate_letter(plate_axes));
     let source = match (cop.plate, cop.plate_type) {
         (0, _) => "the net COP of the loaded C3D force platforms, weighted by their vertical forces, in the first one's frame".to_string(),
         (p, 1) => format!("C3D force platform {p} (type 1): its COP channels"),
         (p, t) => format!("C3D force platform {p} (type {t}): its COP from its forces and moments at the surface"),
     };
     let reason = format!(
-        "{source}, the plate's {} as {}",
-        if opts.axis == Axis::Ap { "x" } else { "y" },
+        "{source}, the plate's {} (its frame from CORNERS) as {}",
+        opts.axis.plate_letter(plate_axes),
         opts.axis.as_str().to_uppercase()
     );
     super::read::from_axes(
@@ -70,6 +64,7 @@ pub fn read_c3d(bytes: &[u8], opts: &ReadOptions) -> Result<Recording, Recording
             samples: cop.x_mm.len(),
             duration_s,
             axis: opts.axis,
+            axes_reason: super::read::plate_axes_reason(opts.axes),
             column: name(opts.axis),
             column_reason: reason,
             other_column: name(opts.axis.other()),
