@@ -64,17 +64,21 @@ pub async fn post_measures(
     };
     let limits = state.limits;
     let out = blocking(move || -> Result<MeasuresResponse, Problem> {
-        let (recs, summary) = read_trials(&trials, &opts, &limits.fit)?;
+        let crate::fit::TrialsRead {
+            names,
+            recordings: recs,
+            summary,
+        } = read_trials(&trials, &opts, &limits.fit)?;
         let protocol = opts.protocol(ProtocolKind::FullRecord, &recs)?;
         let slices: Vec<&[f64]> = recs.iter().map(|r| r.cop_ap_mm.as_slice()).collect();
         let m = compute_measures_trials(&slices, recs[0].rate_hz, &protocol)?;
-        let per_trial = trials
+        let per_trial = names
             .iter()
             .zip(&slices)
             .zip(&recs)
-            .map(|((upload, x), rec)| {
+            .map(|((name, x), rec)| {
                 compute_measures_trials(&[x], recs[0].rate_hz, &protocol).map(|t| TrialMeasures {
-                    trial: upload.name.clone(),
+                    trial: name.clone(),
                     measures: t.measures,
                     planar: rec.planar,
                 })

@@ -10,6 +10,8 @@ use utoipa::OpenApi;
         crate::recording::TimeUnits,
         crate::recording::MomentUnits,
         crate::recording::PlateAxes,
+        crate::recording::Piece,
+        crate::fit::TrialPiece,
         crate::measures::Detrend,
         crate::norms::Sex,
         crate::norms::Vision,

@@ -29,7 +29,7 @@ use swayfit::fit::{
 };
 use swayfit::measures::{MeasureName, Protocol, ProtocolKind, compute_measures};
 use swayfit::model::{Body, ParamName, ParamOverrides, Preset, SimConfig, simulate};
-use swayfit::recording::{Recording, TimeUnits, Units, read_recording_bytes, recording_protocol};
+use swayfit::recording::{Recording, TimeUnits, Units};
 use swayfit::spectral::{expected_measures, sensitivity_at};
 
 /// Fits a model of human postural control to centre-of-pressure sway.
@@ -79,6 +79,11 @@ pub fn in_flag_words(message: &str) -> String {
         ("time_units=", "--time-units "),
         ("moment_units=", "--moment-units "),
         ("axes=", "--axes "),
+        ("split_baseline_s", "--split-baseline-s"),
+        ("split_threshold", "--split-threshold"),
+        ("split_on", "--split-on"),
+        ("start_s", "--start-s"),
+        ("end_s", "--end-s"),
         ("units=", "--units "),
         ("pass time_units", "pass --time-units"),
         ("pass units", "pass --units"),

@@ -2,7 +2,7 @@
 
 use super::*;
 use swayfit::norms::{NormsTable, Placeable, Sex, Standing, Surface, Vision};
-use swayfit::recording::{Axis, RecordingLimits};
+use swayfit::recording::Axis;
 
 /// How to read a recording file.
 #[derive(Debug, Args, Clone)]
@@ -48,6 +48,24 @@ pub struct RecordingArgs {
     /// that share it).
     #[arg(long)]
     pub plate: Option<usize>,
+    /// Keep the file from this time on, s from its first sample (settling dropped).
+    #[arg(long)]
+    pub start_s: Option<f64>,
+    /// Keep the file up to this time, s from its first sample.
+    #[arg(long)]
+    pub end_s: Option<f64>,
+    /// Split the file into trials on this column: each run of one label is
+    /// a trial (`file#1`, `file#2`…), or with --split-threshold each rising
+    /// crossing of a trigger channel starts one.
+    #[arg(long)]
+    pub split_on: Option<String>,
+    /// The trigger level of --split-on's channel.
+    #[arg(long)]
+    pub split_threshold: Option<f64>,
+    /// Forces-and-moments files split into trials: each trial's channels
+    /// less their mean over this many seconds before it, s.
+    #[arg(long)]
+    pub split_baseline_s: Option<f64>,
     /// Who stood and how: the result is placed against people like them.
     #[command(flatten)]
     pub reference: ReferenceArgs,
@@ -94,27 +112,16 @@ impl RecordingArgs {
             moment_units: self.moment_units,
             plate_origin_z_mm: self.plate_origin_z_mm,
             plate: self.plate,
+            start_s: self.start_s,
+            end_s: self.end_s,
+            split_on: self.split_on.clone(),
+            split_threshold: self.split_threshold,
+            split_baseline_s: self.split_baseline_s,
             age: self.reference.age,
             sex: self.reference.sex,
             vision: self.reference.vision,
             surface: self.reference.surface,
         }
-    }
-
-    pub fn read(&self, path: &PathBuf) -> Result<Recording> {
-        let bytes =
-            std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
-        let rec = read_recording_bytes(
-            &bytes,
-            &self
-                .options(ProtocolKind::FullRecord, None, None)
-                .read_options(RecordingLimits::default()),
-        )
-        .map_err(|e| anyhow::anyhow!("{}: {}", path.display(), in_flag_words(&e.to_string())))?;
-        for w in &rec.warnings {
-            eprintln!("warning: {}", in_flag_words(w));
-        }
-        Ok(rec)
     }
 }
 
@@ -133,32 +140,62 @@ pub struct MeasuresArgs {
     /// Optional first-order low-pass, Hz (matched only).
     #[arg(long)]
     pub lowpass_hz: Option<f64>,
+    #[command(flatten)]
+    pub options: super::fit::OptionArgs,
 }
 
+/// The measures of each trial of a file (one document; an array of them,
+/// each with its trial's name, when the file is split into several).
 pub(super) fn run_measures(a: MeasuresArgs) -> Result<()> {
-    let rec = a.recording.read(&a.file)?;
-    let protocol = Protocol {
-        detrend: a.recording.detrend,
-        ..recording_protocol(
-            a.protocol,
-            a.segment_s,
-            a.lowpass_hz,
-            std::slice::from_ref(&rec),
-        )
+    let flags = a.recording.options(a.protocol, a.segment_s, a.lowpass_hz);
+    let (opts, fit) = a.options.over(flags, FitOverrides::default())?;
+    if fit != FitOverrides::default() {
+        anyhow::bail!("-o: measures take only reading options (a fit option was given)");
+    }
+    let upload = TrialUpload {
+        name: file_name(&a.file),
+        bytes: std::fs::read(&a.file)
+            .with_context(|| format!("cannot read {}", a.file.display()))?,
     };
-    let report = compute_measures(&rec.cop_ap_mm, rec.rate_hz, &protocol)?;
-    let query = a.recording.options(a.protocol, None, None).reference();
+    let read = swayfit::fit::read_trials(
+        std::slice::from_ref(&upload),
+        &opts,
+        &swayfit::fit::FitLimits::unbounded(),
+    )
+    .map_err(|e| match e {
+        PlanError::Reading { error, .. } => anyhow::anyhow!(
+            "{}: {}",
+            a.file.display(),
+            in_flag_words(&error.to_string())
+        ),
+        other => anyhow::Error::new(other),
+    })?;
+    for w in &read.summary.warnings {
+        eprintln!("warning: {}", in_flag_words(w));
+    }
+    let protocol = opts.protocol(ProtocolKind::FullRecord, &read.recordings)?;
+    let query = opts.reference();
     query.check().map_err(anyhow::Error::msg)?;
-    let standing = NormsTable::bundled().standing(
-        &query,
-        &Placeable {
-            planar: rec.planar.as_ref(),
-            fit: None,
-            trials: 1,
-            duration_s: Some(rec.duration_s),
-        },
-    );
-    print_measures(&report, Some(&rec), standing.as_ref())
+    let mut documents = Vec::with_capacity(read.recordings.len());
+    for (name, rec) in read.names.iter().zip(&read.recordings) {
+        let report = compute_measures(&rec.cop_ap_mm, rec.rate_hz, &protocol)?;
+        let standing = NormsTable::bundled().standing(
+            &query,
+            &Placeable {
+                planar: rec.planar.as_ref(),
+                fit: None,
+                trials: 1,
+                duration_s: Some(rec.duration_s),
+            },
+        );
+        let mut doc = swayfit::report::measures_document(&report, Some(rec), standing.as_ref())?;
+        doc["trial"] = serde_json::Value::String(name.clone());
+        documents.push(doc);
+    }
+    match documents.len() {
+        1 => print_json(&documents[0]),
+        _ => print_json(&documents),
+    }
 }
 
 /// What `measures` and `expected` print: the core's measures document.

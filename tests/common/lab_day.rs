@@ -66,3 +66,71 @@ pub fn bertec_forces(text: &str) -> String {
         }),
     )
 }
+
+/// How the trials of a day file are marked.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Marked {
+    /// A `trial` column of labels (blank between trials).
+    Labels,
+    /// A `trigger` channel at 5 V during each trial, 0 V between.
+    Trigger,
+}
+
+/// The unloaded plate's offsets between trials (N, N·m): what a baseline
+/// takes off.
+pub const PLATE_OFFSETS: [f64; 6] = [1.5, -2.0, 12.0, 0.8, -1.1, 0.3];
+
+/// One file of a lab's day: the trials one after another on one clock,
+/// `gap_s` of the empty plate before each (forces at the plate's offsets,
+/// the COP columns at 0), marked by labels or a trigger. With `forces`,
+/// the plate's channels (each offset by [`PLATE_OFFSETS`] throughout),
+/// else the COP columns.
+pub fn day_file(trials: &[(&str, &str)], gap_s: f64, marked: Marked, forces: bool) -> String {
+    let rate = 100.0;
+    let mark_name = match marked {
+        Marked::Labels => "trial",
+        Marked::Trigger => "trigger",
+    };
+    let header = if forces {
+        format!("Time[s]\tFx[N]\tFy[N]\tFz[N]\tMx[Nm]\tMy[Nm]\tMz[Nm]\t{mark_name}")
+    } else {
+        format!("Time[s]\tCOPx[cm]\tCOPy[cm]\t{mark_name}")
+    };
+    let mut out = format!("{header}\n");
+    let mut i = 0usize;
+    let mut row = |out: &mut String, r: Option<&BdsRow>, mark: &str| {
+        let t = i as f64 / rate;
+        i += 1;
+        let cells = if forces {
+            let f = r.map_or([0.0; 3], |r| r.f);
+            let m = r.map_or([0.0; 3], |r| r.m);
+            let o = PLATE_OFFSETS;
+            format!(
+                "{t:.2}\t{}\t{}\t{}\t{}\t{}\t{}",
+                f[0] + o[0],
+                f[1] + o[1],
+                f[2] + o[2],
+                m[0] + o[3],
+                m[1] + o[4],
+                m[2] + o[5]
+            )
+        } else {
+            let c = r.map_or([0.0; 2], |r| r.cop_cm);
+            format!("{t:.2}\t{}\t{}", c[0], c[1])
+        };
+        out.push_str(&format!("{cells}\t{mark}\n"));
+    };
+    for (label, text) in trials {
+        let (on, off) = match marked {
+            Marked::Labels => (*label, ""),
+            Marked::Trigger => ("5", "0"),
+        };
+        for _ in 0..(gap_s * rate).round() as usize {
+            row(&mut out, None, off);
+        }
+        for r in bds_rows(text) {
+            row(&mut out, Some(&r), on);
+        }
+    }
+    out
+}

@@ -47,8 +47,8 @@ pub use report::{
 };
 pub use request::{
     FitLimits, FitOverrides, FitPlan, FitRequest, FitSource, FitSummary, MAX_LABEL_CHARS,
-    PlanError, PlanReference, PlannedFit, RecordingOptions, RecordingSummary, Subject, TrialUpload,
-    read_trials,
+    PlanError, PlanReference, PlannedFit, RecordingOptions, RecordingSummary, Subject, TrialPiece,
+    TrialUpload, TrialsRead, read_trials,
 };
 pub use spectral::validate_spectral;
 pub use target::{Target, TargetError, TargetMeasure};

@@ -18,7 +18,7 @@ use crate::model::{Body, ControlParams, ParamName, ParamOverrides};
 use crate::norms::{NormsTable, Placeable, ReferenceQuery, Sex, Surface, Vision};
 use crate::recording::{
     Axis, MomentUnits, PlateAxes, ReadOptions, Recording, RecordingError, RecordingLimits,
-    TimeUnits, Units, UnitsSource, read_recording_bytes,
+    TimeUnits, Units, UnitsSource, read_recordings_bytes,
 };
 use serde::{Deserialize, Deserializer, Serialize};
 use std::collections::BTreeMap;
@@ -122,6 +122,23 @@ pub struct RecordingOptions {
     /// Forces-and-moments files: how far below the plate's top surface the
     /// origin of its moments lies, mm (default 0: moments at the surface).
     pub plate_origin_z_mm: Option<f64>,
+    /// Start of the window of the file kept, s from its first sample
+    /// (settling dropped), checked against its length before any other step.
+    pub start_s: Option<f64>,
+    /// End of the window kept, s from the first sample (default its end).
+    pub end_s: Option<f64>,
+    /// Split one file into trials on this column (name or number): each
+    /// run of one label is a trial, named `file#1`, `file#2`…; with
+    /// `split_threshold`, each rising crossing of a trigger channel starts one.
+    pub split_on: Option<String>,
+    /// The trigger level of `split_on`'s channel: a trial starts at each
+    /// rising crossing and ends where it falls if it stayed up ≥ 10 s,
+    /// else at the next crossing.
+    pub split_threshold: Option<f64>,
+    /// Forces-and-moments files split into trials: each trial's channels
+    /// less their mean over this many seconds before it (the unloaded
+    /// plate's offsets), s.
+    pub split_baseline_s: Option<f64>,
     /// C3D files: the force platform to read, from 1, or 0 for the net
     /// COP of all (default: the one that carries the weight, or the net COP
     /// of those that share it).
@@ -164,6 +181,13 @@ impl RecordingOptions {
             plate_origin_z_mm: self.plate_origin_z_mm.unwrap_or(0.0),
             plate: self.plate,
             moment_units: self.moment_units,
+            segmenting: crate::recording::Segmenting {
+                start_s: self.start_s,
+                end_s: self.end_s,
+                split_on: self.split_on.clone(),
+                split_threshold: self.split_threshold,
+                baseline_s: self.split_baseline_s,
+            },
         }
     }
 
@@ -355,8 +379,22 @@ pub struct RecordingSummary {
     /// The clinical 2-D panel, mean over the trials, when every trial has both axes.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub planar: Option<PlanarMeasures>,
+    /// Where each trial lies in its file, when a window or a split was asked.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub pieces: Vec<TrialPiece>,
     /// Things to know (assumed units, resampling…), prefixed by the trial when several.
     pub warnings: Vec<String>,
+}
+
+/// A trial cut from a file: its name and where it lies.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[cfg_attr(feature = "openapi", schema(example = json!({"trial": "day.txt#2", "index": 2, "of": 3, "label": "EC", "start_s": 65.0, "end_s": 125.0})))]
+pub struct TrialPiece {
+    /// The trial's name (`file#index` when the file was split).
+    pub trial: String,
+    #[serde(flatten)]
+    pub piece: crate::recording::Piece,
 }
 
 /// A checked fit: everything it runs on. Queued fits store it.
@@ -546,13 +584,17 @@ impl FitRequest {
                 (target, Vec::new(), None, None)
             }
             FitSource::Recordings(uploads) => {
-                let (recs, read) = read_trials(&uploads, &self.reading, limits)?;
+                let TrialsRead {
+                    names,
+                    recordings: recs,
+                    summary: read,
+                } = read_trials(&uploads, &self.reading, limits)?;
                 let (target, left_out) = recording_target(&recs, &self.reading, &o)?;
-                let trials = uploads
+                let trials = names
                     .into_iter()
                     .zip(recs)
-                    .map(|(u, r)| Trial {
-                        name: u.name,
+                    .map(|(name, r)| Trial {
+                        name,
                         rate_hz: r.rate_hz,
                         cop_ap_mm: r.cop_ap_mm,
                         axis: r.axis,
@@ -632,13 +674,23 @@ fn recording_target(
     ))
 }
 
+/// The trials of a request as read: a file split into several gives
+/// each its own name (`file#2`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrialsRead {
+    pub names: Vec<String>,
+    pub recordings: Vec<Recording>,
+    pub summary: RecordingSummary,
+}
+
 /// Reads every trial within the budget: errors name the trial when there
-/// are several; a trial given twice and trials too long together are refused.
+/// are several; a trial given twice and trials too long together are
+/// refused, and a split file's trials count against `max_trials` one by one.
 pub fn read_trials(
     uploads: &[TrialUpload],
     opts: &RecordingOptions,
     limits: &FitLimits,
-) -> Result<(Vec<Recording>, RecordingSummary), PlanError> {
+) -> Result<TrialsRead, PlanError> {
     if uploads.is_empty() {
         return Err(PlanError::NoTrials);
     }
@@ -652,30 +704,49 @@ pub fn read_trials(
     }
     let ro = opts.read_options(limits.recording);
     let several = uploads.len() > 1;
+    let split = opts.split_on.is_some();
     let mut recs: Vec<Recording> = Vec::with_capacity(uploads.len());
+    let mut names: Vec<String> = Vec::with_capacity(uploads.len());
     let mut total_s = 0.0;
     for upload in uploads {
-        let rec = read_recording_bytes(&upload.bytes, &ro).map_err(|error| PlanError::Reading {
-            trial: several.then(|| upload.name.clone()),
-            error,
-        })?;
-        total_s += rec.duration_s;
-        if let Some(i) = recs.iter().position(|r| r.cop_ap_mm == rec.cop_ap_mm) {
-            return Err(PlanError::DuplicateTrials {
-                first: uploads[i].name.clone(),
-                second: upload.name.clone(),
-            });
+        let pieces =
+            read_recordings_bytes(&upload.bytes, &ro).map_err(|error| PlanError::Reading {
+                trial: several.then(|| upload.name.clone()),
+                error,
+            })?;
+        for rec in pieces {
+            let name = match &rec.piece {
+                Some(p) if split => format!("{}#{}", upload.name, p.index),
+                _ => upload.name.clone(),
+            };
+            if recs.len() == limits.max_trials {
+                return Err(PlanError::TooManyTrials {
+                    max: limits.max_trials,
+                });
+            }
+            total_s += rec.duration_s;
+            if let Some(i) = recs.iter().position(|r| r.cop_ap_mm == rec.cop_ap_mm) {
+                return Err(PlanError::DuplicateTrials {
+                    first: names[i].clone(),
+                    second: name,
+                });
+            }
+            if total_s > limits.max_total_duration_s {
+                return Err(PlanError::TooLong {
+                    max_s: limits.max_total_duration_s,
+                    reached_at: name,
+                });
+            }
+            recs.push(rec);
+            names.push(name);
         }
-        if total_s > limits.max_total_duration_s {
-            return Err(PlanError::TooLong {
-                max_s: limits.max_total_duration_s,
-                reached_at: upload.name.clone(),
-            });
-        }
-        recs.push(rec);
     }
-    let summary = recording_summary(&recs, uploads);
-    Ok((recs, summary))
+    let summary = recording_summary(&recs, &names);
+    Ok(TrialsRead {
+        names,
+        recordings: recs,
+        summary,
+    })
 }
 
 /// What was read, over all trials (warnings prefixed by the trial when several).
@@ -696,9 +767,9 @@ fn mean_planar(recs: &[Recording]) -> Option<PlanarMeasures> {
     })
 }
 
-fn recording_summary(recs: &[Recording], uploads: &[TrialUpload]) -> RecordingSummary {
+fn recording_summary(recs: &[Recording], names: &[String]) -> RecordingSummary {
     let first = &recs[0];
-    let several = uploads.len() > 1;
+    let several = names.len() > 1;
     RecordingSummary {
         trials: recs.len(),
         samples: recs.iter().map(|r| r.samples).sum(),
@@ -715,13 +786,23 @@ fn recording_summary(recs: &[Recording], uploads: &[TrialUpload]) -> RecordingSu
         units_source: first.units_source,
         time_column: first.time_column.clone(),
         planar: mean_planar(recs),
+        pieces: recs
+            .iter()
+            .zip(names)
+            .filter_map(|(r, name)| {
+                r.piece.clone().map(|piece| TrialPiece {
+                    trial: name.clone(),
+                    piece,
+                })
+            })
+            .collect(),
         warnings: recs
             .iter()
-            .zip(uploads)
-            .flat_map(|(r, u)| {
+            .zip(names)
+            .flat_map(|(r, name)| {
                 r.warnings.iter().map(move |w| {
                     if several {
-                        format!("{}: {w}", u.name)
+                        format!("{name}: {w}")
                     } else {
                         w.clone()
                     }

@@ -347,9 +347,9 @@ pub(super) fn axes_said(axes: PlateAxes) -> String {
 }
 
 /// The columns that are neither time nor a force or moment.
-fn cop_candidates(names: &[String], time: Option<usize>) -> Vec<usize> {
+fn cop_candidates(names: &[String], skip: &[usize]) -> Vec<usize> {
     (0..names.len())
-        .filter(|&i| Some(i) != time && force_or_moment(&names[i]).is_none())
+        .filter(|&i| !skip.contains(&i) && force_or_moment(&names[i]).is_none())
         .filter(|&i| force_moment_axis(&names[i]).is_none())
         .collect()
 }
@@ -357,7 +357,7 @@ fn cop_candidates(names: &[String], time: Option<usize>) -> Vec<usize> {
 /// The analysed axis: the requested column, else by the rules above.
 pub(super) fn analysed_axis(
     names: &[String],
-    time: Option<usize>,
+    skip: &[usize],
     requested: Option<&str>,
     axis: Axis,
     axes: PlateAxes,
@@ -389,7 +389,7 @@ pub(super) fn analysed_axis(
             ambiguous: false,
         });
     }
-    let candidates = cop_candidates(names, time);
+    let candidates = cop_candidates(names, skip);
     if let Some(found) =
         named_column(names, &candidates, axis, axes).or_else(|| moment_source(names, axis, axes))
     {
@@ -418,12 +418,12 @@ pub(super) fn analysed_axis(
 /// guess, never the analysed column.
 pub(super) fn other_axis(
     names: &[String],
-    time: Option<usize>,
+    skip: &[usize],
     analysed: &AxisColumns,
     axes: PlateAxes,
 ) -> Option<AxisColumns> {
     let taken = analysed.columns();
-    let candidates: Vec<usize> = cop_candidates(names, time)
+    let candidates: Vec<usize> = cop_candidates(names, skip)
         .into_iter()
         .filter(|i| !taken.contains(i))
         .collect();
@@ -452,30 +452,30 @@ mod tests {
     #[test]
     fn bds_columns_are_copx_for_ap_and_copy_for_ml() {
         let n = names(BDS);
-        let ap = analysed_axis(&n, Some(0), None, Axis::Ap, PlateAxes::XAp).unwrap();
+        let ap = analysed_axis(&n, &[0], None, Axis::Ap, PlateAxes::XAp).unwrap();
         assert_eq!(ap.source, CopSource::Column(7));
         assert!(
             ap.reason.contains("AP on x (the default axes=x-ap"),
             "{}",
             ap.reason
         );
-        let ml = other_axis(&n, Some(0), &ap, PlateAxes::XAp).unwrap();
+        let ml = other_axis(&n, &[0], &ap, PlateAxes::XAp).unwrap();
         assert_eq!(ml.source, CopSource::Column(8));
-        let ml = analysed_axis(&n, Some(0), None, Axis::Ml, PlateAxes::XAp).unwrap();
+        let ml = analysed_axis(&n, &[0], None, Axis::Ml, PlateAxes::XAp).unwrap();
         assert_eq!(ml.name, "COPy[cm]");
     }
 
     #[test]
     fn forces_and_moments_give_the_cop() {
         let n = names("Time[s]\tFx[N]\tFy[N]\tFz[N]\tMx[Nm]\tMy[Nm]\tMz[Nm]");
-        let ap = analysed_axis(&n, Some(0), None, Axis::Ap, PlateAxes::XAp).unwrap();
+        let ap = analysed_axis(&n, &[0], None, Axis::Ap, PlateAxes::XAp).unwrap();
         let CopSource::Moments(m) = &ap.source else {
             panic!("{ap:?}")
         };
         assert_eq!((m.fz, m.moment, m.shear, m.sign), (3, 5, Some(1), -1.0));
         assert_eq!(m.moment_to_nmm(), 1000.0);
         assert_eq!(ap.name, "-My[Nm]/Fz[N]");
-        let ml = other_axis(&n, Some(0), &ap, PlateAxes::XAp).unwrap();
+        let ml = other_axis(&n, &[0], &ap, PlateAxes::XAp).unwrap();
         let CopSource::Moments(m) = &ml.source else {
             panic!()
         };
@@ -487,7 +487,7 @@ mod tests {
             "t\tforce_z\tmoment_y",
         ] {
             let n = names(h);
-            let ap = analysed_axis(&n, Some(0), None, Axis::Ap, PlateAxes::XAp).unwrap();
+            let ap = analysed_axis(&n, &[0], None, Axis::Ap, PlateAxes::XAp).unwrap();
             assert!(matches!(ap.source, CopSource::Moments(_)), "{h}");
         }
     }
@@ -495,26 +495,26 @@ mod tests {
     #[test]
     fn bertec_axes_swap_the_plate_letters() {
         let n = names(BDS);
-        let ap = analysed_axis(&n, Some(0), None, Axis::Ap, PlateAxes::YAp).unwrap();
+        let ap = analysed_axis(&n, &[0], None, Axis::Ap, PlateAxes::YAp).unwrap();
         assert_eq!(ap.name, "COPy[cm]");
         assert!(ap.reason.contains("axes=y-ap"), "{}", ap.reason);
-        let ml = other_axis(&n, Some(0), &ap, PlateAxes::YAp).unwrap();
+        let ml = other_axis(&n, &[0], &ap, PlateAxes::YAp).unwrap();
         assert_eq!(ml.name, "COPx[cm]");
         // From the moments: the plate's y (AP) is +Mx/Fz, its x (ML) −My/Fz.
         let n = names("Time[s]\tFx[N]\tFy[N]\tFz[N]\tMx[Nm]\tMy[Nm]\tMz[Nm]");
-        let ap = analysed_axis(&n, Some(0), None, Axis::Ap, PlateAxes::YAp).unwrap();
+        let ap = analysed_axis(&n, &[0], None, Axis::Ap, PlateAxes::YAp).unwrap();
         let CopSource::Moments(m) = &ap.source else {
             panic!("{ap:?}")
         };
         assert_eq!((m.moment, m.sign, m.shear), (4, 1.0, Some(2)));
-        let ml = other_axis(&n, Some(0), &ap, PlateAxes::YAp).unwrap();
+        let ml = other_axis(&n, &[0], &ap, PlateAxes::YAp).unwrap();
         let CopSource::Moments(m) = &ml.source else {
             panic!()
         };
         assert_eq!((m.moment, m.sign, m.shear), (5, -1.0, Some(1)));
         // Names that say the axis win over any convention.
         let n = names("time\tcop_ml\tcop_ap");
-        let ap = analysed_axis(&n, Some(0), None, Axis::Ap, PlateAxes::YAp).unwrap();
+        let ap = analysed_axis(&n, &[0], None, Axis::Ap, PlateAxes::YAp).unwrap();
         assert_eq!(ap.name, "cop_ap");
         assert_eq!("Y-AP".parse::<PlateAxes>(), Ok(PlateAxes::YAp));
         assert!("y".parse::<PlateAxes>().is_err());
@@ -523,7 +523,7 @@ mod tests {
     #[test]
     fn a_force_or_moment_is_never_the_cop() {
         let n = names(BDS);
-        let e = analysed_axis(&n, Some(0), Some("My[Nm]"), Axis::Ap, PlateAxes::XAp).unwrap_err();
+        let e = analysed_axis(&n, &[0], Some("My[Nm]"), Axis::Ap, PlateAxes::XAp).unwrap_err();
         assert!(
             matches!(
                 &e,
@@ -536,7 +536,7 @@ mod tests {
         );
         let e = analysed_axis(
             &names("t\tFx\tFy\tFz\tMx\tMy"),
-            Some(0),
+            &[0],
             Some("Fz"),
             Axis::Ap,
             PlateAxes::XAp,
@@ -548,16 +548,16 @@ mod tests {
     #[test]
     fn an_unnamed_axis_is_said_to_be_a_guess() {
         let n = names("time\tsway");
-        let ap = analysed_axis(&n, Some(0), None, Axis::Ap, PlateAxes::XAp).unwrap();
+        let ap = analysed_axis(&n, &[0], None, Axis::Ap, PlateAxes::XAp).unwrap();
         assert!(ap.ambiguous);
-        assert!(other_axis(&n, Some(0), &ap, PlateAxes::XAp).is_none());
+        assert!(other_axis(&n, &[0], &ap, PlateAxes::XAp).is_none());
         let n = names("time\tcop_ap\tcop_ml");
-        let ml = analysed_axis(&n, Some(0), None, Axis::Ml, PlateAxes::XAp).unwrap();
+        let ml = analysed_axis(&n, &[0], None, Axis::Ml, PlateAxes::XAp).unwrap();
         assert_eq!(ml.name, "cop_ml");
         assert!(!ml.ambiguous);
         let e = analysed_axis(
             &names("time\tcop_ap\tother\tmore"),
-            Some(0),
+            &[0],
             None,
             Axis::Ml,
             PlateAxes::XAp,

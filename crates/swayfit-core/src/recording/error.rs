@@ -37,6 +37,65 @@ pub enum RecordingError {
         name: String,
         value: String,
     },
+    #[error("{option} = {value} cannot be taken: give {valid}")]
+    InvalidSegmenting {
+        option: &'static str,
+        value: String,
+        valid: String,
+    },
+    #[error(
+        "the window {start_s}–{end_s} s lies outside the record, which is {duration_s} s long: give start_s and end_s within it"
+    )]
+    WindowOutsideRecord {
+        start_s: f64,
+        end_s: f64,
+        duration_s: f64,
+    },
+    #[error(
+        "the split column '{column}' marks {found} trials, more than the {max} one file may hold: check split_on (and split_threshold: a noisy channel crosses a level near its mean at every sample)"
+    )]
+    TooManyPieces {
+        found: usize,
+        max: usize,
+        column: String,
+    },
+    #[error(
+        "the split column '{column}' has {how}: nothing to split on; check split_on and split_threshold"
+    )]
+    NoPieces { column: String, how: String },
+    #[error(
+        "line {line}, split column '{column}': '{value}' is not a number; a trigger (split_threshold) must be numeric, a label column is split without split_threshold"
+    )]
+    TriggerNotANumber {
+        line: usize,
+        column: String,
+        value: String,
+    },
+    #[error(
+        "a trial starts {trial_start_s} s into the record, too early for the {baseline_s} s of baseline before it: give a shorter split_baseline_s"
+    )]
+    BaselineOutsideRecord { trial_start_s: f64, baseline_s: f64 },
+    #[error(
+        "split_baseline_s takes the unloaded plate's offsets off forces and moments; this file's COP is a column ('{column}'), whose mean is removed anyway: leave split_baseline_s out"
+    )]
+    BaselineNeedsForces { column: String },
+    #[error(
+        "{what} applies to text files; a C3D file is windowed with start_s and end_s, and one C3D file is one trial"
+    )]
+    NotForC3d { what: &'static str },
+    #[error(
+        "this file splits into {pieces} trials: read it with the reader of several recordings (a fit or measures takes them all)"
+    )]
+    SeveralPieces { pieces: usize },
+    #[error(
+        "every trial of the split column '{column}' is shorter than {min_s} s ({pieces} found, the longest {longest_s:.1} s): nothing to measure"
+    )]
+    PiecesTooShort {
+        column: String,
+        pieces: usize,
+        longest_s: f64,
+        min_s: f64,
+    },
     #[error("line {line} has {found} cells but column {needed} is needed")]
     ShortRow {
         line: usize,
@@ -262,6 +321,17 @@ impl RecordingError {
             RecordingError::NotCop { .. } => "not-cop-column",
             RecordingError::UnitsAmbiguous { .. } => "units-unknown",
             RecordingError::Resampling(_) => "resampling-failed",
+            RecordingError::InvalidSegmenting { .. } => "invalid-segmenting",
+            RecordingError::WindowOutsideRecord { .. } => "window-outside-record",
+            RecordingError::TooManyPieces { .. } => "too-many-trials-in-file",
+            RecordingError::NoPieces { .. } | RecordingError::PiecesTooShort { .. } => {
+                "no-trials-in-file"
+            }
+            RecordingError::TriggerNotANumber { .. } => "not-a-number",
+            RecordingError::BaselineOutsideRecord { .. }
+            | RecordingError::BaselineNeedsForces { .. } => "invalid-baseline",
+            RecordingError::NotForC3d { .. } => "not-for-c3d",
+            RecordingError::SeveralPieces { .. } => "several-trials-in-file",
         }
     }
 
@@ -290,6 +360,7 @@ impl RecordingError {
             }),
             RecordingError::TooLong { .. } => Some("max_duration_s"),
             RecordingError::DecompressedTooLarge { .. } => Some("max_text_bytes"),
+            RecordingError::TooManyPieces { .. } => Some("max_trials_per_file"),
             _ => None,
         }
     }
@@ -315,7 +386,8 @@ impl RecordingError {
             | RecordingError::Gap { line, .. }
             | RecordingError::GapTooLong { line, .. }
             | RecordingError::GapAtEdge { line, .. }
-            | RecordingError::OffPlate { line, .. } => (Some(*line), None),
+            | RecordingError::OffPlate { line, .. }
+            | RecordingError::TriggerNotANumber { line, .. } => (Some(*line), None),
             _ => (None, None),
         }
     }

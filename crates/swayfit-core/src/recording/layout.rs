@@ -44,6 +44,21 @@ pub(super) struct Layout<'a> {
     pub preamble: Option<(usize, usize, usize)>,
 }
 
+impl<'a> Layout<'a> {
+    /// The same layout over some of its rows (one trial of a split file).
+    pub(super) fn part(&self, rows: std::ops::Range<usize>) -> Layout<'a> {
+        Layout {
+            delim: self.delim,
+            decimal_comma: self.decimal_comma,
+            has_header: self.has_header,
+            names: self.names.clone(),
+            units_row: self.units_row.clone(),
+            rows: self.rows[rows].to_vec(),
+            preamble: self.preamble,
+        }
+    }
+}
+
 /// The delimiter a line uses: tab, else `;`, else `,`, else white space.
 fn delimiter_of(line: &str) -> Delim {
     if line.contains('\t') {
@@ -83,7 +98,14 @@ fn unit_token(cell: &str) -> Option<String> {
 /// first line whose cells are all numbers; the non-numeric line right above
 /// is the header (or, when all its cells are units, the units row under it);
 /// lines above the header are a preamble, skipped and reported.
-pub(super) fn detect_layout(text: &str) -> Result<Layout<'_>, RecordingError> {
+///
+/// A file split on a column of text labels has no all-numeric row: its
+/// header is then the first line with a cell named `header_cell` (the
+/// split column's name), when one is.
+pub(super) fn detect_layout_with<'a>(
+    text: &'a str,
+    header_cell: Option<&str>,
+) -> Result<Layout<'a>, RecordingError> {
     let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     let lines: Vec<(usize, &str)> = text
         .lines()
@@ -94,9 +116,28 @@ pub(super) fn detect_layout(text: &str) -> Result<Layout<'_>, RecordingError> {
     if lines.is_empty() {
         return Err(RecordingError::Empty);
     }
-    let data_start = lines
-        .iter()
-        .position(|(_, l)| is_numeric_row(l, delimiter_of(l)))
+    let named_header = header_cell.and_then(|name| {
+        let name = name.trim().to_lowercase();
+        lines.iter().position(|(_, l)| {
+            split_line(l, delimiter_of(l))
+                .iter()
+                .any(|c| c.trim_matches('"').to_lowercase() == name)
+        })
+    });
+    let units_below = |h: usize| {
+        lines.get(h + 1).is_some_and(|(_, l)| {
+            let cells = split_line(l, delimiter_of(l));
+            !cells.is_empty() && cells.iter().all(|c| unit_token(c).is_some())
+        })
+    };
+    let data_start = named_header
+        .map(|h| h + 1 + usize::from(units_below(h)))
+        .filter(|&d| d < lines.len())
+        .or_else(|| {
+            lines
+                .iter()
+                .position(|(_, l)| is_numeric_row(l, delimiter_of(l)))
+        })
         // No numeric line at all: the first line is the header of no data,
         // or data with a bad cell; the rows stage says which.
         .unwrap_or(1.min(lines.len()));

@@ -24,6 +24,9 @@ pub struct RecordingLimits {
     /// Largest text a recording may be once decompressed, bytes (a gzip
     /// upload is refused as soon as its content passes it).
     pub max_text_bytes: usize,
+    /// Most trials one file may be split into (`split_on`), counted
+    /// before one is built.
+    pub max_trials_per_file: usize,
 }
 
 impl Default for RecordingLimits {
@@ -34,6 +37,7 @@ impl Default for RecordingLimits {
             max_rate_hz: 20_000.0,
             max_duration_s: 3600.0,
             max_text_bytes: 200_000_000,
+            max_trials_per_file: 64,
         }
     }
 }

@@ -11,6 +11,7 @@ mod error;
 mod gaps;
 mod layout;
 mod limits;
+mod pieces;
 mod plausible;
 mod rate;
 mod read;
@@ -25,10 +26,11 @@ pub use error::RecordingError;
 pub use gaps::MAX_FILLED_GAP_S;
 pub use layout::decode_text;
 pub use limits::RecordingLimits;
+pub use pieces::{MAX_BASELINE_S, Piece, Segmenting};
 pub use plausible::PLAUSIBLE_RMS_MM;
 pub use read::{
     MAX_PLATE_ORIGIN_Z_MM, ReadOptions, Recording, SWAPPED_AXES_RATIO, read_recording,
-    read_recording_bytes, recording_protocol,
+    read_recording_bytes, read_recordings, read_recordings_bytes, recording_protocol,
 };
 pub use resample::resample;
 pub use units::{MomentUnits, TimeUnits, Units, UnitsSource};

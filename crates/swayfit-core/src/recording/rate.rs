@@ -28,7 +28,7 @@ pub(super) struct TimeGrid {
 }
 
 /// The typical step: the median of the steps (robust to a few gaps).
-fn median_step(time: &[(usize, f64)]) -> f64 {
+pub(super) fn median_step(time: &[(usize, f64)]) -> f64 {
     let mut steps: Vec<f64> = time.windows(2).map(|w| w[1].1 - w[0].1).collect();
     let mid = steps.len() / 2;
     steps.select_nth_unstable_by(mid, f64::total_cmp);

@@ -21,7 +21,7 @@
 use super::axis::{Axis, AxisColumns, CopSource, PlateAxes, analysed_axis, other_axis};
 use super::columns::is_time_name;
 use super::error::RecordingError;
-use super::layout::{decode_text, detect_layout};
+use super::layout::decode_text;
 use super::plausible::{check_plausible, check_plausible_moments};
 use super::rate::{source_rate, time_scale};
 use super::rows::parse_rows;
@@ -76,6 +76,8 @@ pub struct ReadOptions {
     /// Unit of the moment columns when neither their header nor a units
     /// row says (default N·m, assumed and said).
     pub moment_units: Option<MomentUnits>,
+    /// A window of the file and the trials it holds (default: all of it, one trial).
+    pub segmenting: super::pieces::Segmenting,
 }
 
 /// A recording read and brought to the analysis rate.
@@ -116,6 +118,9 @@ pub struct Recording {
     pub planar: Option<PlanarMeasures>,
     /// Things the caller should know (assumed units, resampling…).
     pub warnings: Vec<String>,
+    /// Which part of the file this is, when a window or a split was asked.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub piece: Option<super::pieces::Piece>,
 }
 
 /// The protocol recordings are measured with (spec §7): `matched` takes the
@@ -144,23 +149,59 @@ pub fn recording_protocol(
 /// Reads a recording from bytes: gzip or not; UTF-8, or Windows-1252 with
 /// a warning (a spreadsheet is refused with what to do).
 pub fn read_recording_bytes(bytes: &[u8], opts: &ReadOptions) -> Result<Recording, RecordingError> {
-    let bytes = super::container::unwrap_container(bytes, opts.limits.max_text_bytes)?;
-    if super::c3d::is_c3d(&bytes) {
-        return super::c3d::read_c3d(&bytes, opts);
-    }
-    let (text, note) = decode_text(&bytes)?;
-    let mut rec = read_recording(&text, opts)?;
-    rec.warnings.extend(note);
-    Ok(rec)
+    one_trial(read_recordings_bytes(bytes, opts)?)
 }
 
-/// Reads a recording from CSV/TSV text (see the module docs for the rules).
+/// Every trial of a file's bytes ([`read_recordings`]; a C3D file is one).
+pub fn read_recordings_bytes(
+    bytes: &[u8],
+    opts: &ReadOptions,
+) -> Result<Vec<Recording>, RecordingError> {
+    let bytes = super::container::unwrap_container(bytes, opts.limits.max_text_bytes)?;
+    if super::c3d::is_c3d(&bytes) {
+        return super::c3d::read_c3d(&bytes, opts).map(|r| vec![r]);
+    }
+    let (text, note) = decode_text(&bytes)?;
+    let mut recs = read_recordings(&text, opts)?;
+    for rec in &mut recs {
+        rec.warnings.extend(note.clone());
+    }
+    Ok(recs)
+}
+
+/// Reads a recording from CSV/TSV text (see the module docs for the rules):
+/// one trial — a file split into several is refused with how to read it.
 pub fn read_recording(text: &str, opts: &ReadOptions) -> Result<Recording, RecordingError> {
+    one_trial(read_recordings(text, opts)?)
+}
+
+/// The only trial of a file, or the refusal that it holds several.
+fn one_trial(mut recs: Vec<Recording>) -> Result<Recording, RecordingError> {
+    match recs.len() {
+        1 => Ok(recs.remove(0)),
+        pieces => Err(RecordingError::SeveralPieces { pieces }),
+    }
+}
+
+/// Reads every trial of a CSV/TSV text: the window asked for, split on the
+/// column asked for ([`super::pieces`]); the whole file otherwise.
+pub fn read_recordings(text: &str, opts: &ReadOptions) -> Result<Vec<Recording>, RecordingError> {
     check_options(opts)?;
     opts.limits.check_lines(text)?;
-    let layout = detect_layout(text)?;
+    let seg = &opts.segmenting;
+    let layout = super::layout::detect_layout_with(
+        text,
+        seg.split_on
+            .as_deref()
+            .filter(|s| s.trim().parse::<usize>().is_err()),
+    )?;
     let mut warnings = layout_warnings(&layout);
-    let mut axes = choose_axes(&layout, opts)?;
+    let split_col = seg
+        .split_on
+        .as_deref()
+        .map(|name| super::columns::requested_column(&layout.names, name))
+        .transpose()?;
+    let mut axes = choose_axes(&layout, opts, split_col)?;
     resolve_moment_units(&mut axes, &layout, opts, &mut warnings);
     let wanted = axes.wanted(opts.fill_gaps);
     let mut samples = parse_rows(&layout, axes.time, &wanted)?;
@@ -174,59 +215,305 @@ pub fn read_recording(text: &str, opts: &ReadOptions) -> Result<Recording, Recor
         let scale = time_scale(stated, name, &samples.time, &mut warnings)?;
         samples.time.iter_mut().for_each(|(_, t)| *t *= scale);
     }
+    let file = FileRows {
+        layout: &layout,
+        axes: &axes,
+        samples: &samples,
+        wanted: &wanted,
+    };
+    if seg.is_whole_file() {
+        return Ok(vec![file.read_part(
+            0..layout.rows.len(),
+            None,
+            opts,
+            warnings,
+        )?]);
+    }
+    let parts = file.parts(split_col, opts)?;
+    file.read_parts(parts, split_col, opts, warnings)
+}
+
+/// A text file's rows as parsed, before they are cut into trials.
+struct FileRows<'a, 'b> {
+    layout: &'a super::layout::Layout<'b>,
+    axes: &'a Axes,
+    samples: &'a super::rows::Samples,
+    wanted: &'a [(usize, bool)],
+}
+
+impl FileRows<'_, '_> {
+    /// Each row's time from the first, s, and the sampling step, s.
+    fn times(&self, opts: &ReadOptions) -> (Vec<f64>, f64) {
+        match (self.samples.time.first(), opts.rate_hz) {
+            (Some(&(_, t0)), _) if self.samples.time.len() >= 2 => (
+                self.samples.time.iter().map(|(_, t)| t - t0).collect(),
+                super::rate::median_step(&self.samples.time),
+            ),
+            (_, Some(rate)) => (
+                (0..self.layout.rows.len())
+                    .map(|i| i as f64 / rate)
+                    .collect(),
+                1.0 / rate,
+            ),
+            _ => (vec![0.0; self.layout.rows.len()], 1.0),
+        }
+    }
+
+    /// The window, then the trials in it.
+    fn parts(
+        &self,
+        split_col: Option<usize>,
+        opts: &ReadOptions,
+    ) -> Result<Vec<super::pieces::PieceRows>, RecordingError> {
+        let seg = &opts.segmenting;
+        let (times, step_s) = self.times(opts);
+        let window = super::pieces::window_rows(&times, step_s, seg)?;
+        let Some(col) = split_col else {
+            return Ok(vec![super::pieces::PieceRows {
+                rows: window,
+                label: None,
+                baseline: None,
+            }]);
+        };
+        let layout = self.layout;
+        let mut cells = Vec::with_capacity(layout.rows.len());
+        for &(line, l) in &layout.rows {
+            let row = super::layout::split_line(l, layout.delim);
+            match row.get(col) {
+                Some(c) => cells.push(*c),
+                None => {
+                    return Err(RecordingError::ShortRow {
+                        line,
+                        found: row.len(),
+                        needed: col + 1,
+                    });
+                }
+            }
+        }
+        let column = super::pieces::SplitColumn {
+            name: layout.names[col].clone(),
+            cells,
+            lines: layout.rows.iter().map(|r| r.0).collect(),
+            decimal_comma: layout.decimal_comma,
+        };
+        super::pieces::split_rows(
+            &column,
+            &times,
+            step_s,
+            window,
+            seg,
+            opts.limits.max_trials_per_file,
+        )
+    }
+
+    /// Each part long enough as a recording (those too short left out and said).
+    fn read_parts(
+        &self,
+        parts: Vec<super::pieces::PieceRows>,
+        split_col: Option<usize>,
+        opts: &ReadOptions,
+        warnings: Vec<String>,
+    ) -> Result<Vec<Recording>, RecordingError> {
+        let (times, step_s) = self.times(opts);
+        let span =
+            |p: &super::pieces::PieceRows| (times[p.rows.start], times[p.rows.end - 1] + step_s);
+        let min_s = opts.min_duration_s.unwrap_or(MIN_SEGMENT_S);
+        let found = parts.len();
+        let (kept, short): (Vec<_>, Vec<_>) = parts.into_iter().partition(|p| {
+            let (a, b) = span(p);
+            !p.rows.is_empty() && b - a + 1e-9 >= min_s
+        });
+        let mut warnings = warnings;
+        if let Some(col) = split_col {
+            let name = &self.layout.names[col];
+            if kept.is_empty() {
+                return Err(RecordingError::PiecesTooShort {
+                    column: name.clone(),
+                    pieces: found,
+                    longest_s: short
+                        .iter()
+                        .filter(|p| !p.rows.is_empty())
+                        .map(|p| span(p).1 - span(p).0)
+                        .fold(0.0, f64::max),
+                    min_s,
+                });
+            }
+            for p in &short {
+                let (a, b) = if p.rows.is_empty() {
+                    (0.0, 0.0)
+                } else {
+                    span(p)
+                };
+                warnings.push(format!(
+                    "split on '{name}': the part at {a:.1}–{b:.1} s{} is shorter than {min_s} s and left out",
+                    p.label
+                        .as_ref()
+                        .map_or(String::new(), |l| format!(" (label {l})"))
+                ));
+            }
+        }
+        let of = kept.len();
+        kept.into_iter()
+            .enumerate()
+            .map(|(i, p)| {
+                let (start_s, end_s) = span(&p);
+                let piece = super::pieces::Piece {
+                    index: i + 1,
+                    of,
+                    label: p.label.clone(),
+                    start_s,
+                    end_s,
+                };
+                let mut rec =
+                    self.read_part(p.rows.clone(), p.baseline.clone(), opts, warnings.clone())?;
+                rec.piece = Some(piece);
+                Ok(rec)
+            })
+            .collect()
+    }
+
+    /// One trial's rows through the common stages: source rate, gaps,
+    /// values (less a baseline), units, plausibility, analysis rate.
+    fn read_part(
+        &self,
+        rows: std::ops::Range<usize>,
+        baseline: Option<std::ops::Range<usize>>,
+        opts: &ReadOptions,
+        mut warnings: Vec<String>,
+    ) -> Result<Recording, RecordingError> {
+        let whole = rows.start == 0 && rows.end == self.layout.rows.len();
+        let part_layout;
+        let part_samples;
+        let (layout, samples) = if whole {
+            (self.layout, self.samples)
+        } else {
+            part_layout = self.layout.part(rows.clone());
+            part_samples = super::rows::Samples {
+                values: self
+                    .samples
+                    .values
+                    .iter()
+                    .map(|v| v[rows.clone()].to_vec())
+                    .collect(),
+                time: self
+                    .samples
+                    .time
+                    .get(rows.clone())
+                    .map_or_else(Vec::new, <[_]>::to_vec),
+            };
+            (&part_layout, &part_samples)
+        };
+        let mut samples_owned;
+        let samples = match &baseline {
+            Some(b) => {
+                samples_owned = samples_clone(samples);
+                self.remove_baseline(&mut samples_owned, b.clone())?;
+                &samples_owned
+            }
+            None => samples,
+        };
+        read_rows(layout, self.axes, samples, self.wanted, opts, &mut warnings)
+            .map(|axes_read| (axes_read, warnings))
+            .and_then(|(a, w)| from_axes(a, opts, w))
+    }
+
+    /// The forces' and moments' mean over the baseline rows taken off a
+    /// trial's; a COP column has no baseline to take.
+    fn remove_baseline(
+        &self,
+        part: &mut super::rows::Samples,
+        baseline: std::ops::Range<usize>,
+    ) -> Result<(), RecordingError> {
+        let analysed = &self.axes.analysed;
+        if let CopSource::Column(_) = analysed.source {
+            return Err(RecordingError::BaselineNeedsForces {
+                column: analysed.name.clone(),
+            });
+        }
+        let channels: Vec<usize> = std::iter::once(analysed)
+            .chain(self.axes.other.as_ref())
+            .flat_map(AxisColumns::columns)
+            .collect();
+        for (k, (col, _)) in self.wanted.iter().enumerate() {
+            if !channels.contains(col) {
+                continue;
+            }
+            let base = &self.samples.values[k][baseline.clone()];
+            let mean = base.iter().sum::<f64>() / base.len() as f64;
+            if mean.is_finite() {
+                part.values[k].iter_mut().for_each(|v| *v -= mean);
+            }
+        }
+        Ok(())
+    }
+}
+
+fn samples_clone(s: &super::rows::Samples) -> super::rows::Samples {
+    super::rows::Samples {
+        values: s.values.clone(),
+        time: s.time.clone(),
+    }
+}
+
+/// The stages after the rows are parsed: the source rate and the limits
+/// it meets, the gaps, the analysed axis' values, their units and the other axis.
+fn read_rows(
+    layout: &super::layout::Layout<'_>,
+    axes: &Axes,
+    samples: &super::rows::Samples,
+    wanted: &[(usize, bool)],
+    opts: &ReadOptions,
+    warnings: &mut Vec<String>,
+) -> Result<AxesRead, RecordingError> {
     let (rate, gaps) = source_rate(opts.rate_hz, &samples.time)?;
     opts.limits.check_rate(rate, opts.rate_hz.is_none())?;
     let rows = layout.rows.len();
     let duration_s = (rows + gaps.iter().map(|g| g.missing).sum::<usize>()) as f64 / rate;
     opts.limits.check_duration(duration_s)?;
     let grid = Grid {
-        layout: &layout,
+        layout,
         gaps: &gaps,
         rate_hz: rate,
         fill: opts.fill_gaps,
     };
     let raw = axis_values(
         &axes.analysed,
-        &samples,
-        &wanted,
-        &layout,
+        samples,
+        wanted,
+        layout,
         opts.plate_origin_z_mm,
     )?;
-    let analysed = grid.fill(raw, &mut warnings)?;
-    axis_warnings(&axes.analysed, opts.axes.unwrap_or_default(), &mut warnings);
-    let (units, units_source) = axis_units(&axes.analysed, opts.units, &layout, &mut warnings);
+    let analysed = grid.fill(raw, warnings)?;
+    axis_warnings(&axes.analysed, opts.axes.unwrap_or_default(), warnings);
+    let (units, units_source) = axis_units(&axes.analysed, opts.units, layout, warnings);
     let other = axes
         .other
         .as_ref()
-        .and_then(|o| other_series(o, units, &samples, &wanted, &grid, opts, &mut warnings));
-    from_axes(
-        AxesRead {
-            analysed,
-            other,
-            rate_hz: rate,
-            samples: rows,
-            duration_s,
-            axis: axes.analysed.axis,
-            axes_reason: axes_reason(opts.axes, &axes.analysed),
-            column: axes.analysed.name.clone(),
-            column_reason: axes.analysed.reason.clone(),
-            other_column: axes
-                .other
-                .as_ref()
-                .map(|o| o.name.clone())
-                .unwrap_or_default(),
-            units,
-            units_source,
-            units_certain: false,
-            time_column: axes.time.map(|i| layout.names[i].clone()),
-            moment_units: match &axes.analysed.source {
-                CopSource::Moments(m) => Some((m.units, m.units_source)),
-                CopSource::Column(_) => None,
-            },
+        .and_then(|o| other_series(o, units, samples, wanted, &grid, opts, warnings));
+    Ok(AxesRead {
+        analysed,
+        other,
+        rate_hz: rate,
+        samples: rows,
+        duration_s,
+        axis: axes.analysed.axis,
+        axes_reason: axes_reason(opts.axes, &axes.analysed),
+        column: axes.analysed.name.clone(),
+        column_reason: axes.analysed.reason.clone(),
+        other_column: axes
+            .other
+            .as_ref()
+            .map(|o| o.name.clone())
+            .unwrap_or_default(),
+        units,
+        units_source,
+        units_certain: false,
+        time_column: axes.time.map(|i| layout.names[i].clone()),
+        moment_units: match &axes.analysed.source {
+            CopSource::Moments(m) => Some((m.units, m.units_source)),
+            CopSource::Column(_) => None,
         },
-        opts,
-        warnings,
-    )
+    })
 }
 
 /// Each moment-derived axis' unit: its header's (already read), else the
@@ -370,6 +657,7 @@ pub(super) fn from_axes(
         time_column: a.time_column,
         planar,
         warnings,
+        piece: None,
     })
 }
 
@@ -444,6 +732,7 @@ fn check_options(opts: &ReadOptions) -> Result<(), RecordingError> {
         }
         opts.limits.check_rate(r, false)?;
     }
+    opts.segmenting.check()?;
     let z = opts.plate_origin_z_mm;
     if !(z.is_finite() && z.abs() <= MAX_PLATE_ORIGIN_Z_MM) {
         return Err(RecordingError::InvalidOriginZ {
@@ -499,6 +788,7 @@ impl Axes {
 fn choose_axes(
     layout: &super::layout::Layout<'_>,
     opts: &ReadOptions,
+    split_col: Option<usize>,
 ) -> Result<Axes, RecordingError> {
     let names = &layout.names;
     let mut time = if layout.has_header {
@@ -509,14 +799,16 @@ fn choose_axes(
         None
     };
     let plate_axes = opts.axes.unwrap_or_default();
-    let analysed = analysed_axis(names, time, opts.column.as_deref(), opts.axis, plate_axes)?;
+    let skip: Vec<usize> = time.into_iter().chain(split_col).collect();
+    let analysed = analysed_axis(names, &skip, opts.column.as_deref(), opts.axis, plate_axes)?;
     if time.is_some_and(|t| analysed.columns().contains(&t)) {
         time = None;
     }
+    let skip: Vec<usize> = time.into_iter().chain(split_col).collect();
     if time.is_none() && opts.rate_hz.is_none() {
         return Err(RecordingError::RateUnknown);
     }
-    let other = other_axis(names, time, &analysed, plate_axes);
+    let other = other_axis(names, &skip, &analysed, plate_axes);
     Ok(Axes {
         time,
         analysed,

@@ -16,6 +16,7 @@ use super::axis::Axis;
 use super::error::RecordingError;
 use super::read::{ReadOptions, Recording};
 use super::standing::{first_off_plate, median_abs};
+
 use super::units::{Units, UnitsSource};
 
 /// A C3D file's force platform as a recording (`opts.plate`, 0 for the net
@@ -30,8 +31,15 @@ pub fn read_c3d(bytes: &[u8], opts: &ReadOptions) -> Result<Recording, Recording
     check_samples(&c3d, opts)?;
     let duration_s = c3d.analog_samples() as f64 / rate;
     opts.limits.check_duration(duration_s)?;
+    let seg = &opts.segmenting;
+    if seg.split_on.is_some() {
+        return Err(RecordingError::NotForC3d { what: "split_on" });
+    }
+    seg.check()?;
     let mut warnings = Vec::new();
-    let cop = chosen_plate(&c3d, opts.plate, &mut warnings).map_err(bad)?;
+    let mut cop = chosen_plate(&c3d, opts.plate, &mut warnings).map_err(bad)?;
+    let window = window(&mut cop, rate, seg)?;
+    let duration_s = cop.x_mm.len() as f64 / rate;
     check_standing(&cop, rate)?;
     check_cop_plausible(&cop, rate)?;
     let (analysed, other) = match opts.axis.plate_letter(opts.axes.unwrap_or_default()) {
@@ -55,7 +63,7 @@ pub fn read_c3d(bytes: &[u8], opts: &ReadOptions) -> Result<Recording, Recording
         opts.axis.plate_letter(plate_axes),
         opts.axis.as_str().to_uppercase()
     );
-    super::read::from_axes(
+    let mut rec = super::read::from_axes(
         super::read::AxesRead {
             moment_units: None,
             analysed: analysed.clone(),
@@ -75,7 +83,34 @@ pub fn read_c3d(bytes: &[u8], opts: &ReadOptions) -> Result<Recording, Recording
         },
         opts,
         warnings,
-    )
+    )?;
+    rec.piece = window;
+    Ok(rec)
+}
+
+/// The plate's samples inside the window asked for (all of them by
+/// default), and where it lies in the file.
+fn window(
+    cop: &mut PlateCop,
+    rate_hz: f64,
+    seg: &super::pieces::Segmenting,
+) -> Result<Option<super::pieces::Piece>, RecordingError> {
+    if seg.start_s.is_none() && seg.end_s.is_none() {
+        return Ok(None);
+    }
+    let times: Vec<f64> = (0..cop.x_mm.len()).map(|i| i as f64 / rate_hz).collect();
+    let rows = super::pieces::window_rows(&times, 1.0 / rate_hz, seg)?;
+    let keep = |v: &mut Vec<f64>| *v = v[rows.clone()].to_vec();
+    keep(&mut cop.x_mm);
+    keep(&mut cop.y_mm);
+    keep(&mut cop.fz_n);
+    Ok(Some(super::pieces::Piece {
+        index: 1,
+        of: 1,
+        label: None,
+        start_s: rows.start as f64 / rate_hz,
+        end_s: rows.end as f64 / rate_hz,
+    }))
 }
 
 /// Samples per channel within the reading limits: a C3D channel has as
