@@ -410,3 +410,76 @@ fn moments_without_units_are_refused_with_the_unit_they_look_like() {
         plain.warnings
     );
 }
+
+#[path = "common/lab_day.rs"]
+mod lab_day;
+
+/// Four corner loads made from a real trial (its COP from its moments on
+/// a board of known spacing, a tare offset and a gain error per sensor,
+/// jittered time stamps) give back the trial's COP within 0.5 mm RMS after
+/// the tare and the calibration — both axes.
+#[test]
+fn a_wii_board_gives_back_the_trial_s_cop() {
+    use swayfit::recording::BoardOptions;
+    let text = real("BDS00001.txt");
+    let reference = read(&forces_only(&text), ReadOptions::default());
+    let board = lab_day::wii_board(&text, 3.0, 1.0);
+    let calibrated = ReadOptions {
+        board: BoardOptions {
+            tare_s: Some(3.0),
+            gains: Some(lab_day::WII_GAINS.to_vec()),
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    let rec = read(&board, calibrated.clone());
+    let rms_gap = |a: &[f64], b: &[f64]| {
+        let n = a.len().min(b.len());
+        (a[..n]
+            .iter()
+            .zip(&b[..n])
+            .map(|(x, y)| (x - y).powi(2))
+            .sum::<f64>()
+            / n as f64)
+            .sqrt()
+    };
+    let gap = rms_gap(&rec.cop_ap_mm, &reference.cop_ap_mm);
+    assert!(gap < 0.5, "AP {gap} mm RMS; {:?}", rec.warnings);
+    assert!(
+        rec.warnings.iter().any(|w| w.contains("uneven")),
+        "{:?}",
+        rec.warnings
+    );
+    let (p, q) = (rec.planar.unwrap(), reference.planar.unwrap());
+    assert!((p.rms_ml_mm - q.rms_ml_mm).abs() < 0.5, "{p:?} vs {q:?}");
+    // Without the calibration the gains' error shows.
+    let uncalibrated = read(
+        &board,
+        ReadOptions {
+            board: BoardOptions {
+                tare_s: Some(3.0),
+                ..Default::default()
+            },
+            ..Default::default()
+        },
+    );
+    let raw_gap = rms_gap(&uncalibrated.cop_ap_mm, &reference.cop_ap_mm);
+    assert!(raw_gap > 2.0 * gap, "{raw_gap} vs {gap}");
+    // An 8-kg load is no one standing: refused with its line.
+    let light = lab_day::wii_board(&text, 3.0, 8.0 / 70.0);
+    let e = read_recording(&light, &calibrated).unwrap_err();
+    assert_eq!(e.code(), "board-unloaded", "{e}");
+    // A board with no area.
+    let e = read_recording(
+        &board,
+        &ReadOptions {
+            board: BoardOptions {
+                size_mm: Some(vec![433.0, 0.0]),
+                ..Default::default()
+            },
+            ..Default::default()
+        },
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains("board_size_mm"), "{e}");
+}

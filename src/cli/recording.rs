@@ -48,6 +48,27 @@ pub struct RecordingArgs {
     /// that share it).
     #[arg(long)]
     pub plate: Option<usize>,
+    /// Text exports of two plates side by side (Fz1…, Fz2…): the distance
+    /// between their centres along ML, mm, plate 1 at the left.
+    #[arg(long)]
+    pub plate_spacing_mm: Option<f64>,
+    /// A headerless file's column names in order, as the reader's own,
+    /// e.g. time,fx,fy,fz,mx,my,mz (AMTI NetForce/BioAnalysis).
+    #[arg(long, value_delimiter = ',')]
+    pub columns: Option<Vec<String>>,
+    /// Four-corner boards (Wii: TL TR BL BR): sensor spacing, mm,
+    /// left-right,front-back (default 433,238).
+    #[arg(long, value_delimiter = ',')]
+    pub board_size_mm: Option<Vec<f64>>,
+    /// Four-corner boards: seconds at the start with the board empty (its tare).
+    #[arg(long)]
+    pub board_tare_s: Option<f64>,
+    /// Four-corner boards: the empty board's readings TL,TR,BL,BR.
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
+    pub board_offsets: Option<Vec<f64>>,
+    /// Four-corner boards: each sensor's gain TL,TR,BL,BR.
+    #[arg(long, value_delimiter = ',')]
+    pub board_gains: Option<Vec<f64>>,
     /// Keep the file from this time on, s from its first sample (settling dropped).
     #[arg(long)]
     pub start_s: Option<f64>,
@@ -112,6 +133,12 @@ impl RecordingArgs {
             moment_units: self.moment_units,
             plate_origin_z_mm: self.plate_origin_z_mm,
             plate: self.plate,
+            plate_spacing_mm: self.plate_spacing_mm,
+            columns: self.columns.clone(),
+            board_size_mm: self.board_size_mm.clone(),
+            board_tare_s: self.board_tare_s,
+            board_offsets: self.board_offsets.clone(),
+            board_gains: self.board_gains.clone(),
             start_s: self.start_s,
             end_s: self.end_s,
             split_on: self.split_on.clone(),

@@ -261,3 +261,143 @@ async fn a_million_trigger_crossings_are_counted_not_built() {
         "{v}"
     );
 }
+
+/// A headerless force export read with a column map, and two plates in
+/// one text file read as their net COP: both give the trial's own COP
+/// from its moments.
+#[tokio::test]
+async fn headerless_and_two_plate_exports_give_the_trial_s_cop() {
+    let app = TestApp::spawn(1).await;
+    let text = real_recording("BDS00004.txt");
+    let forces: String = text
+        .lines()
+        .map(|l| l.split('\t').take(7).collect::<Vec<_>>().join("\t") + "\n")
+        .collect();
+    let (s, _, own) = post_csv(&app, "/v1/measures", forces).await;
+    assert_eq!(s, 200, "{own}");
+    let bare = lab_day::headerless_forces(&text);
+    let (s, _, v) = post_csv(&app, "/v1/measures", bare.clone()).await;
+    assert_eq!(
+        s, 422,
+        "headerless without a map is not taken for forces: {v}"
+    );
+    let (s, _, v) = post_csv(
+        &app,
+        "/v1/measures?columns=time,fx,fy,fz,mx,my,mz",
+        bare.clone(),
+    )
+    .await;
+    assert_eq!(s, 200, "{v}");
+    for key in ["RMS", "MV", "MFREQ"] {
+        assert!(
+            (measure(&v, key) / measure(&own, key) - 1.0).abs() < 1e-6,
+            "{key}: {v}"
+        );
+    }
+    assert!(v["recording"]["planar"].is_object(), "{v}");
+    let (s, _, v) = post_csv(&app, "/v1/measures?columns=time,fx,fy", bare.clone()).await;
+    assert_eq!(s, 422, "{v}");
+    assert!(
+        v["detail"]
+            .as_str()
+            .unwrap()
+            .contains("3 names for 7 columns"),
+        "{v}"
+    );
+    let (ok, stdout, stderr) = cli_on(&["measures", "--columns", "time,fx,fy,fz,mx,my,mz"], &bare);
+    assert!(ok, "{stderr}");
+    let doc: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    assert!((measure(&doc, "MV") / measure(&own, "MV") - 1.0).abs() < 1e-6);
+
+    let two = lab_day::two_plates(&text, 220.0);
+    let (s, _, ap_only) = post_csv(&app, "/v1/measures", two.clone()).await;
+    assert_eq!(s, 200, "{ap_only}");
+    assert!(
+        warnings(&ap_only)
+            .iter()
+            .any(|w| w.contains("pass plate_spacing_mm")),
+        "{ap_only}"
+    );
+    assert!(ap_only["recording"]["planar"].is_null(), "{ap_only}");
+    let (s, _, net) = post_csv(&app, "/v1/measures?plate_spacing_mm=220", two.clone()).await;
+    assert_eq!(s, 200, "{net}");
+    for v in [&ap_only, &net] {
+        for key in ["RMS", "MV", "MFREQ"] {
+            assert!(
+                (measure(v, key) / measure(&own, key) - 1.0).abs() < 1e-6,
+                "{key}: {v}"
+            );
+        }
+    }
+    let rms_ml = |v: &serde_json::Value| v["recording"]["planar"]["rms_ml_mm"].as_f64().unwrap();
+    assert!(
+        (rms_ml(&net) / rms_ml(&own) - 1.0).abs() < 1e-6,
+        "{net} vs {own}"
+    );
+    let (s, _, v) = post_csv(&app, "/v1/measures?plate_spacing_mm=0", two.clone()).await;
+    assert_eq!(s, 422, "{v}");
+    assert_eq!(problem_type(&v), "invalid-plate-spacing");
+    let (ok, stdout, stderr) = cli_on(&["measures", "--plate-spacing-mm", "220"], &two);
+    assert!(ok, "{stderr}");
+    let doc: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    assert!((rms_ml(&doc) / rms_ml(&own) - 1.0).abs() < 1e-6);
+}
+
+/// A Wii Balance Board export (four corner loads, a tare, gain errors,
+/// jittered stamps) over HTTP and on the command line: the trial's own
+/// measures after the tare and the calibration; an empty board and a
+/// board without area are refused by name.
+#[tokio::test]
+async fn a_wii_balance_board_is_read_from_its_four_corners() {
+    let app = TestApp::spawn(1).await;
+    let text = real_recording("BDS00007.txt");
+    let forces: String = text
+        .lines()
+        .map(|l| l.split('\t').take(7).collect::<Vec<_>>().join("\t") + "\n")
+        .collect();
+    let (_, _, own) = post_csv(&app, "/v1/measures", forces).await;
+    let board = lab_day::wii_board(&text, 3.0, 1.0);
+    let gains = lab_day::WII_GAINS.map(|g| g.to_string()).join(",");
+    let q = format!("/v1/measures?board_tare_s=3&board_gains={gains}");
+    let (s, _, v) = post_csv(&app, &q, board.clone()).await;
+    assert_eq!(s, 200, "{v}");
+    for key in ["RMS", "MV"] {
+        let gap = measure(&v, key) / measure(&own, key) - 1.0;
+        assert!(gap.abs() < 0.02, "{key}: {v} vs {own}");
+    }
+    assert!(
+        v["recording"]["column_reason"]
+            .as_str()
+            .unwrap()
+            .contains("four corner loads"),
+        "{v}"
+    );
+    // Without a tare the empty board's first seconds are refused by line.
+    let (s, _, v) = post_csv(&app, "/v1/measures", board.clone()).await;
+    assert_eq!(s, 422, "{v}");
+    assert_eq!(problem_type(&v), "board-unloaded");
+    assert_eq!(v["line"], 2, "{v}");
+    let light = lab_day::wii_board(&text, 3.0, 8.0 / 70.0);
+    let (s, _, v) = post_csv(&app, &q, light).await;
+    assert_eq!(s, 422, "{v}");
+    assert!(
+        v["detail"]
+            .as_str()
+            .unwrap()
+            .contains("less than the 10 kg"),
+        "{v}"
+    );
+    let (s, _, v) = post_csv(&app, "/v1/measures?board_size_mm=0,0", board.clone()).await;
+    assert_eq!(s, 422, "{v}");
+    assert_eq!(problem_type(&v), "invalid-board");
+    let (ok, stdout, stderr) = cli_on(
+        &["measures", "--board-tare-s", "3", "--board-gains", &gains],
+        &board,
+    );
+    assert!(ok, "{stderr}");
+    let doc: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    assert!((measure(&doc, "MV") / measure(&own, "MV") - 1.0).abs() < 0.02);
+    let (ok, _, stderr) = cli_on(&["measures", "--board-size-mm", "433,0"], &board);
+    assert!(!ok);
+    assert!(stderr.contains("--board-size-mm"), "{stderr}");
+}

@@ -134,3 +134,95 @@ pub fn day_file(trials: &[(&str, &str)], gap_s: f64, marked: Marked, forces: boo
     }
     out
 }
+
+/// An AMTI NetForce/BioAnalysis-style export: no header, white space
+/// between cells, time then Fx Fy Fz (N) Mx My Mz (N·m).
+pub fn headerless_forces(text: &str) -> String {
+    let mut out = String::new();
+    for r in bds_rows(text) {
+        out.push_str(&format!(
+            "{:.3}  {}  {}  {}  {}  {}  {}\n",
+            r.t, r.f[0], r.f[1], r.f[2], r.m[0], r.m[1], r.m[2]
+        ));
+    }
+    out
+}
+
+/// A foot on each of two plates side by side, their centres `spacing_mm`
+/// apart along ML (plate 1 at the left): each foot's COP at its plate's
+/// centre in ML and at the net COP in AP, the load shared so that the net
+/// COP is the trial's own (from its moments): Fz₂/Fz = ½ + y/spacing.
+pub fn two_plates(text: &str, spacing_mm: f64) -> String {
+    table(
+        "Time\tFx1\tFy1\tFz1\tMx1\tMy1\tMz1\tFx2\tFy2\tFz2\tMx2\tMy2\tMz2",
+        bds_rows(text).into_iter().map(|r| {
+            let fz = r.f[2];
+            let x_m = -r.m[1] / fz;
+            let y_mm = r.m[0] / fz * 1000.0;
+            let share2 = 0.5 + y_mm / spacing_mm;
+            let plate = |share: f64| {
+                let fz_k = share * fz;
+                format!(
+                    "{}\t{}\t{}\t0\t{}\t{}",
+                    share * r.f[0],
+                    share * r.f[1],
+                    fz_k,
+                    -x_m * fz_k,
+                    share * r.m[2]
+                )
+            };
+            format!("{}\t{}\t{}", r.t, plate(1.0 - share2), plate(share2))
+        }),
+    )
+}
+
+/// A Wii Balance Board's error as Leach et al. (2014) calibrate it away:
+/// each sensor reads `true / gain + offset` (kg).
+pub const WII_GAINS: [f64; 4] = [1.04, 0.97, 1.05, 0.95];
+pub const WII_OFFSETS_KG: [f64; 4] = [2.1, 1.4, 3.0, 0.8];
+
+/// A Wii Balance Board export of the trial: `tare_s` of the empty board,
+/// then the trial's load shared over the four sensors so that its COP is
+/// the trial's own (from its moments; the board's 433 × 238 mm spacing,
+/// no twist: TL + BR = TR + BL), each sensor reading with
+/// [`WII_GAINS`] and [`WII_OFFSETS_KG`], the time stamps late by 0–3 ms
+/// as a Bluetooth board's are (the loads at those instants).
+pub fn wii_board(text: &str, tare_s: f64, mass_scale: f64) -> String {
+    let rows = bds_rows(text);
+    let [l, w] = [433.0, 238.0];
+    let jitter = |k: usize| ((k * 7919) % 31) as f64 / 31.0 * 0.003;
+    let mut out = String::from("Time[s]\tTL[kg]\tTR[kg]\tBL[kg]\tBR[kg]\n");
+    let reading = |k: usize, load: f64| load / WII_GAINS[k] + WII_OFFSETS_KG[k];
+    let n_tare = (tare_s * 100.0).round() as usize;
+    for k in 0..n_tare {
+        let t = k as f64 / 100.0 + jitter(k);
+        let r: Vec<String> = (0..4).map(|s| format!("{:.5}", reading(s, 0.0))).collect();
+        out.push_str(&format!("{t:.4}\t{}\n", r.join("\t")));
+    }
+    // The trial's COP and load at time t, by linear interpolation.
+    let at = |t: f64| {
+        let i = ((t * 100.0).floor() as usize).min(rows.len() - 2);
+        let u = t * 100.0 - i as f64;
+        let lerp = |f: &dyn Fn(&BdsRow) -> f64| f(&rows[i]) + u * (f(&rows[i + 1]) - f(&rows[i]));
+        let fz = lerp(&|r| r.f[2]);
+        let ap = lerp(&|r| -r.m[1] / r.f[2] * 1000.0);
+        let ml = lerp(&|r| r.m[0] / r.f[2] * 1000.0);
+        (fz / 9.80665 * mass_scale, ap, ml)
+    };
+    for k in 0..rows.len() - 1 {
+        let t_trial = k as f64 / 100.0 + jitter(k + n_tare);
+        let (f, a, m) = at(t_trial);
+        let (p, q) = (a * f / w, m * f / l);
+        let loads = [
+            f / 4.0 + p / 2.0 - q / 2.0,
+            f / 4.0 + p / 2.0 + q / 2.0,
+            f / 4.0 - p / 2.0 - q / 2.0,
+            f / 4.0 - p / 2.0 + q / 2.0,
+        ];
+        let r: Vec<String> = (0..4)
+            .map(|s| format!("{:.5}", reading(s, loads[s])))
+            .collect();
+        out.push_str(&format!("{:.4}\t{}\n", tare_s + t_trial, r.join("\t")));
+    }
+    out
+}

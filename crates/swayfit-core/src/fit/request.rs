@@ -122,6 +122,26 @@ pub struct RecordingOptions {
     /// Forces-and-moments files: how far below the plate's top surface the
     /// origin of its moments lies, mm (default 0: moments at the surface).
     pub plate_origin_z_mm: Option<f64>,
+    /// Text exports of two plates side by side (`Fz1…`, `Fz2…`, a foot on
+    /// each): the distance between their centres along ML, mm, plate 1 at
+    /// the left (without it only their AP net COP is read).
+    pub plate_spacing_mm: Option<f64>,
+    /// A headerless file's column names in order, as the reader's own
+    /// (`time,fx,fy,fz,mx,my,mz` for an AMTI NetForce/BioAnalysis export).
+    pub columns: Option<Vec<String>>,
+    /// Four-corner boards (Wii Balance Board: columns TL TR BL BR, TL/TR
+    /// at the toes): the sensors' spacing, mm, left–right,front–back
+    /// (default 433,238, the Wii board's).
+    pub board_size_mm: Option<Vec<f64>>,
+    /// Four-corner boards: seconds at the file's start with the board
+    /// empty, whose mean per sensor is its tare (the window starts after them).
+    pub board_tare_s: Option<f64>,
+    /// Four-corner boards: the empty board's readings TL,TR,BL,BR (instead
+    /// of board_tare_s).
+    pub board_offsets: Option<Vec<f64>>,
+    /// Four-corner boards: each sensor's gain TL,TR,BL,BR (a per-board
+    /// linear calibration, Leach et al. 2014).
+    pub board_gains: Option<Vec<f64>>,
     /// Start of the window of the file kept, s from its first sample
     /// (settling dropped), checked against its length before any other step.
     pub start_s: Option<f64>,
@@ -181,6 +201,14 @@ impl RecordingOptions {
             plate_origin_z_mm: self.plate_origin_z_mm.unwrap_or(0.0),
             plate: self.plate,
             moment_units: self.moment_units,
+            plate_spacing_mm: self.plate_spacing_mm,
+            column_names: self.columns.clone(),
+            board: crate::recording::BoardOptions {
+                size_mm: self.board_size_mm.clone(),
+                tare_s: self.board_tare_s,
+                offsets: self.board_offsets.clone(),
+                gains: self.board_gains.clone(),
+            },
             segmenting: crate::recording::Segmenting {
                 start_s: self.start_s,
                 end_s: self.end_s,

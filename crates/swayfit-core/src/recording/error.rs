@@ -37,6 +37,22 @@ pub enum RecordingError {
         name: String,
         value: String,
     },
+    #[error(
+        "plate_spacing_mm = {value} cannot be taken: give the distance between the plates' centres, 0 < mm ≤ {max_mm}"
+    )]
+    InvalidPlateSpacing { value: f64, max_mm: f64 },
+    #[error("{option}: {why}")]
+    InvalidBoard { option: &'static str, why: String },
+    #[error(
+        "line {line}: the board holds {total_kg:.1} kg, less than the {min_kg} kg of someone standing on it (empty, stepping on or off, or loads in other units): keep a window where someone stands (start_s, end_s), or check the tare and units"
+    )]
+    BoardUnloaded {
+        line: usize,
+        total_kg: f64,
+        min_kg: f64,
+    },
+    #[error("columns: {why}")]
+    InvalidColumnNames { why: String },
     #[error("{option} = {value} cannot be taken: give {valid}")]
     InvalidSegmenting {
         option: &'static str,
@@ -322,6 +338,10 @@ impl RecordingError {
             RecordingError::UnitsAmbiguous { .. } => "units-unknown",
             RecordingError::Resampling(_) => "resampling-failed",
             RecordingError::InvalidSegmenting { .. } => "invalid-segmenting",
+            RecordingError::InvalidPlateSpacing { .. } => "invalid-plate-spacing",
+            RecordingError::InvalidColumnNames { .. } => "invalid-column-names",
+            RecordingError::InvalidBoard { .. } => "invalid-board",
+            RecordingError::BoardUnloaded { .. } => "board-unloaded",
             RecordingError::WindowOutsideRecord { .. } => "window-outside-record",
             RecordingError::TooManyPieces { .. } => "too-many-trials-in-file",
             RecordingError::NoPieces { .. } | RecordingError::PiecesTooShort { .. } => {
@@ -387,7 +407,8 @@ impl RecordingError {
             | RecordingError::GapTooLong { line, .. }
             | RecordingError::GapAtEdge { line, .. }
             | RecordingError::OffPlate { line, .. }
-            | RecordingError::TriggerNotANumber { line, .. } => (Some(*line), None),
+            | RecordingError::TriggerNotANumber { line, .. }
+            | RecordingError::BoardUnloaded { line, .. } => (Some(*line), None),
             _ => (None, None),
         }
     }

@@ -4,6 +4,7 @@
 //! and plausibility, analysis rate.
 
 mod axis;
+mod board;
 pub mod c3d;
 mod columns;
 mod container;
@@ -21,6 +22,7 @@ mod standing;
 mod units;
 
 pub use axis::{Axis, PlateAxes};
+pub use board::{BoardOptions, MIN_BOARD_LOAD_KG, WII_BOARD_SIZE_MM};
 pub use container::{gunzip, unwrap_container};
 pub use error::RecordingError;
 pub use gaps::MAX_FILLED_GAP_S;
@@ -29,8 +31,9 @@ pub use limits::RecordingLimits;
 pub use pieces::{MAX_BASELINE_S, Piece, Segmenting};
 pub use plausible::PLAUSIBLE_RMS_MM;
 pub use read::{
-    MAX_PLATE_ORIGIN_Z_MM, ReadOptions, Recording, SWAPPED_AXES_RATIO, read_recording,
-    read_recording_bytes, read_recordings, read_recordings_bytes, recording_protocol,
+    MAX_NAMED_COLUMNS, MAX_PLATE_ORIGIN_Z_MM, MAX_PLATE_SPACING_MM, ReadOptions, Recording,
+    SWAPPED_AXES_RATIO, read_recording, read_recording_bytes, read_recordings,
+    read_recordings_bytes, recording_protocol,
 };
 pub use resample::resample;
 pub use units::{MomentUnits, TimeUnits, Units, UnitsSource};

@@ -374,7 +374,10 @@ mod tests {
         let noisy: Vec<f64> = (0..2_000_000).map(|i| (i % 2) as f64).collect();
         assert!(matches!(
             trigger_runs(&noisy, 0.5, 0.001, 64, "trig"),
-            Err(RecordingError::TooManyPieces { found: 1_000_000, .. })
+            Err(RecordingError::TooManyPieces {
+                found: 1_000_000,
+                ..
+            })
         ));
     }
 }

@@ -18,7 +18,9 @@
 //! - gaps: samples the time column skips and blank or NaN cells are an
 //!   error with their line, or (`fill_gaps`) interpolated up to 0.1 s.
 
-use super::axis::{Axis, AxisColumns, CopSource, PlateAxes, analysed_axis, other_axis};
+use super::axis::{
+    Axis, AxisColumns, CopSource, Frame, PlateAxes, analysed_axis, numbered_plates, other_axis,
+};
 use super::columns::is_time_name;
 use super::error::RecordingError;
 use super::layout::decode_text;
@@ -78,7 +80,23 @@ pub struct ReadOptions {
     pub moment_units: Option<MomentUnits>,
     /// A window of the file and the trials it holds (default: all of it, one trial).
     pub segmenting: super::pieces::Segmenting,
+    /// A text export of two (or more) plates side by side (`Fz1…`,
+    /// `Fz2…`): the distance between their centres along ML, mm (plate 1
+    /// at the left); without it only their AP net COP is read.
+    pub plate_spacing_mm: Option<f64>,
+    /// The names of a headerless file's columns, in order, as the reader's
+    /// own (`time, fx, fy, fz, mx, my, mz`, `time, cop_ap, cop_ml`).
+    pub column_names: Option<Vec<String>>,
+    /// A four-corner board's spacing, tare and calibration.
+    pub board: super::board::BoardOptions,
 }
+
+/// The widest plate spacing taken, mm.
+pub const MAX_PLATE_SPACING_MM: f64 = 2000.0;
+
+/// The most names `columns` may give, and the longest name, characters.
+pub const MAX_NAMED_COLUMNS: usize = 64;
+const MAX_COLUMN_NAME_CHARS: usize = 64;
 
 /// A recording read and brought to the analysis rate.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -175,6 +193,71 @@ pub fn read_recording(text: &str, opts: &ReadOptions) -> Result<Recording, Recor
     one_trial(read_recordings(text, opts)?)
 }
 
+/// A headerless file's columns named as given (a file with a header
+/// keeps its own: names given over it are refused).
+fn name_columns<'a>(
+    mut layout: super::layout::Layout<'a>,
+    given: Option<&[String]>,
+) -> Result<super::layout::Layout<'a>, RecordingError> {
+    let Some(names) = given else {
+        return Ok(layout);
+    };
+    let found = layout.names.len();
+    let bad = |why: String| Err(RecordingError::InvalidColumnNames { why });
+    if layout.has_header {
+        return bad(format!(
+            "this file has a header ({}); columns names a headerless file's columns: leave it out",
+            super::columns::list_columns(&layout.names)
+        ));
+    }
+    if names.len() > MAX_NAMED_COLUMNS {
+        return bad(format!(
+            "{} names, more than {MAX_NAMED_COLUMNS}",
+            names.len()
+        ));
+    }
+    if names.len() != found {
+        return bad(format!(
+            "{} names for {found} columns: name every column, in order",
+            names.len()
+        ));
+    }
+    if let Some(n) = names
+        .iter()
+        .find(|n| n.trim().is_empty() || n.chars().count() > MAX_COLUMN_NAME_CHARS)
+    {
+        return bad(format!(
+            "'{}' is not a name: give 1–{MAX_COLUMN_NAME_CHARS} characters",
+            n.chars().take(80).collect::<String>()
+        ));
+    }
+    layout.names = names.iter().map(|n| n.trim().to_string()).collect();
+    layout.has_header = true;
+    Ok(layout)
+}
+
+/// A note on a text export of several plates: their net COP, and the ML
+/// axis left out without their spacing.
+fn plates_note(names: &[String], axes: &Axes, opts: &ReadOptions) -> Option<String> {
+    let plates = numbered_plates(names);
+    let CopSource::Moments(m) = &axes.analysed.source else {
+        return None;
+    };
+    if plates.len() < 2 || m.more_plates.is_empty() {
+        return None;
+    }
+    Some(match opts.plate_spacing_mm {
+        Some(s) => format!(
+            "{} plates: their net COP, weighted by their vertical forces, plate 1 at the left and each next {s} mm to its right",
+            plates.len()
+        ),
+        None => format!(
+            "{} plates: AP is their net COP; the ML net needs the distance between the plates' centres: pass plate_spacing_mm",
+            plates.len()
+        ),
+    })
+}
+
 /// The only trial of a file, or the refusal that it holds several.
 fn one_trial(mut recs: Vec<Recording>) -> Result<Recording, RecordingError> {
     match recs.len() {
@@ -195,6 +278,7 @@ pub fn read_recordings(text: &str, opts: &ReadOptions) -> Result<Vec<Recording>,
             .as_deref()
             .filter(|s| s.trim().parse::<usize>().is_err()),
     )?;
+    let layout = name_columns(layout, opts.column_names.as_deref())?;
     let mut warnings = layout_warnings(&layout);
     let split_col = seg
         .split_on
@@ -203,6 +287,7 @@ pub fn read_recordings(text: &str, opts: &ReadOptions) -> Result<Vec<Recording>,
         .transpose()?;
     let mut axes = choose_axes(&layout, opts, split_col)?;
     resolve_moment_units(&mut axes, &layout, opts, &mut warnings);
+    warnings.extend(plates_note(&layout.names, &axes, opts));
     let wanted = axes.wanted(opts.fill_gaps);
     let mut samples = parse_rows(&layout, axes.time, &wanted)?;
     let unit_in_row = |col: usize| unit_in_row(&layout, col);
@@ -215,6 +300,15 @@ pub fn read_recordings(text: &str, opts: &ReadOptions) -> Result<Vec<Recording>,
         let scale = time_scale(stated, name, &samples.time, &mut warnings)?;
         samples.time.iter_mut().for_each(|(_, t)| *t *= scale);
     }
+    let board_opts;
+    let opts = match tare_board(&mut axes, &samples, &wanted, opts)? {
+        Some(o) => {
+            board_opts = o;
+            &board_opts
+        }
+        None => opts,
+    };
+    let seg = &opts.segmenting;
     let file = FileRows {
         layout: &layout,
         axes: &axes,
@@ -231,6 +325,45 @@ pub fn read_recordings(text: &str, opts: &ReadOptions) -> Result<Vec<Recording>,
     }
     let parts = file.parts(split_col, opts)?;
     file.read_parts(parts, split_col, opts, warnings)
+}
+
+/// A board's tare from its first `board_tare_s` (each sensor's mean there),
+/// set on both axes; the options then start the window after it.
+fn tare_board(
+    axes: &mut Axes,
+    samples: &super::rows::Samples,
+    wanted: &[(usize, bool)],
+    opts: &ReadOptions,
+) -> Result<Option<ReadOptions>, RecordingError> {
+    let (CopSource::Board(b), Some(tare_s)) = (&axes.analysed.source, opts.board.tare_s) else {
+        return Ok(None);
+    };
+    let t0 = samples.time.first().map_or(0.0, |t| t.1);
+    let rows = match opts.rate_hz {
+        _ if !samples.time.is_empty() => samples.time.partition_point(|t| t.1 - t0 < tare_s),
+        Some(rate) => ((tare_s * rate).ceil() as usize).min(samples.values[0].len()),
+        None => 0,
+    };
+    if rows == 0 {
+        return Err(RecordingError::InvalidBoard {
+            option: "board_tare_s",
+            why: format!("{tare_s} s holds no sample"),
+        });
+    }
+    let offsets: [f64; 4] = std::array::from_fn(|k| {
+        let i = wanted.iter().position(|w| w.0 == b.corners[k]).unwrap_or(0);
+        let v = &samples.values[i][..rows];
+        v.iter().sum::<f64>() / v.len() as f64
+    });
+    for axis in std::iter::once(&mut axes.analysed).chain(axes.other.as_mut()) {
+        if let CopSource::Board(b) = &mut axis.source {
+            b.offsets = offsets;
+        }
+    }
+    let mut o = opts.clone();
+    let start = o.segmenting.start_s.unwrap_or(0.0).max(tare_s);
+    o.segmenting.start_s = Some(start);
+    Ok(Some(o))
 }
 
 /// A text file's rows as parsed, before they are cut into trials.
@@ -403,6 +536,17 @@ impl FileRows<'_, '_> {
             };
             (&part_layout, &part_samples)
         };
+        let evened = match &self.axes.analysed.source {
+            CopSource::Board(_) => even_out(samples)?,
+            _ => None,
+        };
+        let samples = match &evened {
+            Some((even, note)) => {
+                warnings.push(note.clone());
+                even
+            }
+            None => samples,
+        };
         let mut samples_owned;
         let samples = match &baseline {
             Some(b) => {
@@ -446,6 +590,69 @@ impl FileRows<'_, '_> {
         }
         Ok(())
     }
+}
+
+/// A board's uneven time stamps (Bluetooth boards deliver 30–100 Hz with
+/// jitter) interpolated linearly onto an even grid of as many samples over
+/// the same span; a step longer than [`super::MAX_FILLED_GAP_S`] is a gap,
+/// refused with its line. `None` when the stamps are even already.
+fn even_out(
+    samples: &super::rows::Samples,
+) -> Result<Option<(super::rows::Samples, String)>, RecordingError> {
+    let time = &samples.time;
+    if time.len() < 3 || super::rate::time_grid(time).is_ok() {
+        return Ok(None);
+    }
+    let n = time.len();
+    let (t0, tn) = (time[0].1, time[n - 1].1);
+    let dt = (tn - t0) / (n - 1) as f64;
+    let steps = time.windows(2).map(|w| w[1].1 - w[0].1);
+    let (shortest, longest) = steps.fold((f64::INFINITY, 0.0f64), |(a, b), s| (a.min(s), b.max(s)));
+    if let Some(w) = time
+        .windows(2)
+        .find(|w| w[1].1 - w[0].1 > super::MAX_FILLED_GAP_S)
+    {
+        return Err(RecordingError::IrregularTime {
+            line: w[1].0,
+            step_s: w[1].1 - w[0].1,
+            expected_s: dt,
+        });
+    }
+    let grid: Vec<f64> = (0..n).map(|k| t0 + k as f64 * dt).collect();
+    let values = samples
+        .values
+        .iter()
+        .map(|v| {
+            let mut j = 0;
+            grid.iter()
+                .map(|&t| {
+                    while j + 2 < n && time[j + 1].1 <= t {
+                        j += 1;
+                    }
+                    let (ta, tb) = (time[j].1, time[j + 1].1);
+                    let u = ((t - ta) / (tb - ta)).clamp(0.0, 1.0);
+                    v[j] + u * (v[j + 1] - v[j])
+                })
+                .collect()
+        })
+        .collect();
+    let note = format!(
+        "the board's time stamps are uneven (steps {:.1}–{:.1} ms): interpolated onto an even {:.2} Hz grid, then resampled as usual",
+        shortest * 1e3,
+        longest * 1e3,
+        1.0 / dt
+    );
+    Ok(Some((
+        super::rows::Samples {
+            values,
+            time: time
+                .iter()
+                .zip(&grid)
+                .map(|(&(line, _), &t)| (line, t))
+                .collect(),
+        },
+        note,
+    )))
 }
 
 fn samples_clone(s: &super::rows::Samples) -> super::rows::Samples {
@@ -511,7 +718,7 @@ fn read_rows(
         time_column: axes.time.map(|i| layout.names[i].clone()),
         moment_units: match &axes.analysed.source {
             CopSource::Moments(m) => Some((m.units, m.units_source)),
-            CopSource::Column(_) => None,
+            CopSource::Column(_) | CopSource::Board(_) => None,
         },
     })
 }
@@ -733,6 +940,15 @@ fn check_options(opts: &ReadOptions) -> Result<(), RecordingError> {
         opts.limits.check_rate(r, false)?;
     }
     opts.segmenting.check()?;
+    opts.board.check()?;
+    if let Some(s) = opts.plate_spacing_mm
+        && !(s.is_finite() && s > 0.0 && s <= MAX_PLATE_SPACING_MM)
+    {
+        return Err(RecordingError::InvalidPlateSpacing {
+            value: s,
+            max_mm: MAX_PLATE_SPACING_MM,
+        });
+    }
     let z = opts.plate_origin_z_mm;
     if !(z.is_finite() && z.abs() <= MAX_PLATE_ORIGIN_Z_MM) {
         return Err(RecordingError::InvalidOriginZ {
@@ -800,7 +1016,24 @@ fn choose_axes(
     };
     let plate_axes = opts.axes.unwrap_or_default();
     let skip: Vec<usize> = time.into_iter().chain(split_col).collect();
-    let analysed = analysed_axis(names, &skip, opts.column.as_deref(), opts.axis, plate_axes)?;
+    let frame = Frame {
+        axes: plate_axes,
+        plate_spacing_mm: opts.plate_spacing_mm,
+    };
+    if opts.column.is_none()
+        && let Some((analysed, other)) =
+            super::axis::board_axes(names, &layout.units_row, opts.axis, &opts.board)
+    {
+        if time.is_none() && opts.rate_hz.is_none() {
+            return Err(RecordingError::RateUnknown);
+        }
+        return Ok(Axes {
+            time,
+            analysed,
+            other: Some(other),
+        });
+    }
+    let analysed = analysed_axis(names, &skip, opts.column.as_deref(), opts.axis, &frame)?;
     if time.is_some_and(|t| analysed.columns().contains(&t)) {
         time = None;
     }
@@ -808,7 +1041,7 @@ fn choose_axes(
     if time.is_none() && opts.rate_hz.is_none() {
         return Err(RecordingError::RateUnknown);
     }
-    let other = other_axis(names, &skip, &analysed, plate_axes);
+    let other = other_axis(names, &skip, &analysed, &frame);
     Ok(Axes {
         time,
         analysed,
@@ -833,15 +1066,56 @@ fn axis_values(
     };
     let m = match &axis.source {
         CopSource::Column(c) => return Ok(column(*c).to_vec()),
+        CopSource::Board(b) => {
+            let loads: [&[f64]; 4] = std::array::from_fn(|k| column(b.corners[k]));
+            return b.cop_mm(axis.axis, loads).map_err(|(i, total_kg)| {
+                RecordingError::BoardUnloaded {
+                    line: layout.rows.get(i).map_or(0, |r| r.0),
+                    total_kg,
+                    min_kg: super::board::MIN_BOARD_LOAD_KG,
+                }
+            });
+        }
         CopSource::Moments(m) => m,
     };
     let (fz, moment) = (column(m.fz), column(m.moment));
-    check_on_plate(fz, &layout.names[m.fz], layout)?;
     let shear = m.shear.map(column);
+    if m.more_plates.is_empty() {
+        check_on_plate(fz, &layout.names[m.fz], layout)?;
+        return Ok((0..fz.len())
+            .map(|i| {
+                let lever = shear.map_or(0.0, |f| origin_z_mm * f[i]);
+                (m.sign * moment[i] * m.moment_to_nmm() - lever) / fz[i]
+            })
+            .collect());
+    }
+    // Several plates: Σ(sign·M − z₀·F + Fz·offset) / ΣFz.
+    type PlateChannels<'a> = (&'a [f64], &'a [f64], Option<&'a [f64]>, f64);
+    let plates: Vec<PlateChannels<'_>> =
+        std::iter::once((fz, moment, shear, 0.0))
+            .chain(m.more_plates.iter().map(|p| {
+                (
+                    column(p.fz),
+                    column(p.moment),
+                    p.shear.map(column),
+                    p.offset_mm,
+                )
+            }))
+            .collect();
+    let total: Vec<f64> = (0..fz.len())
+        .map(|i| plates.iter().map(|p| p.0[i]).sum())
+        .collect();
+    check_on_plate(&total, "the plates' total Fz", layout)?;
     Ok((0..fz.len())
         .map(|i| {
-            let lever = shear.map_or(0.0, |f| origin_z_mm * f[i]);
-            (m.sign * moment[i] * m.moment_to_nmm() - lever) / fz[i]
+            plates
+                .iter()
+                .map(|(fz, moment, shear, offset_mm)| {
+                    let lever = shear.map_or(0.0, |f| origin_z_mm * f[i]);
+                    m.sign * moment[i] * m.moment_to_nmm() - lever + fz[i] * offset_mm
+                })
+                .sum::<f64>()
+                / total[i]
         })
         .collect())
 }
@@ -907,6 +1181,14 @@ fn axis_units(
 ) -> (Units, UnitsSource) {
     match &axis.source {
         CopSource::Column(c) => resolve_units(given, &axis.name, unit_in_row(layout, *c), warnings),
+        CopSource::Board(b) => {
+            if !b.unit_stated {
+                warnings.push(
+                    "the board's loads state no unit: read as kg (the unit cancels in the COP; only the 10-kg check that someone stands on it uses it)".into(),
+                );
+            }
+            (Units::Mm, UnitsSource::Header)
+        }
         CopSource::Moments(m) => {
             if m.units_source == UnitsSource::Assumed {
                 warnings.push(format!(
@@ -951,7 +1233,7 @@ fn other_series(
         }
     };
     let scale = match &other.source {
-        CopSource::Moments(_) => 1.0,
+        CopSource::Moments(_) | CopSource::Board(_) => 1.0,
         CopSource::Column(c) => units_from_name(&other.name)
             .or_else(|| unit_in_row(layout, *c).and_then(|u| u.parse().ok()))
             .unwrap_or(analysed_units)
