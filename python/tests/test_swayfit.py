@@ -186,3 +186,24 @@ def test_the_gil_is_released_while_fitting():
     for t in threads:
         t.join()
     assert len(results) == 2 and results[0] == results[1]
+
+
+def test_a_window_and_a_split_file_reach_the_reader_by_their_names(tmp_path):
+    rec = swayfit.read(BDS1, start_s=10, end_s=50)
+    assert rec.to_dict()["duration_s"] == pytest.approx(40.0)
+    assert rec.to_dict()["piece"]["start_s"] == pytest.approx(10.0)
+    # Two trials in one file, a label column between them: the fit's trials.
+    lines = BDS1.read_text().splitlines()
+    other = (REAL / "BDS00004.txt").read_text().splitlines()
+    day = ["Time[s]\tCOPx[cm]\tCOPy[cm]\ttrial"]
+    rows = [(l, "A") for l in lines[1:]] + [(l, "B") for l in other[1:]]
+    for i, (line, label) in enumerate(rows):
+        c = line.split("\t")
+        day.append(f"{i / 100:.2f}\t{c[7]}\t{c[8]}\t{label}")
+    path = tmp_path / "day.txt"
+    path.write_text("\n".join(day) + "\n")
+    fit = swayfit.fit(path, split_on="trial")
+    assert [t["name"] for t in fit.to_dict()["trials"]] == ["day.txt#1", "day.txt#2"]
+    with pytest.raises(swayfit.SwayfitError) as e:
+        swayfit.read(BDS1, start_s=30, end_s=75)
+    assert e.value.code == "window-outside-record" and "60 s long" in e.value.detail

@@ -1091,17 +1091,16 @@ fn axis_values(
     }
     // Several plates: Σ(sign·M − z₀·F + Fz·offset) / ΣFz.
     type PlateChannels<'a> = (&'a [f64], &'a [f64], Option<&'a [f64]>, f64);
-    let plates: Vec<PlateChannels<'_>> =
-        std::iter::once((fz, moment, shear, 0.0))
-            .chain(m.more_plates.iter().map(|p| {
-                (
-                    column(p.fz),
-                    column(p.moment),
-                    p.shear.map(column),
-                    p.offset_mm,
-                )
-            }))
-            .collect();
+    let plates: Vec<PlateChannels<'_>> = std::iter::once((fz, moment, shear, 0.0))
+        .chain(m.more_plates.iter().map(|p| {
+            (
+                column(p.fz),
+                column(p.moment),
+                p.shear.map(column),
+                p.offset_mm,
+            )
+        }))
+        .collect();
     let total: Vec<f64> = (0..fz.len())
         .map(|i| plates.iter().map(|p| p.0[i]).sum())
         .collect();
