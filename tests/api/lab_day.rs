@@ -22,6 +22,13 @@ fn warnings(v: &serde_json::Value) -> Vec<String> {
         .unwrap_or_default()
 }
 
+/// A BDS trial's time, forces and moments (no COP columns).
+fn forces_only(text: &str) -> String {
+    text.lines()
+        .map(|l| l.split('\t').take(7).collect::<Vec<_>>().join("\t") + "\n")
+        .collect()
+}
+
 /// `swayfit ARGS… FILE` on `text` written to a temporary file: (success,
 /// stdout, stderr).
 pub(crate) fn cli_on(args: &[&str], text: &str) -> (bool, String, String) {
@@ -269,10 +276,7 @@ async fn a_million_trigger_crossings_are_counted_not_built() {
 async fn headerless_and_two_plate_exports_give_the_trial_s_cop() {
     let app = TestApp::spawn(1).await;
     let text = real_recording("BDS00004.txt");
-    let forces: String = text
-        .lines()
-        .map(|l| l.split('\t').take(7).collect::<Vec<_>>().join("\t") + "\n")
-        .collect();
+    let forces = forces_only(&text);
     let (s, _, own) = post_csv(&app, "/v1/measures", forces).await;
     assert_eq!(s, 200, "{own}");
     let bare = lab_day::headerless_forces(&text);
@@ -351,10 +355,7 @@ async fn headerless_and_two_plate_exports_give_the_trial_s_cop() {
 async fn a_wii_balance_board_is_read_from_its_four_corners() {
     let app = TestApp::spawn(1).await;
     let text = real_recording("BDS00007.txt");
-    let forces: String = text
-        .lines()
-        .map(|l| l.split('\t').take(7).collect::<Vec<_>>().join("\t") + "\n")
-        .collect();
+    let forces = forces_only(&text);
     let (_, _, own) = post_csv(&app, "/v1/measures", forces).await;
     let board = lab_day::wii_board(&text, 3.0, 1.0);
     let gains = lab_day::WII_GAINS.map(|g| g.to_string()).join(",");
