@@ -203,7 +203,7 @@ def test_a_window_and_a_split_file_reach_the_reader_by_their_names(tmp_path):
     path = tmp_path / "day.txt"
     path.write_text("\n".join(day) + "\n")
     fit = swayfit.fit(path, split_on="trial")
-    assert [t["name"] for t in fit.to_dict()["trials"]] == ["day.txt#1", "day.txt#2"]
+    assert [t["trial"] for t in fit.to_dict()["trials"]] == ["day.txt#1", "day.txt#2"]
     with pytest.raises(swayfit.SwayfitError) as e:
         swayfit.read(BDS1, start_s=30, end_s=75)
     assert e.value.code == "window-outside-record" and "60 s long" in e.value.detail

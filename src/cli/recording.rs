@@ -203,6 +203,7 @@ pub(super) fn run_measures(a: MeasuresArgs) -> Result<()> {
     let protocol = opts.protocol(ProtocolKind::FullRecord, &read.recordings)?;
     let query = opts.reference();
     query.check().map_err(anyhow::Error::msg)?;
+    let several = read.recordings.len() > 1;
     let mut documents = Vec::with_capacity(read.recordings.len());
     for (name, rec) in read.names.iter().zip(&read.recordings) {
         let report = compute_measures(&rec.cop_ap_mm, rec.rate_hz, &protocol)?;
@@ -216,7 +217,9 @@ pub(super) fn run_measures(a: MeasuresArgs) -> Result<()> {
             },
         );
         let mut doc = swayfit::report::measures_document(&report, Some(rec), standing.as_ref())?;
-        doc["trial"] = serde_json::Value::String(name.clone());
+        if several {
+            doc["trial"] = serde_json::Value::String(name.clone());
+        }
         documents.push(doc);
     }
     match documents.len() {
