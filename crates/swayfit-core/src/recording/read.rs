@@ -323,8 +323,9 @@ pub fn read_recordings(text: &str, opts: &ReadOptions) -> Result<Vec<Recording>,
             warnings,
         )?]);
     }
-    let parts = file.parts(split_col, opts)?;
-    file.read_parts(parts, split_col, opts, warnings)
+    let clock = file.times(opts);
+    let parts = file.parts(&clock, split_col, opts)?;
+    file.read_parts(&clock, parts, split_col, opts, warnings)
 }
 
 /// A board's tare from its first `board_tare_s` (each sensor's mean there),
@@ -395,12 +396,13 @@ impl FileRows<'_, '_> {
     /// The window, then the trials in it.
     fn parts(
         &self,
+        (times, step_s): &(Vec<f64>, f64),
         split_col: Option<usize>,
         opts: &ReadOptions,
     ) -> Result<Vec<super::pieces::PieceRows>, RecordingError> {
+        let (times, step_s) = (times.as_slice(), *step_s);
         let seg = &opts.segmenting;
-        let (times, step_s) = self.times(opts);
-        let window = super::pieces::window_rows(&times, step_s, seg)?;
+        let window = super::pieces::window_rows(times, step_s, seg)?;
         let Some(col) = split_col else {
             return Ok(vec![super::pieces::PieceRows {
                 rows: window,
@@ -431,7 +433,7 @@ impl FileRows<'_, '_> {
         };
         super::pieces::split_rows(
             &column,
-            &times,
+            times,
             step_s,
             window,
             seg,
@@ -442,12 +444,13 @@ impl FileRows<'_, '_> {
     /// Each part long enough as a recording (those too short left out and said).
     fn read_parts(
         &self,
+        (times, step_s): &(Vec<f64>, f64),
         parts: Vec<super::pieces::PieceRows>,
         split_col: Option<usize>,
         opts: &ReadOptions,
         warnings: Vec<String>,
     ) -> Result<Vec<Recording>, RecordingError> {
-        let (times, step_s) = self.times(opts);
+        let step_s = *step_s;
         let span =
             |p: &super::pieces::PieceRows| (times[p.rows.start], times[p.rows.end - 1] + step_s);
         let min_s = opts.min_duration_s.unwrap_or(MIN_SEGMENT_S);
@@ -550,7 +553,7 @@ impl FileRows<'_, '_> {
         let mut samples_owned;
         let samples = match &baseline {
             Some(b) => {
-                samples_owned = samples_clone(samples);
+                samples_owned = samples.clone();
                 self.remove_baseline(&mut samples_owned, b.clone())?;
                 &samples_owned
             }
@@ -653,13 +656,6 @@ fn even_out(
         },
         note,
     )))
-}
-
-fn samples_clone(s: &super::rows::Samples) -> super::rows::Samples {
-    super::rows::Samples {
-        values: s.values.clone(),
-        time: s.time.clone(),
-    }
 }
 
 /// The stages after the rows are parsed: the source rate and the limits
@@ -919,10 +915,7 @@ fn axes_reason(given: Option<PlateAxes>, analysed: &AxisColumns) -> String {
 pub(super) fn plate_axes_reason(given: Option<PlateAxes>) -> String {
     match given {
         Some(a) => format!("given: axes={a}, {}", a.words()),
-        None => format!(
-            "the default: {}; Bertec plates put AP on y (axes=y-ap)",
-            PlateAxes::XAp.words()
-        ),
+        None => "the default; Bertec plates: axes=y-ap".into(),
     }
 }
 

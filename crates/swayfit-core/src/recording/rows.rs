@@ -6,6 +6,7 @@ use super::layout::{Layout, parse_cell, split_line};
 
 /// The values of the columns read, as written, and the time stamps with
 /// their line numbers.
+#[derive(Clone)]
 pub(super) struct Samples {
     /// One vector per column asked for, in the order asked.
     pub values: Vec<Vec<f64>>,
