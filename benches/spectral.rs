@@ -73,7 +73,8 @@ fn spectral(c: &mut Criterion) {
                     trials: std::slice::from_ref(&trial),
                     measures: &target,
                 };
-                run_fit(input, black_box(o), &|_| {}, &CancelToken::new()).unwrap()
+                let fit = input.checked(o.clone()).unwrap();
+                run_fit(black_box(&fit), o.threads, &|_| {}, &CancelToken::new()).unwrap()
             })
         });
     }

@@ -158,7 +158,9 @@ fn fit_and_tally(
         measures: &target,
     };
     let started = std::time::Instant::now();
-    let report = run_fit(input, &opts, &|_| {}, &CancelToken::new());
+    let report = input
+        .checked(opts.clone())
+        .and_then(|fit| run_fit(&fit, opts.threads, &|_| {}, &CancelToken::new()));
     let seconds = started.elapsed().as_secs_f64();
     for (k, name) in free.iter().enumerate() {
         match &report {

@@ -235,7 +235,10 @@ fn fit_all(fitter: &Fitter, dir: &Path, rows: &[Row]) -> Fitted {
             trials: std::slice::from_ref(&trial),
             measures: &target,
         };
-        match run_fit(input, &opts, &|_| {}, &CancelToken::new()) {
+        match input
+            .checked(opts.clone())
+            .and_then(|fit| run_fit(&fit, opts.threads, &|_| {}, &CancelToken::new()))
+        {
             Ok(r) if r.converged => {
                 if fitter.method == Method::Spectral
                     && let Some(a) = agreement(&r, &trial)

@@ -12,12 +12,12 @@
 //! markdown tables (docs/methods.md keeps them).
 
 use std::path::{Path, PathBuf};
-use swayfit::fit::{
-    CancelToken, FitLimits, FitOverrides, FitReport, FitRequest, FitSource, RecordingOptions,
-    TrialUpload, Verdict,
-};
+use swayfit::fit::{CancelToken, FitReport, Verdict};
 use swayfit::measures::{Detrend, MeasureName, Protocol, ProtocolInput, ProtocolKind};
 use swayfit::recording::Axis;
+use swayfit::request::{
+    FitLimits, FitOverrides, FitRequest, FitSource, RecordingOptions, TrialUpload,
+};
 
 /// Fits one file on `axis`, comparing with the record under `detrend`.
 fn fit(path: &Path, axis: Axis, detrend: Detrend) -> Result<FitReport, String> {
@@ -43,6 +43,7 @@ fn fit(path: &Path, axis: Axis, detrend: Detrend) -> Result<FitReport, String> {
     planned
         .plan
         .run(1, &|_| {}, &CancelToken::new())
+        .map(|r| r.report)
         .map_err(|e| e.to_string())
 }
 

@@ -11,4 +11,4 @@
 pub mod api;
 pub mod jobs;
 
-pub use swayfit_core::{fit, measures, model, norms, recording, report, spectral};
+pub use swayfit_core::{fit, measures, model, norms, recording, report, request, spectral};

@@ -196,7 +196,8 @@ mod whittle {
             trials: std::slice::from_ref(t),
             measures: &target,
         };
-        run_fit(input, &opts, &|_| {}, &CancelToken::new()).unwrap()
+        let fit = input.checked(opts.clone()).unwrap();
+        run_fit(&fit, opts.threads, &|_| {}, &CancelToken::new()).unwrap()
     }
 
     fn ratio(r: &FitReport, m: MeasureName) -> f64 {
@@ -330,7 +331,8 @@ mod whittle {
             trials: std::slice::from_ref(&t),
             measures: &target,
         };
-        let f = run_fit(input, &filtered, &|_| {}, &CancelToken::new()).unwrap();
+        let fit = input.checked(filtered.clone()).unwrap();
+        let f = run_fit(&fit, 1, &|_| {}, &CancelToken::new()).unwrap();
         assert_eq!(f.lab_filter, filtered.lab_filter);
         assert_ne!(
             f.params, r.params,
@@ -340,7 +342,7 @@ mod whittle {
             engine: Some(swayfit::fit::Engine::Simulation),
             ..filtered
         };
-        let e = run_fit(input, &simulated, &|_| {}, &CancelToken::new()).unwrap_err();
+        let e = input.checked(simulated).unwrap_err();
         assert!(e.to_string().contains("lab_lowpass_hz"), "{e}");
     }
 
@@ -516,7 +518,7 @@ mod whittle {
     /// first sample to its last, fitted through the request door (which
     /// compares with the line-removed record unless told otherwise).
     fn fit_with_ramp(name: &str, ramp_mm: f64) -> FitReport {
-        use swayfit::fit::{FitLimits, FitRequest, FitSource, RecordingOptions, TrialUpload};
+        use swayfit::request::{FitLimits, FitRequest, FitSource, RecordingOptions, TrialUpload};
         let t = real_trial(name);
         let n = t.cop_ap_mm.len();
         let csv: String = std::iter::once("time_s,cop_ap_mm\n".to_string())
@@ -534,7 +536,11 @@ mod whittle {
             overrides: Default::default(),
         };
         let planned = request.plan(&FitLimits::unbounded()).unwrap();
-        planned.plan.run(1, &|_| {}, &CancelToken::new()).unwrap()
+        planned
+            .plan
+            .run(1, &|_| {}, &CancelToken::new())
+            .unwrap()
+            .report
     }
 
     /// Issue: a 40-mm ramp left the parameters unchanged and turned 3 red

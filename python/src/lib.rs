@@ -11,19 +11,15 @@ use pyo3::exceptions::PyException;
 use pyo3::prelude::*;
 use std::path::PathBuf;
 use std::sync::Mutex;
-use swayfit_core::fit::{
-    CancelToken, FitError, FitLimits, FitOverrides, FitRequest, FitSource, FlatOptions, PlanError,
-    RecordingOptions, Target, TrialUpload,
-};
-use swayfit_core::measures::{LabFilter, MeasureError, Protocol, ProtocolKind, compute_measures};
+use swayfit_core::fit::{CancelToken, FitError, Target};
+use swayfit_core::measures::{MeasureError, Protocol, ProtocolKind};
 use swayfit_core::model::{Body, ModelError, ParamOverrides, SimConfig, simulate};
-use swayfit_core::norms::{
-    NormsTable, Placeable, SubjectMatch, SubjectRow, match_subjects, read_subjects,
-};
 use swayfit_core::recording::{Recording, RecordingError, RecordingLimits, read_recording_bytes};
-use swayfit_core::report::{
-    FileOutcome, SessionFile, SessionLabFilter, in_parallel, measures_document, session_files,
-    to_csv,
+use swayfit_core::report::{measures_document, to_csv};
+use swayfit_core::request::error::{Refusal, refusal};
+use swayfit_core::request::{
+    BatchError, BatchRequest, FitLimits, FitOverrides, FitRequest, FitSource, FlatOptions,
+    MeasuresRequest, PlanError, RecordingOptions, TrialUpload, run_batch,
 };
 use swayfit_core::spectral::{ExpectedError, expected_measures};
 
@@ -44,9 +40,11 @@ struct Problem {
 }
 
 impl Problem {
-    fn new(code: &str, detail: impl Into<String>) -> Problem {
+    /// A refusal the core's table does not hold as an error (a failure of
+    /// this package's own, as its table names it).
+    fn of(refusal: Refusal, detail: impl Into<String>) -> Problem {
         Problem {
-            code: code.to_string(),
+            code: refusal.code.to_string(),
             detail: detail.into(),
             line: None,
             column: None,
@@ -72,6 +70,7 @@ impl Problem {
     }
 }
 
+/// Every refusal of the core's, as its one table (`request::error`) says it.
 impl From<PlanError> for Problem {
     fn from(e: PlanError) -> Problem {
         let (line, column) = e.location();
@@ -85,47 +84,33 @@ impl From<PlanError> for Problem {
     }
 }
 
-impl From<RecordingError> for Problem {
-    fn from(e: RecordingError) -> Problem {
-        PlanError::Reading {
-            trial: None,
-            error: e,
+/// The core's errors reach Python through the request's table.
+macro_rules! through_the_table {
+    ($($t:ty),*) => {$(
+        impl From<$t> for Problem {
+            fn from(e: $t) -> Problem {
+                PlanError::from(e).into()
+            }
         }
-        .into()
-    }
+    )*};
 }
+through_the_table!(
+    RecordingError,
+    MeasureError,
+    FitError,
+    ModelError,
+    ExpectedError,
+    BatchError
+);
 
-impl From<MeasureError> for Problem {
-    fn from(e: MeasureError) -> Problem {
-        PlanError::Measures(e).into()
-    }
-}
-
-impl From<FitError> for Problem {
-    fn from(e: FitError) -> Problem {
-        PlanError::Fit(e).into()
-    }
-}
-
-impl From<ModelError> for Problem {
-    fn from(e: ModelError) -> Problem {
-        Problem::new("invalid-parameters", e.to_string())
-    }
-}
-
-impl From<ExpectedError> for Problem {
-    fn from(e: ExpectedError) -> Problem {
-        match e {
-            ExpectedError::Measure(m) => m.into(),
-            ExpectedError::Unstable { .. } => Problem::new("unstable-parameters", e.to_string()),
-            other => Problem::new("invalid-parameters", other.to_string()),
-        }
-    }
-}
-
+/// Options' objects that are not the JSON `FitOverrides` reads.
 impl From<serde_json::Error> for Problem {
     fn from(e: serde_json::Error) -> Problem {
-        Problem::new("invalid-options", e.to_string())
+        PlanError::Unreadable {
+            field: "options",
+            detail: e.to_string(),
+        }
+        .into()
     }
 }
 
@@ -145,9 +130,10 @@ fn options(
 ) -> Answer<(RecordingOptions, FitOverrides)> {
     let flat =
         FlatOptions::parse(pairs.iter().map(|(k, v)| (k.as_str(), v.as_str()))).map_err(|e| {
-            let mut p = Problem::new("invalid-options", e.to_string());
-            p.field = Some(format!("options.{}", e.name));
-            p
+            Problem::from(PlanError::Option {
+                field: e.name.clone(),
+                detail: e.to_string(),
+            })
         })?;
     let mut fit = flat.fit;
     if let Some(text) = objects {
@@ -182,9 +168,10 @@ fn read<'py>(
 fn read_one(data: &[u8], pairs: &[(String, String)]) -> Answer<Recording> {
     let (reading, _) = options(pairs, None)?;
     reading.reference().check().map_err(|d| {
-        let mut p = Problem::new("invalid-options", d);
-        p.field = Some("options.age".into());
-        p
+        Problem::from(PlanError::Option {
+            field: "age".into(),
+            detail: d,
+        })
     })?;
     Ok(read_recording_bytes(
         data,
@@ -198,20 +185,20 @@ fn read_one(data: &[u8], pairs: &[(String, String)]) -> Answer<Recording> {
 #[pyfunction]
 fn measures(py: Python<'_>, data: Vec<u8>, options: Vec<(String, String)>) -> PyResult<String> {
     detached(py, || {
-        let rec = read_one(&data, &options)?;
         let (reading, _) = self::options(&options, None)?;
-        let protocol = reading.protocol(ProtocolKind::FullRecord, std::slice::from_ref(&rec))?;
-        let report = compute_measures(&rec.cop_ap_mm, rec.rate_hz, &protocol)?;
-        let standing = NormsTable::bundled().standing(
-            &reading.reference(),
-            &Placeable {
-                planar: rec.planar.as_ref(),
-                fit: None,
-                trials: 1,
-                duration_s: Some(rec.duration_s),
-            },
-        );
-        json(&measures_document(&report, Some(&rec), standing.as_ref())?)
+        let request = MeasuresRequest {
+            uploads: vec![TrialUpload {
+                name: "recording".into(),
+                bytes: data,
+            }],
+            reading,
+        };
+        let t = request.measure(&FitLimits::unbounded())?.single()?;
+        json(&measures_document(
+            &t.report,
+            Some(&t.recording),
+            t.standing.as_ref(),
+        )?)
     })
 }
 
@@ -256,9 +243,10 @@ fn fit_measures(
     detached(py, || {
         let (reading, overrides) = self::options(&options, objects.as_deref())?;
         let target: Target = serde_json::from_str(&target).map_err(|e| {
-            let mut p = Problem::new("invalid-target", e.to_string());
-            p.field = Some("target".into());
-            p
+            Problem::from(PlanError::Unreadable {
+                field: "target",
+                detail: e.to_string(),
+            })
         })?;
         run_request(
             FitRequest {
@@ -273,13 +261,7 @@ fn fit_measures(
 
 fn run_request(request: FitRequest, threads: usize) -> Answer<(String, Vec<String>)> {
     let planned = request.plan(&FitLimits::unbounded())?;
-    let warnings = planned
-        .summary
-        .recording
-        .iter()
-        .flat_map(|r| r.warnings.iter().cloned())
-        .chain(planned.summary.warnings.iter().flatten().cloned())
-        .collect();
+    let warnings = planned.summary.reading_warnings().cloned().collect();
     let report = planned
         .plan
         .run(threads.max(1), &|_| {}, &CancelToken::new())?;
@@ -320,10 +302,11 @@ fn body(height_m: Option<f64>, mass_kg: Option<f64>) -> Answer<Body> {
         (Some(h), Some(m)) => Body::from_height_mass(h, m)?,
         (None, None) => Body::default(),
         _ => {
-            return Err(Problem::new(
-                "invalid-options",
-                "give both height_m and mass_kg for the subject's body, or neither for the default",
-            ));
+            return Err(PlanError::Option {
+                field: "subject".into(),
+                detail: "give both height_m and mass_kg for the subject's body, or neither for the default".into(),
+            }
+            .into());
         }
     })
 }
@@ -412,128 +395,24 @@ fn batch(
 ) -> PyResult<(String, Vec<String>)> {
     detached(py, || {
         let (reading, overrides) = self::options(&options, objects.as_deref())?;
-        let rows = match &subjects {
-            Some(p) => {
-                let text = std::fs::read_to_string(p).map_err(|e| {
-                    Problem::new(
-                        "invalid-subjects",
-                        format!("cannot read {}: {e}", p.display()),
-                    )
-                })?;
-                read_subjects(&text).map_err(|e| Problem::new("invalid-subjects", e.to_string()))?
-            }
-            None => Vec::new(),
-        };
-        let files = session_files(&paths).map_err(|e| Problem::new("no-files", e.to_string()))?;
-        let files: Vec<SessionFile> = files
-            .into_iter()
-            .filter(|f| subjects.as_ref().is_none_or(|s| !same_file(&f.path, s)))
-            .collect();
-        let names: Vec<&str> = files.iter().map(|f| f.name.as_str()).collect();
-        let matched = match_subjects(&rows, &names)
-            .map_err(|e| Problem::new("invalid-subjects", e.to_string()))?;
-        let left_out = if subjects.is_some() {
-            matched
-                .left_out
-                .iter()
-                .map(|f| SubjectMatch::left_out_warning(f))
-                .collect()
-        } else {
-            Vec::new()
-        };
-        let warnings = Mutex::new(left_out);
-        let work: Vec<(&SessionFile, Option<&SubjectRow>)> =
-            files.iter().zip(matched.rows.iter().copied()).collect();
-        let fit_one = |f: &SessionFile, row: Option<&SubjectRow>, session: Option<LabFilter>| {
-            let row = row.cloned();
-            let (mut r, mut o) = (reading.clone(), overrides.clone());
-            if let Some(s) = &row {
-                s.apply(&mut r, &mut o);
-            }
-            fit_file(f, row, r, o, session, &warnings)
-        };
-        let mut outcomes = in_parallel(&work, jobs, |&(f, row)| fit_one(f, row, None));
-        // One lab, one filter: found on most files, applied to the rest.
-        if let Some(shared) = SessionLabFilter::of(&outcomes) {
-            let again: Vec<usize> = (0..outcomes.len())
-                .filter(|i| shared.wants(&outcomes[*i]))
-                .collect();
-            let refitted = in_parallel(&again, jobs, |&i| {
-                fit_one(work[i].0, work[i].1, Some(shared.filter))
-            });
-            for (i, o) in again.iter().zip(refitted) {
-                outcomes[*i] = o;
-            }
-            if let Ok(mut w) = warnings.lock() {
-                w.push(format!("batch: {}", shared.summary(again.len())));
-            }
-        }
-        let table: Vec<_> = outcomes.iter().map(|o| o.row(label.as_deref())).collect();
-        let csv = to_csv(&table).map_err(|e| Problem::new("internal", e.to_string()))?;
-        Ok((csv, warnings.into_inner().unwrap_or_default()))
-    })
-}
-
-fn same_file(a: &std::path::Path, b: &std::path::Path) -> bool {
-    matches!((a.canonicalize(), b.canonicalize()), (Ok(x), Ok(y)) if x == y)
-}
-
-/// One file fitted as `swayfit batch` fits it; its warnings named by it.
-fn fit_file(
-    f: &SessionFile,
-    subject: Option<SubjectRow>,
-    reading: RecordingOptions,
-    overrides: FitOverrides,
-    session_filter: Option<LabFilter>,
-    warnings: &Mutex<Vec<String>>,
-) -> FileOutcome {
-    let fitted = (|| -> Result<_, String> {
-        let bytes =
-            std::fs::read(&f.path).map_err(|e| format!("cannot read {}: {e}", f.path.display()))?;
-        let request = FitRequest {
-            source: FitSource::Recordings(vec![TrialUpload {
-                name: f.name.clone(),
-                bytes,
-            }]),
+        let request = BatchRequest {
+            inputs: paths,
+            subjects,
             reading,
             overrides,
+            jobs,
         };
-        let mut planned = request.plan(&FitLimits::unbounded()).map_err(|e| match e {
-            PlanError::Reading { error, .. } => format!("{}: {error}", f.name),
-            other => other.to_string(),
-        })?;
-        if let Ok(mut w) = warnings.lock() {
-            let read = planned.summary.recording.iter().flat_map(|r| &r.warnings);
-            for x in read.chain(planned.summary.warnings.iter().flatten()) {
-                w.push(format!("{}: warning: {x}", f.name));
+        let warnings = Mutex::new(Vec::new());
+        let warn = |w: &str| {
+            if let Ok(mut all) = warnings.lock() {
+                all.push(w.to_string());
             }
-        }
-        planned.plan = planned.plan.with_session_lab_filter(session_filter);
-        let report = planned
-            .plan
-            .run(1, &|_| {}, &CancelToken::new())
-            .map_err(|e| e.to_string())?;
-        let trial = planned.plan.trials.into_iter().next();
-        Ok((trial, planned.summary.recording, report))
-    })();
-    match fitted {
-        Ok((trial, recording, report)) => FileOutcome {
-            file: f.name.clone(),
-            subject,
-            trial,
-            recording,
-            report: Some(report),
-            error: None,
-        },
-        Err(e) => FileOutcome {
-            file: f.name.clone(),
-            subject,
-            trial: None,
-            recording: None,
-            report: None,
-            error: Some(e),
-        },
-    }
+        };
+        let outcomes = run_batch(&request, &warn, &|_| {})?;
+        let table: Vec<_> = outcomes.iter().map(|o| o.row(label.as_deref())).collect();
+        let csv = to_csv(&table).map_err(|e| Problem::of(refusal::INTERNAL, e.to_string()))?;
+        Ok((csv, warnings.into_inner().unwrap_or_default()))
+    })
 }
 
 /// The names of every flat option (the keyword arguments `fit` takes).

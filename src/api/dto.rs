@@ -1,6 +1,6 @@
 //! Request and response bodies of the API.
 
-use crate::fit::{FitReport, Target};
+use crate::fit::Target;
 use crate::measures::{MeasureName, ProtocolKind, SwayMeasures};
 use crate::model::{Body, ControlParams, ParamName};
 use serde::{Deserialize, Serialize};
@@ -63,7 +63,8 @@ pub use crate::model::ParamOverrides as ParamsInput;
 
 /// Reading options, what was read, the subject and the fit options: the
 /// core's request types (`FitOverrides` is the `FitOptionsInput` schema).
-pub use crate::fit::{FitOverrides, RecordingOptions, RecordingSummary, Subject};
+pub use crate::recording::RecordingSummary;
+pub use crate::request::{FitOverrides, RecordingOptions, Subject};
 
 /// A protocol by name or with its settings: the core's.
 pub use crate::measures::ProtocolInput;
@@ -177,7 +178,7 @@ pub struct FitResource {
     #[schema(value_type = Object)]
     pub request: serde_json::Value,
     /// The report when finished (also for a cancelled fit: its best point so far).
-    #[schema(value_type = Option<FitReport>)]
+    #[schema(value_type = Option<crate::norms::FitResult>)]
     pub result: Option<serde_json::Value>,
     /// Why it failed.
     pub error: Option<Problem>,

@@ -9,33 +9,12 @@ use super::problem::kind;
 use super::{AppState, Limits, blocking};
 use crate::measures::{MeasureName, Protocol};
 use crate::model::{Body, ControlParams, PAPER_DURATION_S};
-use crate::spectral::{ExpectedError, Sensitivity, expected_measures, sensitivity_at};
+use crate::request::error::refusal;
+use crate::spectral::{Sensitivity, expected_measures, sensitivity_at};
 use axum::Json;
 use axum::body::Bytes;
 use axum::extract::State;
 use axum::http::HeaderMap;
-
-impl From<ExpectedError> for Problem {
-    fn from(e: ExpectedError) -> Self {
-        match e {
-            ExpectedError::Measure(m) => m.into(),
-            ExpectedError::Model(m) => {
-                let mut p = Problem::from(m);
-                p.field = p.field.map(|f| format!("params.{f}"));
-                p
-            }
-            ExpectedError::Unstable { .. } => {
-                Problem::of(kind::UNSTABLE_PARAMETERS, e.to_string()).with_field("params")
-            }
-            ExpectedError::NoSway => {
-                Problem::of(kind::NO_SWAY, e.to_string()).with_field("params.kn")
-            }
-            ExpectedError::Spectrum(_) | ExpectedError::NotFinite { .. } => {
-                Problem::of(kind::INVALID_PARAMETERS, e.to_string())
-            }
-        }
-    }
-}
 
 /// The point of an expected-measures request, with its record length checked.
 struct Point {
@@ -55,7 +34,7 @@ fn point(
     let duration_s = duration_s.unwrap_or(PAPER_DURATION_S);
     if !(duration_s.is_finite() && duration_s > 0.0 && duration_s <= limits.fit.max_duration_s) {
         return Err(Problem::of(
-            kind::INVALID_PARAMETERS,
+            refusal::INVALID_PARAMETERS,
             format!(
                 "duration_s {duration_s} s must be positive and at most {} s",
                 limits.fit.max_duration_s

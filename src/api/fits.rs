@@ -7,10 +7,10 @@ use super::problem::Problem;
 use super::problem::kind;
 use super::submission::{FitSubmission, IdempotencyKey};
 use super::{AppState, blocking};
-use crate::fit::FitSummary;
 use crate::jobs::{
     DeleteOutcome, FitRecord, FitStatus, InsertOutcome, NewFit, QueueBounds, QueueScope,
 };
+use crate::request::FitSummary;
 use axum::Json;
 use axum::extract::{Path, State};
 use axum::http::{HeaderValue, StatusCode, header};
@@ -291,8 +291,8 @@ fn results_table(rows: &[FitRecord]) -> Result<String, Problem> {
         file: String,
         label: Option<String>,
         trial: Option<(f64, f64)>,
-        report: Option<crate::fit::FitReport>,
-        recording: Option<crate::fit::RecordingSummary>,
+        report: Option<crate::norms::FitResult>,
+        recording: Option<crate::recording::RecordingSummary>,
         error: Option<String>,
     }
     // From the summary only: a list never reads the stored recordings.
@@ -534,13 +534,13 @@ pub async fn fit_report(
         .ok_or_else(|| Problem::not_found("fit", &id))?;
     let summary = FitSummary::from_stored(&rec.summary);
     let html = blocking(move || {
-        let report: crate::fit::FitReport = serde_json::from_value(result)
+        let report: crate::norms::FitResult = serde_json::from_value(result)
             .map_err(|e| Problem::internal(format!("stored result unreadable: {e}")))?;
         let spec: crate::jobs::JobSpec = serde_json::from_str(&request)
             .map_err(|e| Problem::internal(format!("stored request unreadable: {e}")))?;
         crate::report::render(crate::report::ReportInput {
             report: &report,
-            trials: &spec.trials,
+            trials: spec.trials(),
             label: summary.label.as_deref(),
             created_at: Some(&rec.created_at),
             subject: summary.subject.map(|s| (s.height_m, s.mass_kg)),

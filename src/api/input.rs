@@ -5,7 +5,8 @@
 use super::dto::RecordingOptions;
 use super::problem::{Problem, ProblemKind, kind};
 use super::{AppState, Limits};
-use crate::fit::TrialUpload;
+use crate::request::TrialUpload;
+use crate::request::error::refusal;
 use axum::body::Bytes;
 use axum::extract::{FromRequest, Multipart, Request};
 use axum::http::{HeaderMap, StatusCode, header};
@@ -94,7 +95,7 @@ pub fn body_error(status: StatusCode, text: String, limits: &Limits) -> Problem 
     } else {
         Problem::of(
             ProblemKind {
-                status,
+                status: status.as_u16(),
                 ..kind::UNREADABLE_BODY
             },
             text,
@@ -117,14 +118,14 @@ pub fn query<T: serde::de::DeserializeOwned + Default>(raw: Option<&str>) -> Res
 
 /// The reading and fit options of a CSV upload's query string, by the
 /// core's flat spelling (every option by its JSON name; a refusal names it).
-pub fn flat_query(raw_query: &str) -> Result<crate::fit::FlatOptions, Problem> {
+pub fn flat_query(raw_query: &str) -> Result<crate::request::FlatOptions, Problem> {
     let pairs: Vec<(String, String)> = serde_urlencoded::from_str(raw_query).map_err(|e| {
         Problem::of(
             kind::INVALID_QUERY,
             format!("{e}; see /docs for the parameters"),
         )
     })?;
-    crate::fit::FlatOptions::parse(pairs.iter().map(|(n, v)| (n.as_str(), v.as_str()))).map_err(
+    crate::request::FlatOptions::parse(pairs.iter().map(|(n, v)| (n.as_str(), v.as_str()))).map_err(
         |e| {
             Problem::of(
                 kind::INVALID_QUERY,
@@ -137,9 +138,9 @@ pub fn flat_query(raw_query: &str) -> Result<crate::fit::FlatOptions, Problem> {
 
 /// Only the reading options of a query string: a fit option there has no
 /// meaning (`/v1/measures`) and is refused by name.
-pub fn reading_query(raw_query: Option<&str>) -> Result<crate::fit::RecordingOptions, Problem> {
+pub fn reading_query(raw_query: Option<&str>) -> Result<crate::request::RecordingOptions, Problem> {
     let flat = flat_query(raw_query.unwrap_or(""))?;
-    if flat.fit != crate::fit::FitOverrides::default() {
+    if flat.fit != crate::request::FitOverrides::default() {
         let name = serde_json::to_value(&flat.fit)
             .ok()
             .and_then(|v| {
@@ -256,7 +257,7 @@ pub async fn multipart(req: Request, state: &AppState) -> Result<Upload, Problem
             "recording" => {
                 if up.recordings.len() >= limits.fit.max_trials {
                     return Err(too_large(
-                        kind::TOO_MANY_TRIALS,
+                        refusal::TOO_MANY_TRIALS.into(),
                         format!(
                             "more than {} parts 'recording': one request fits at most that many trials; send the others in another request",
                             limits.fit.max_trials
@@ -305,7 +306,7 @@ pub async fn multipart(req: Request, state: &AppState) -> Result<Upload, Problem
     }
     if up.recordings.is_empty() {
         return Err(Problem::of(
-            kind::MISSING_RECORDING,
+            refusal::MISSING_RECORDING,
             "the multipart body has no part named 'recording'; add one per trial",
         ));
     }

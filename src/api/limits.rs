@@ -16,7 +16,7 @@ pub struct Limits {
     /// A fit request's budget (the core's): each recording's lines, rate
     /// and duration, trials per request and their total duration, the
     /// simulated duration, replicates and evaluations a fit may ask for.
-    pub fit: crate::fit::FitLimits,
+    pub fit: crate::request::FitLimits,
     /// Most uploads (CSV or multipart bodies) read and parsed at once; the
     /// others wait their turn before a byte of their body is read, so the
     /// memory uploads take is bounded by this many times one upload's.
@@ -67,7 +67,7 @@ impl Default for Limits {
             max_body_bytes: 50_000_000,
             max_json_body_bytes: 1_000_000,
             max_options_part_bytes: 64_000,
-            fit: crate::fit::FitLimits::default(),
+            fit: crate::request::FitLimits::default(),
             max_concurrent_uploads: 4,
             default_page_size: 20,
             max_page_size: 100,

@@ -5,9 +5,7 @@ use super::input::{self, BodyKind};
 use super::problem::Problem;
 use super::problem::kind;
 use super::{AppState, blocking};
-use crate::fit::{TrialUpload, read_trials};
-use crate::measures::{ProtocolKind, compute_measures_trials};
-use crate::norms::{NormsTable, Placeable};
+use crate::request::{MeasuresRequest, TrialUpload};
 use axum::Json;
 use axum::extract::{Request, State};
 
@@ -64,42 +62,26 @@ pub async fn post_measures(
     };
     let limits = state.limits;
     let out = blocking(move || -> Result<MeasuresResponse, Problem> {
-        let crate::fit::TrialsRead {
-            names,
-            recordings: recs,
-            summary,
-        } = read_trials(&trials, &opts, &limits.fit)?;
-        let protocol = opts.protocol(ProtocolKind::FullRecord, &recs)?;
-        let slices: Vec<&[f64]> = recs.iter().map(|r| r.cop_ap_mm.as_slice()).collect();
-        let m = compute_measures_trials(&slices, recs[0].rate_hz, &protocol)?;
-        let per_trial = names
-            .iter()
-            .zip(&slices)
-            .zip(&recs)
-            .map(|((name, x), rec)| {
-                compute_measures_trials(&[x], recs[0].rate_hz, &protocol).map(|t| TrialMeasures {
-                    trial: name.clone(),
-                    measures: t.measures,
-                    planar: rec.planar,
-                })
-            })
-            .collect::<Result<Vec<_>, _>>()?;
-        let norms = NormsTable::bundled().standing(
-            &opts.reference(),
-            &Placeable {
-                planar: summary.planar.as_ref(),
-                fit: None,
-                trials: recs.len(),
-                duration_s: Some(summary.duration_s / recs.len() as f64),
-            },
-        );
+        let request = MeasuresRequest {
+            uploads: trials,
+            reading: opts,
+        };
+        let m = request.measure(&limits.fit)?;
         Ok(MeasuresResponse {
-            protocol: m.protocol.name,
-            segments: m.segments,
-            measures: m.measures,
-            recording: summary,
-            trials: per_trial,
-            norms,
+            protocol: m.all.protocol.name,
+            segments: m.all.segments,
+            measures: m.all.measures,
+            recording: m.summary,
+            trials: m
+                .trials
+                .into_iter()
+                .map(|t| TrialMeasures {
+                    trial: t.name,
+                    measures: t.report.measures,
+                    planar: t.recording.planar,
+                })
+                .collect(),
+            norms: m.standing,
         })
     })
     .await?;

@@ -11,7 +11,7 @@ use utoipa::OpenApi;
         crate::recording::MomentUnits,
         crate::recording::PlateAxes,
         crate::recording::Piece,
-        crate::fit::TrialPiece,
+        crate::recording::TrialPiece,
         crate::measures::Detrend,
         crate::norms::Sex,
         crate::norms::Vision,
@@ -36,7 +36,7 @@ pub fn openapi() -> utoipa::openapi::OpenApi {
 }
 
 /// The fit options a CSV upload takes in its query, one parameter per name
-/// of the core's flat spelling ([`crate::fit::FlatOptions::names`]), each
+/// of the core's flat spelling ([`crate::request::FlatOptions::names`]), each
 /// with its JSON property's schema and description (`FitOptionsInput`, and
 /// `Subject` for `height_m`/`mass_kg`); lists comma-separated. The reading
 /// options come from `RecordingOptions` in the route's own `params`.
@@ -51,7 +51,7 @@ fn with_flat_fit_options(mut doc: utoipa::openapi::OpenApi) -> utoipa::openapi::
         serde_json::to_value(o.properties.get(name)?).ok()
     };
     let mut parameters = Vec::new();
-    for name in crate::fit::FlatOptions::names() {
+    for name in crate::request::FlatOptions::names() {
         let Some(mut schema) = property("FitOptionsInput", name).or(property("Subject", name))
         else {
             continue;

@@ -2,10 +2,13 @@
 //! `type`, a `detail` that says what was wrong and what to do, and the
 //! location (line, column, field) where there is one.
 
-use crate::fit::{FitError, PlanError, TargetError};
+use crate::fit::FitError;
 use crate::measures::MeasureError;
 use crate::model::ModelError;
 use crate::recording::RecordingError;
+use crate::request::PlanError;
+use crate::request::error::{Refusal, refusal};
+use crate::spectral::ExpectedError;
 use axum::http::{HeaderValue, StatusCode, header};
 use axum::response::{IntoResponse, Response};
 use serde::{Deserialize, Serialize};
@@ -45,7 +48,7 @@ pub struct Problem {
 /// One kind of problem: the code of its `type` URN, its title and its status.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct ProblemKind {
-    pub status: StatusCode,
+    pub status: u16,
     pub code: &'static str,
     pub title: &'static str,
 }
@@ -53,9 +56,18 @@ pub struct ProblemKind {
 impl ProblemKind {
     pub const fn new(status: StatusCode, code: &'static str, title: &'static str) -> Self {
         ProblemKind {
-            status,
+            status: status.as_u16(),
             code,
             title,
+        }
+    }
+
+    /// A refusal of the core's, as its table names it.
+    pub const fn core(r: Refusal) -> Self {
+        ProblemKind {
+            status: r.status,
+            code: r.code,
+            title: r.title,
         }
     }
 }
@@ -67,36 +79,25 @@ impl ProblemKind {
 pub mod kind {
     use super::{ProblemKind, StatusCode};
 
-    pub const DUPLICATE_TRIALS: ProblemKind = ProblemKind::new(StatusCode::UNPROCESSABLE_ENTITY, "duplicate-trials", "The same recording twice");
     pub const FIT_NOT_FINISHED: ProblemKind = ProblemKind::new(StatusCode::CONFLICT, "fit-not-finished", "Fit not finished");
     pub const FORBIDDEN: ProblemKind = ProblemKind::new(StatusCode::FORBIDDEN, "forbidden", "Operators only");
     pub const IDEMPOTENCY_KEY_REUSED: ProblemKind = ProblemKind::new(StatusCode::UNPROCESSABLE_ENTITY, "idempotency-key-reused", "Idempotency-Key reused");
     pub const INVALID_IDEMPOTENCY_KEY: ProblemKind = ProblemKind::new(StatusCode::BAD_REQUEST, "invalid-idempotency-key", "Invalid Idempotency-Key");
-    pub const INVALID_OPTIONS: ProblemKind = ProblemKind::new(StatusCode::UNPROCESSABLE_ENTITY, "invalid-options", "Invalid fit options");
     pub const INVALID_PAGE_TOKEN: ProblemKind = ProblemKind::new(StatusCode::BAD_REQUEST, "invalid-page-token", "Invalid page token");
-    pub const INVALID_PARAMETERS: ProblemKind = ProblemKind::new(StatusCode::UNPROCESSABLE_ENTITY, "invalid-parameters", "Invalid model parameters");
     pub const INVALID_PATH: ProblemKind = ProblemKind::new(StatusCode::BAD_REQUEST, "invalid-path", "Invalid path");
     pub const INVALID_QUERY: ProblemKind = ProblemKind::new(StatusCode::BAD_REQUEST, "invalid-query", "Invalid query parameters");
-    pub const INVALID_RECORDING: ProblemKind = ProblemKind::new(StatusCode::UNPROCESSABLE_ENTITY, "invalid-recording", "Unusable recording");
     pub const INVALID_REQUEST: ProblemKind = ProblemKind::new(StatusCode::UNPROCESSABLE_ENTITY, "invalid-request", "Invalid request");
-    pub const INVALID_TARGET: ProblemKind = ProblemKind::new(StatusCode::UNPROCESSABLE_ENTITY, "invalid-target", "Invalid target");
     pub const MALFORMED_JSON: ProblemKind = ProblemKind::new(StatusCode::BAD_REQUEST, "malformed-json", "Malformed JSON");
     pub const METHOD_NOT_ALLOWED: ProblemKind = ProblemKind::new(StatusCode::METHOD_NOT_ALLOWED, "method-not-allowed", "Method not allowed");
     pub const MISSING_CONTENT_TYPE: ProblemKind = ProblemKind::new(StatusCode::UNSUPPORTED_MEDIA_TYPE, "missing-content-type", "Missing Content-Type");
-    pub const MISSING_RECORDING: ProblemKind = ProblemKind::new(StatusCode::BAD_REQUEST, "missing-recording", "No recording");
     pub const NO_RESULT: ProblemKind = ProblemKind::new(StatusCode::CONFLICT, "no-result", "The fit has no result");
-    pub const NO_SWAY: ProblemKind = ProblemKind::new(StatusCode::UNPROCESSABLE_ENTITY, "no-sway", "No sway to expect");
     pub const NOT_FOUND: ProblemKind = ProblemKind::new(StatusCode::NOT_FOUND, "not-found", "Not found");
     pub const QUERY_WITH_BODY_OPTIONS: ProblemKind = ProblemKind::new(StatusCode::BAD_REQUEST, "query-with-body-options", "Query parameters with a body that has options");
     pub const QUEUE_FULL: ProblemKind = ProblemKind::new(StatusCode::SERVICE_UNAVAILABLE, "queue-full", "Queue full");
-    pub const RECORDINGS_TOO_LONG: ProblemKind = ProblemKind::new(StatusCode::UNPROCESSABLE_ENTITY, "recordings-too-long", "Recordings too long");
     pub const STORAGE_FULL: ProblemKind = ProblemKind::new(StatusCode::INSUFFICIENT_STORAGE, "storage-full", "Storage full");
     pub const STORAGE_UNAVAILABLE: ProblemKind = ProblemKind::new(StatusCode::SERVICE_UNAVAILABLE, "storage-unavailable", "Storage unavailable");
-    pub const TOO_MANY_TRIALS: ProblemKind = ProblemKind::new(StatusCode::PAYLOAD_TOO_LARGE, "too-many-trials", "Too large");
     pub const UNAUTHORIZED: ProblemKind = ProblemKind::new(StatusCode::UNAUTHORIZED, "unauthorized", "API key needed");
     pub const UNKNOWN_PART: ProblemKind = ProblemKind::new(StatusCode::BAD_REQUEST, "unknown-part", "Unknown multipart part");
-    pub const UNSTABLE_PARAMETERS: ProblemKind = ProblemKind::new(StatusCode::UNPROCESSABLE_ENTITY, "unstable-parameters", "Unstable parameter set");
-    pub const UNSTABLE_START: ProblemKind = ProblemKind::new(StatusCode::UNPROCESSABLE_ENTITY, "unstable-start", "Unstable start point");
     pub const BODY_TOO_SLOW: ProblemKind = ProblemKind::new(StatusCode::REQUEST_TIMEOUT, "body-too-slow", "Body too slow");
     pub const UPLOADS_BUSY: ProblemKind = ProblemKind::new(StatusCode::SERVICE_UNAVAILABLE, "uploads-busy", "Uploads busy");
     pub const UNSUPPORTED_MEDIA_TYPE: ProblemKind = ProblemKind::new(StatusCode::UNSUPPORTED_MEDIA_TYPE, "unsupported-media-type", "Unsupported media type");
@@ -104,22 +105,22 @@ pub mod kind {
     pub const OPTIONS_TOO_LARGE: ProblemKind = ProblemKind::new(StatusCode::PAYLOAD_TOO_LARGE, "options-too-large", "Too large");
     /// A body that could not be read (its status is the reader's).
     pub const UNREADABLE_BODY: ProblemKind = ProblemKind::new(StatusCode::BAD_REQUEST, "unreadable-body", "Unreadable body");
-    pub const INTERNAL: ProblemKind = ProblemKind::new(StatusCode::INTERNAL_SERVER_ERROR, "internal", "Internal error");
 }
 
 impl Problem {
     /// A problem of a catalogued kind.
-    pub fn of(kind: ProblemKind, detail: impl Into<String>) -> Self {
+    pub fn of(kind: impl Into<ProblemKind>, detail: impl Into<String>) -> Self {
+        let kind = kind.into();
         Self::new(kind.status, kind.code, kind.title, detail)
     }
 
     /// A problem of a kind outside the catalogue: the core errors' own
     /// codes and a failed fit's stored title.
-    fn new(status: StatusCode, code: &str, title: &str, detail: impl Into<String>) -> Self {
+    fn new(status: u16, code: &str, title: &str, detail: impl Into<String>) -> Self {
         Problem {
             kind: format!("urn:swayfit:problem:{code}"),
             title: title.to_string(),
-            status: status.as_u16(),
+            status,
             detail: detail.into(),
             line: None,
             column: None,
@@ -132,19 +133,11 @@ impl Problem {
     /// How a fit that failed after it was accepted shows its failure.
     pub fn fit_failed(f: &crate::jobs::FitFailure) -> Self {
         Self::new(
-            StatusCode::INTERNAL_SERVER_ERROR,
+            StatusCode::INTERNAL_SERVER_ERROR.as_u16(),
             "fit-failed",
             &f.title,
             f.detail.clone(),
         )
-    }
-
-    fn bad_request(code: &str, title: &str, detail: impl Into<String>) -> Self {
-        Self::new(StatusCode::BAD_REQUEST, code, title, detail)
-    }
-
-    fn unprocessable(code: &str, title: &str, detail: impl Into<String>) -> Self {
-        Self::new(StatusCode::UNPROCESSABLE_ENTITY, code, title, detail)
     }
 
     pub fn not_found(what: &str, id: &str) -> Self {
@@ -155,7 +148,7 @@ impl Problem {
     }
 
     pub fn internal(detail: impl Into<String>) -> Self {
-        Self::of(kind::INTERNAL, detail)
+        Self::of(refusal::INTERNAL, detail)
     }
 
     /// Names the limit the request broke.
@@ -215,6 +208,12 @@ impl Problem {
     }
 }
 
+impl From<Refusal> for ProblemKind {
+    fn from(r: Refusal) -> Self {
+        ProblemKind::core(r)
+    }
+}
+
 impl IntoResponse for Problem {
     fn into_response(self) -> Response {
         let status = StatusCode::from_u16(self.status).unwrap_or(StatusCode::INTERNAL_SERVER_ERROR);
@@ -233,109 +232,43 @@ impl IntoResponse for Problem {
     }
 }
 
-impl From<RecordingError> for Problem {
-    fn from(e: RecordingError) -> Self {
-        let (line, column) = e.location();
-        let title = if e.is_malformed() {
-            "Malformed recording"
-        } else {
-            "Unusable recording"
-        };
-        let mut p = if e.is_too_large() {
-            Problem::new(
-                StatusCode::PAYLOAD_TOO_LARGE,
-                e.code(),
-                "Recording too large",
-                e.to_string(),
-            )
-        } else if e.is_malformed() {
-            Problem::bad_request(e.code(), title, e.to_string())
-        } else {
-            Problem::unprocessable(e.code(), title, e.to_string())
-        };
-        p.line = line;
-        p.column = column;
-        p.limit = e.limit().map(str::to_string);
-        p
-    }
-}
-
-impl From<MeasureError> for Problem {
-    fn from(e: MeasureError) -> Self {
-        let mut p = Problem::unprocessable(e.code(), "Measures cannot be computed", e.to_string());
-        if let MeasureError::InvalidSetting { name, .. } = &e {
-            p.field = Some((*name).to_string());
-        }
-        p
-    }
-}
-
-impl From<ModelError> for Problem {
-    fn from(e: ModelError) -> Self {
-        let field = match &e {
-            ModelError::InvalidParameter { name, .. } => Some((*name).to_string()),
-            ModelError::DurationTooShort { .. } => Some("duration_s".to_string()),
-            ModelError::IncompatibleRate { .. } => None,
-        };
-        Problem {
-            field,
-            ..Problem::of(kind::INVALID_PARAMETERS, e.to_string())
-        }
-    }
-}
-
+/// Every refusal of the core's, as its one table says it: code, title,
+/// status, field, line and column, limit.
 impl From<PlanError> for Problem {
     fn from(e: PlanError) -> Self {
-        let limit = e.limit();
-        let p = match e {
-            PlanError::Reading { trial, error } => {
-                let mut p = Problem::from(error);
-                if let Some(t) = trial {
-                    p.detail = format!("{t}: {}", p.detail);
-                }
-                return p;
-            }
-            PlanError::NoTrials => Problem::of(
-                kind::MISSING_RECORDING,
-                "the request has no recording; add one per trial",
-            ),
-            PlanError::TooManyTrials { .. } => Problem::of(kind::TOO_MANY_TRIALS, e.to_string()),
-            PlanError::DuplicateTrials { .. } => Problem::of(kind::DUPLICATE_TRIALS, e.to_string()),
-            PlanError::TooLong { .. } => Problem::of(kind::RECORDINGS_TOO_LONG, e.to_string()),
-            PlanError::Option { field, detail } => {
-                Problem::of(kind::INVALID_OPTIONS, detail).with_field(format!("options.{field}"))
-            }
-            PlanError::Measures(m) => Problem::from(m),
-            PlanError::Fit(f) => Problem::from(f),
+        let r = e.refusal();
+        let (line, column) = e.location();
+        let detail = match &e {
+            PlanError::NoTrials => "the request has no recording; add one per trial".to_string(),
+            other => other.to_string(),
         };
-        match limit {
-            Some(l) => p.with_limit(l),
-            None => p,
+        Problem {
+            line,
+            column,
+            field: e.field(),
+            limit: e.limit().map(str::to_string),
+            ..Problem::of(ProblemKind::core(r), detail)
         }
     }
 }
 
-impl From<FitError> for Problem {
-    fn from(e: FitError) -> Self {
-        match &e {
-            FitError::Target(TargetError::Measure { key, .. }) => {
-                Problem::of(kind::INVALID_TARGET, e.to_string())
-                    .with_field(format!("target.measures.{key}"))
-            }
-            FitError::Target(_) => {
-                Problem::of(kind::INVALID_TARGET, e.to_string()).with_field("target")
-            }
-            FitError::Options { field, .. } => Problem::of(kind::INVALID_OPTIONS, e.to_string())
-                .with_field(format!("options.{field}")),
-            FitError::UnstableStart { .. } | FitError::UnstableStartLoop { .. } => {
-                Problem::of(kind::UNSTABLE_START, e.to_string()).with_field("options.start")
-            }
-            FitError::Trial { .. } => {
-                Problem::of(kind::INVALID_RECORDING, e.to_string()).with_field("recording")
+/// The core's errors reach the service through the request's table.
+macro_rules! through_the_table {
+    ($($t:ty),*) => {$(
+        impl From<$t> for Problem {
+            fn from(e: $t) -> Self {
+                Problem::from(PlanError::from(e))
             }
         }
-    }
+    )*};
 }
+through_the_table!(
+    RecordingError,
+    MeasureError,
+    FitError,
+    ModelError,
+    ExpectedError
+);
 
 #[cfg(test)]
 mod tests {

@@ -8,6 +8,7 @@ use super::problem::Problem;
 use super::problem::kind;
 use crate::measures::{MIN_SEGMENT_S, Protocol, compute_measures};
 use crate::model::{SimConfig, simulate};
+use crate::request::error::refusal;
 use axum::Json;
 use axum::body::Bytes;
 use axum::extract::State;
@@ -46,7 +47,7 @@ pub async fn post_simulation(
     let duration_s = req.duration_s.unwrap_or(60.0);
     if !(duration_s.is_finite() && duration_s <= max_duration_s) {
         return Err(Problem::of(
-            kind::INVALID_PARAMETERS,
+            refusal::INVALID_PARAMETERS,
             format!("duration_s {duration_s} s is over the {max_duration_s} s limit"),
         )
         .with_field("duration_s"));
@@ -56,7 +57,7 @@ pub async fn post_simulation(
     let seed = req.seed.unwrap_or(1);
     if seed > crate::model::MAX_SEED {
         return Err(Problem::of(
-            kind::INVALID_PARAMETERS,
+            refusal::INVALID_PARAMETERS,
             format!(
                 "seed {seed} is outside 0–{} (the integers every JSON client carries exactly)",
                 crate::model::MAX_SEED

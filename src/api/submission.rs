@@ -9,8 +9,8 @@ use super::input::{self, BodyKind};
 use super::problem::Problem;
 use super::problem::kind;
 use super::{AppState, blocking};
-use crate::fit::{FitSource, FitSummary, FlatOptions, PlannedFit, TrialUpload};
 use crate::jobs::JobSpec;
+use crate::request::{FitSource, FitSummary, FlatOptions, PlannedFit, TrialUpload};
 use axum::extract::{FromRequest, FromRequestParts, Request};
 use axum::http::request::Parts;
 
@@ -26,7 +26,7 @@ impl FitSubmission {
     /// Checks `request` on the blocking pool (validation simulates the start
     /// point) against the service's limits.
     async fn planned(
-        request: crate::fit::FitRequest,
+        request: crate::request::FitRequest,
         state: &AppState,
         fingerprint: String,
     ) -> Result<FitSubmission, Problem> {
@@ -89,7 +89,7 @@ async fn measures_submission(
     let body = input::bytes(req, state).await?;
     let fingerprint = input::fingerprint("json", raw_query, &body);
     let r: FitRequest = input::json(&body, "the request body")?;
-    let request = crate::fit::FitRequest {
+    let request = crate::request::FitRequest {
         source: FitSource::Measures(r.target),
         reading: RecordingOptions::default(),
         overrides: r.options,
@@ -106,7 +106,7 @@ async fn csv_submission(
     let FlatOptions { reading, fit } = input::flat_query(raw_query)?;
     let body = input::bytes(req, state).await?;
     let fingerprint = input::fingerprint("csv", raw_query, &body);
-    let request = crate::fit::FitRequest {
+    let request = crate::request::FitRequest {
         source: FitSource::Recordings(vec![TrialUpload {
             name: "recording".to_string(),
             bytes: body.to_vec(),
@@ -173,7 +173,7 @@ async fn multipart_submission(
         Some(b) => input::json(b, "part 'options'").map_err(|p| reading_options_hint(p, b))?,
         None => MultipartOptions::default(),
     };
-    let request = crate::fit::FitRequest {
+    let request = crate::request::FitRequest {
         source: FitSource::Recordings(up.recordings),
         reading: o.recording,
         overrides: o.fit,

@@ -4,22 +4,20 @@
 //! file that cannot be read or fitted gets its error in the table; the
 //! batch goes on.
 
-use super::{RecordingArgs, plan, uploads};
+use super::{RecordingArgs, in_flag_words};
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use swayfit::fit::{
-    CancelToken, FitOverrides, FitReport, FitRequest, FitSource, Method, RecordingOptions,
-    RecordingSummary, Trial,
-};
-use swayfit::measures::{LabFilter, ProtocolKind};
-use swayfit::norms::{NormsTable, SubjectMatch, SubjectRow, match_subjects, read_subjects};
+use swayfit::fit::Method;
+use swayfit::measures::ProtocolKind;
+use swayfit::norms::{NormsTable, SubjectRow, read_subjects};
 use swayfit::report::{
-    CsvStyle, ReportInput, ResultRow, SessionLabFilter, SessionTrial, file_name, in_parallel,
-    render, render_session, session, session_files, to_csv_styled,
+    CsvStyle, ReportInput, ResultRow, SessionTrial, file_name, render, render_session, session,
+    session_files, to_csv_styled,
 };
+use swayfit::request::{BatchRequest, FitOverrides, RecordingOptions, run_batch};
 
 #[derive(Debug, Args)]
 pub struct BatchArgs {
@@ -82,76 +80,16 @@ pub(super) fn expand(inputs: &[PathBuf]) -> Result<Vec<Input>> {
 /// One file's outcome.
 pub(super) use swayfit::report::FileOutcome as Outcome;
 
-/// One file fitted on its own under `reading` and `overrides` (and the
-/// session's lab low-pass where it has none of its own); its warnings,
-/// named by the file, go to `warn`.
-pub(super) fn fit_file(
-    input: &Input,
-    subject: Option<SubjectRow>,
-    (reading, overrides): (RecordingOptions, FitOverrides),
-    session_filter: Option<LabFilter>,
-    warn: &dyn Fn(&str),
-) -> Outcome {
-    let (path, file) = (&input.path, input.name.clone());
-    let fitted = (|| -> Result<(Trial, Option<RecordingSummary>, FitReport)> {
-        let mut trials = uploads(std::slice::from_ref(path))?;
-        for t in &mut trials {
-            t.name = file.clone();
-        }
-        let request = FitRequest {
-            source: FitSource::Recordings(trials),
-            reading,
-            overrides,
-        };
-        let mut planned = plan(request, &|w| warn(&format!("{file}: warning: {w}")))?;
-        planned.plan = planned.plan.with_session_lab_filter(session_filter);
-        let report = planned.plan.run(1, &|_| {}, &CancelToken::new())?;
-        let recording = planned.summary.recording;
-        let trial = planned
-            .plan
-            .trials
-            .into_iter()
-            .next()
-            .context("no trial read")?;
-        Ok((trial, recording, report))
-    })();
-    match fitted {
-        Ok((trial, recording, report)) => Outcome {
-            file,
-            subject,
-            trial: Some(trial),
-            recording,
-            report: Some(report),
-            error: None,
-        },
-        Err(e) => Outcome {
-            file,
-            subject,
-            trial: None,
-            recording: None,
-            report: None,
-            error: Some(format!("{e:#}")),
-        },
-    }
-}
-
-/// The flags' options with what the subjects table says of this file over them.
-fn file_options(
-    a: &BatchArgs,
-    row: Option<&SubjectRow>,
-) -> Result<(RecordingOptions, FitOverrides)> {
-    let (mut reading, mut overrides) = a.options.over(
+/// The flags' options, every file's before the subjects table's row.
+fn base_options(a: &BatchArgs) -> Result<(RecordingOptions, FitOverrides)> {
+    a.options.over(
         a.recording.options(ProtocolKind::Matched, None, None),
         FitOverrides {
             method: a.method,
             subject: a.subject.subject(),
             ..a.spectral.overrides()
         },
-    )?;
-    if let Some(r) = row {
-        r.apply(&mut reading, &mut overrides);
-    }
-    Ok((reading, overrides))
+    )
 }
 
 /// Threads to use: as asked, else the machine's cores.
@@ -222,71 +160,30 @@ fn report_path(dir: &Path, name: &str) -> PathBuf {
 }
 
 pub fn run(a: BatchArgs) -> Result<()> {
-    let files: Vec<Input> = expand(&a.inputs)?
-        .into_iter()
-        .filter(|i| {
-            a.subjects
-                .as_deref()
-                .is_none_or(|s| !super::norms::same_file(&i.path, s))
-        })
-        .collect();
-    let table = a
-        .subjects
-        .as_deref()
-        .map(read_subjects_file)
-        .transpose()?
-        .unwrap_or_default();
+    let (reading, overrides) = base_options(&a)?;
     if let Some(d) = &a.report_dir {
         std::fs::create_dir_all(d).with_context(|| format!("cannot create {}", d.display()))?;
     }
-    let names: Vec<&str> = files.iter().map(|i| i.name.as_str()).collect();
-    let matched = match_subjects(&table, &names).with_context(|| {
-        let path = a.subjects.as_deref().unwrap_or(Path::new(""));
-        path.display().to_string()
-    })?;
-    let bar = progress_bar(files.len());
-    if a.subjects.is_some() {
-        for file in &matched.left_out {
-            say(&bar, &SubjectMatch::left_out_warning(file));
-        }
-    }
-    let work: Vec<(&Input, Option<&SubjectRow>)> =
-        files.iter().zip(matched.rows.iter().copied()).collect();
-    let fit_one = |input: &Input, row: Option<&SubjectRow>, session: Option<LabFilter>| {
-        let row = row.cloned();
-        match file_options(&a, row.as_ref()) {
-            Ok(options) => fit_file(input, row, options, session, &|w| say(&bar, w)),
-            Err(e) => Outcome {
-                file: input.name.clone(),
-                subject: row,
-                trial: None,
-                recording: None,
-                report: None,
-                error: Some(format!("{e:#}")),
-            },
-        }
+    let request = BatchRequest {
+        inputs: a.inputs.clone(),
+        subjects: a.subjects.clone(),
+        reading,
+        overrides,
+        jobs: job_count(a.jobs),
     };
-    let mut outcomes = in_parallel(&work, job_count(a.jobs), |&(input, row)| {
-        let o = fit_one(input, row, None);
+    let bar = progress_bar(0);
+    let warn = |w: &str| say(&bar, &in_flag_words(w));
+    let done = |o: &Outcome| {
         if let Some(e) = &o.error {
-            say(&bar, &format!("{}: {e}", o.file));
+            say(&bar, &format!("{}: {}", o.file, in_flag_words(e)));
         }
         bar.set_message(o.file.clone());
         bar.inc(1);
-        o
-    });
-    // One lab, one filter: found on most files, applied to the rest.
-    if let Some(shared) = SessionLabFilter::of(&outcomes) {
-        let again: Vec<usize> = (0..outcomes.len())
-            .filter(|i| shared.wants(&outcomes[*i]))
-            .collect();
-        let refitted = in_parallel(&again, job_count(a.jobs), |&i| {
-            fit_one(work[i].0, work[i].1, Some(shared.filter))
-        });
-        for (i, o) in again.iter().zip(refitted) {
-            outcomes[*i] = o;
-        }
-        say(&bar, &format!("batch: {}", shared.summary(again.len())));
+    };
+    bar.set_length(request.files()?.len() as u64);
+    let mut outcomes = run_batch(&request, &warn, &done)?;
+    for o in &mut outcomes {
+        o.error = o.error.as_deref().map(in_flag_words);
     }
     if let Some(d) = &a.report_dir {
         for o in &outcomes {
@@ -341,7 +238,7 @@ fn write_sessions(dir: &Path, outcomes: &[Outcome], label: Option<&str>) -> Resu
             file: &o.file,
             vision: row.vision,
             surface: row.surface,
-            report,
+            report: &report.report,
             planar: o.recording.as_ref().and_then(|r| r.planar.as_ref()),
         });
     }

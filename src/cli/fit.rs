@@ -1,7 +1,7 @@
 //! `swayfit fit`: the flags of a fit, turned into the core's `FitRequest`.
 
 use super::*;
-use swayfit::fit::{FlatOptions, RecordingOptions, split_flat_option};
+use swayfit::request::{FlatOptions, RecordingOptions, split_flat_option};
 
 #[derive(Debug, Args)]
 #[command(group(clap::ArgGroup::new("input").required(true).multiple(false).args(["target", "recording"])))]
@@ -284,7 +284,7 @@ pub(super) fn run_fit_command(a: FitArgs) -> Result<()> {
     if let Some(path) = &a.report {
         let html = swayfit::report::render(swayfit::report::ReportInput {
             report: &report,
-            trials: &planned.plan.trials,
+            trials: planned.plan.trials(),
             label: a.label.as_deref(),
             created_at: None,
             subject: a.subject.height.zip(a.subject.mass),

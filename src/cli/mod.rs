@@ -8,8 +8,8 @@ mod norms;
 mod recording;
 mod serve;
 
+use fit::run_fit_command;
 pub use fit::{FitArgs, OptionArgs, ParamFlags, SpectralArgs, SubjectArgs};
-use fit::{plan, run_fit_command, uploads};
 pub use model::{ExpectedArgs, SensitivityArgs, SimulateArgs};
 use model::{run_expected, run_sensitivity, run_simulate};
 pub use recording::{MeasuresArgs, RecordingArgs};
@@ -23,13 +23,16 @@ use std::io::{BufWriter, Write};
 use std::path::PathBuf;
 use std::sync::Arc;
 use swayfit::fit::{
-    CancelToken, Engine, FitLimits, FitOptions, FitOverrides, FitRequest, FitSource, Method,
-    Objective, PlanError, PlannedFit, Progress, RecordingOptions, SpectralLikelihood, Subject,
-    Target, TrialUpload, parse_band_hz,
+    CancelToken, Engine, FitOptions, Method, Objective, Progress, SpectralLikelihood, Target,
+    parse_band_hz,
 };
-use swayfit::measures::{MeasureName, Protocol, ProtocolKind, compute_measures};
+use swayfit::measures::{MeasureName, Protocol, ProtocolKind};
 use swayfit::model::{Body, ParamName, ParamOverrides, Preset, SimConfig, simulate};
 use swayfit::recording::{Recording, TimeUnits, Units};
+use swayfit::request::{
+    FitLimits, FitOverrides, FitRequest, FitSource, PlanError, PlannedFit, RecordingOptions,
+    Subject, TrialUpload,
+};
 use swayfit::spectral::{expected_measures, sensitivity_at};
 
 /// Fits a model of human postural control to centre-of-pressure sway.
@@ -210,7 +213,7 @@ mod tests {
             .collect();
         // What no flag spells, `-o NAME=VALUE` does (the objects `fixed`
         // and `body` are `--kp …` and `--height --mass`).
-        let flat = swayfit::fit::FlatOptions::names();
+        let flat = swayfit::request::FlatOptions::names();
         for k in &unset {
             assert!(
                 ["fixed", "body"].contains(&k.as_str()) || flat.contains(&k.as_str()),

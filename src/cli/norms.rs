@@ -2,18 +2,19 @@
 //! reference table made from the public BDS database, its
 //! leave-one-subject-out check, and the repeat study of any session folder.
 
-use super::batch::{Input, Outcome, expand, fit_file, job_count, progress_bar, read_subjects_file};
+use super::batch::{Input, Outcome, expand, job_count, progress_bar, read_subjects_file};
 use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use swayfit::fit::{FitOverrides, RecordingOptions, Subject};
 use swayfit::measures::ProtocolKind;
 use swayfit::norms::{
     AgeGroup, BuildInput, Observation, Quantity, Repeatability, Scale, SubjectRow, TableInfo,
     build_table, leave_one_subject_out, read_bds_panel, read_subjects, repeatability, row_for,
 };
 use swayfit::report::in_parallel;
+use swayfit::request::fit_session_file;
+use swayfit::request::{FitOverrides, RecordingOptions, Subject};
 
 #[derive(Debug, Subcommand)]
 pub enum NormsCommand {
@@ -118,7 +119,7 @@ fn fit_all(files: &[(Input, Option<SubjectRow>)], jobs: Option<usize>) -> Vec<Ou
     let bar = progress_bar(files.len());
     let out = in_parallel(files, job_count(jobs), |(input, row)| {
         let (reading, overrides) = default_fit(row.as_ref());
-        let o = fit_file(input, row.clone(), (reading, overrides), None, &|_| {});
+        let o = fit_session_file(input, row.clone(), (reading, overrides), None, &|_| {});
         if let Some(e) = &o.error {
             super::batch::say(&bar, &format!("{}: {e}", o.file));
         }
@@ -132,7 +133,7 @@ fn fit_all(files: &[(Input, Option<SubjectRow>)], jobs: Option<usize>) -> Vec<Ou
 /// A fitted file as an observation (none without its subject and condition).
 fn observation(o: &Outcome) -> Option<Observation> {
     let row = o.subject.as_ref()?;
-    let report = o.report.as_ref()?;
+    let report = &o.report.as_ref()?.report;
     let mut values = BTreeMap::from([
         (Quantity::KpOverMgh, report.kp_over_mgh),
         (Quantity::KdOverMghS, report.kd_over_mgh),

@@ -1,8 +1,9 @@
 //! `swayfit measures` and how a recording file is read.
 
 use super::*;
-use swayfit::norms::{NormsTable, Placeable, Sex, Standing, Surface, Vision};
+use swayfit::norms::{Sex, Standing, Surface, Vision};
 use swayfit::recording::Axis;
+use swayfit::request::MeasuresRequest;
 
 /// How to read a recording file.
 #[derive(Debug, Args, Clone)]
@@ -184,41 +185,30 @@ pub(super) fn run_measures(a: MeasuresArgs) -> Result<()> {
         bytes: std::fs::read(&a.file)
             .with_context(|| format!("cannot read {}", a.file.display()))?,
     };
-    let read = swayfit::fit::read_trials(
-        std::slice::from_ref(&upload),
-        &opts,
-        &swayfit::fit::FitLimits::unbounded(),
-    )
-    .map_err(|e| match e {
-        PlanError::Reading { error, .. } => anyhow::anyhow!(
-            "{}: {}",
-            a.file.display(),
-            in_flag_words(&error.to_string())
-        ),
-        other => anyhow::Error::new(other),
-    })?;
-    for w in &read.summary.warnings {
+    let request = MeasuresRequest {
+        uploads: vec![upload],
+        reading: opts,
+    };
+    let answer = request
+        .measure(&FitLimits::unbounded())
+        .map_err(|e| match e {
+            PlanError::Reading { error, .. } => anyhow::anyhow!(
+                "{}: {}",
+                a.file.display(),
+                in_flag_words(&error.to_string())
+            ),
+            other => anyhow::Error::new(other),
+        })?;
+    for w in &answer.summary.warnings {
         eprintln!("warning: {}", in_flag_words(w));
     }
-    let protocol = opts.protocol(ProtocolKind::FullRecord, &read.recordings)?;
-    let query = opts.reference();
-    query.check().map_err(anyhow::Error::msg)?;
-    let several = read.recordings.len() > 1;
-    let mut documents = Vec::with_capacity(read.recordings.len());
-    for (name, rec) in read.names.iter().zip(&read.recordings) {
-        let report = compute_measures(&rec.cop_ap_mm, rec.rate_hz, &protocol)?;
-        let standing = NormsTable::bundled().standing(
-            &query,
-            &Placeable {
-                planar: rec.planar.as_ref(),
-                fit: None,
-                trials: 1,
-                duration_s: Some(rec.duration_s),
-            },
-        );
-        let mut doc = swayfit::report::measures_document(&report, Some(rec), standing.as_ref())?;
+    let several = answer.trials.len() > 1;
+    let mut documents = Vec::with_capacity(answer.trials.len());
+    for t in &answer.trials {
+        let mut doc =
+            swayfit::report::measures_document(&t.report, Some(&t.recording), t.standing.as_ref())?;
         if several {
-            doc["trial"] = serde_json::Value::String(name.clone());
+            doc["trial"] = serde_json::Value::String(t.name.clone());
         }
         documents.push(doc);
     }

@@ -2,4 +2,4 @@
 //! options), stored as JSON so that a restarted process can run it again.
 //! The plan reads the flat shape earlier releases stored, too.
 
-pub use crate::fit::FitPlan as JobSpec;
+pub use crate::request::FitPlan as JobSpec;

@@ -7,7 +7,8 @@
 use super::record::{FitFailure, FitProgress};
 use super::spec::JobSpec;
 use super::store::{FitRecord, FitStatus, FitStore};
-use crate::fit::{CancelToken, FitReport, Progress, StopReason};
+use crate::fit::{CancelToken, Progress, StopReason};
+use crate::norms::FitResult;
 use std::collections::HashMap;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
@@ -63,7 +64,7 @@ fn failure(title: &str, detail: String) -> FitFailure {
 }
 
 /// What a fit's blocking task ended with.
-type Outcome = Result<Result<FitReport, crate::fit::FitError>, tokio::task::JoinError>;
+type Outcome = Result<Result<FitResult, crate::fit::FitError>, tokio::task::JoinError>;
 
 impl WorkerPool {
     pub fn new(store: Arc<dyn FitStore>, settings: WorkerSettings) -> Arc<Self> {
@@ -199,7 +200,7 @@ impl WorkerPool {
                             continue;
                         }
                     };
-                    let replicates = spec.as_ref().map_or(1, |s| s.options.replicates);
+                    let replicates = spec.as_ref().map_or(1, |s| s.options().replicates);
                     let permits = self.reserve_threads(permit, replicates);
                     let pool = Arc::clone(&self);
                     tokio::spawn(async move { pool.run(rec, spec, permits).await });
@@ -348,9 +349,9 @@ impl WorkerPool {
     /// its client) goes back to the queue instead.
     async fn record(&self, id: &str, outcome: Outcome, secs: f64) {
         let shutdown = self.shutting_down.load(Ordering::SeqCst);
-        let result = |r: &FitReport| serde_json::to_value(r).ok();
+        let result = |r: &FitResult| serde_json::to_value(r).ok();
         let (status, result, error) = match &outcome {
-            Ok(Ok(report)) if report.stop_reason == StopReason::Cancelled => {
+            Ok(Ok(result_of)) if result_of.report.stop_reason == StopReason::Cancelled => {
                 if shutdown && !self.cancel_was_requested(id).await {
                     if let Err(e) = self.store.release(id, &self.owner).await {
                         tracing::error!(fit = %id, error = %e, "re-queueing a fit failed");
@@ -358,8 +359,8 @@ impl WorkerPool {
                     tracing::info!(fit = %id, "fit handed back to the queue");
                     return;
                 }
-                if report.has_estimate() {
-                    (FitStatus::Cancelled, result(report), None)
+                if result_of.report.has_estimate() {
+                    (FitStatus::Cancelled, result(result_of), None)
                 } else {
                     (
                         FitStatus::Cancelled,

@@ -31,7 +31,8 @@
 //! let target = Target::from_measures(protocol, &measures.measures);
 //!
 //! let input = FitInput::Recording { trials: std::slice::from_ref(&trial), measures: &target };
-//! let fit = run_fit(input, &FitOptions::default(), &|_| {}, &CancelToken::new())?;
+//! let checked = input.checked(FitOptions::default())?;
+//! let fit = run_fit(&checked, 1, &|_| {}, &CancelToken::new())?;
 //! let kp = fit.params.get(ParamName::Kp);
 //! assert!((kp / truth.get(ParamName::Kp) - 1.0).abs() < 0.25, "K_P {kp}");
 //! # Ok::<(), Box<dyn std::error::Error>>(())
@@ -43,4 +44,5 @@ pub mod model;
 pub mod norms;
 pub mod recording;
 pub mod report;
+pub mod request;
 pub mod spectral;

@@ -2,15 +2,16 @@
 //! choice between the spectral and the measures method.
 
 use super::comparison::{Comparison, drift_note, removed_lines};
-use super::measures_fit::fit_with_hooks;
+use super::measures_fit::fit_checked;
 use super::options::{CancelToken, FitError, FitOptions, Progress, Trial, check_determined};
 use super::report::{Engine, FitReport, Method, ModelSdf, SpectralEstimate, Verdict};
 use super::spectral::{fit_spectral, validate_spectral};
 use super::target::Target;
 use super::whittle::SpectralLikelihood;
-use crate::measures::{Detrend, Protocol, SwayMeasures};
+use crate::measures::{Detrend, LabFilter, Protocol, SwayMeasures};
 use crate::model::{ParamName, SimConfig, simulate};
 use crate::spectral::{ExpectedEngine, ExpectedError};
+use serde::Serialize;
 
 /// What a fit is given.
 #[derive(Debug, Clone, Copy)]
@@ -35,6 +36,17 @@ impl FitInput<'_> {
         }
     }
 
+    /// This input and `options` checked as one fit (the trials and target
+    /// copied into it).
+    pub fn checked(self, options: FitOptions) -> Result<CheckedFit, FitError> {
+        match self {
+            FitInput::Measures(t) => CheckedFit::new(t.clone(), Vec::new(), options),
+            FitInput::Recording { trials, measures } => {
+                CheckedFit::new(measures.clone(), trials.to_vec(), options)
+            }
+        }
+    }
+
     /// The measures the measures method would match.
     pub fn measures(&self) -> &Target {
         match self {
@@ -43,21 +55,90 @@ impl FitInput<'_> {
     }
 }
 
-/// Fits `input` with the method `opts` names (default: spectral for
-/// recordings, measures for measure sets).
+/// A fit checked once, the start point included ([`CheckedFit::new`]):
+/// the only thing [`run_fit`] runs, so that the methods never check again.
+/// Its fields are private; it is built by `new` (a request's door, a stored
+/// plan when it loads) and serialises as `{target, trials, options}`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CheckedFit {
+    /// Reported measures, or a recording's measures under its protocol.
+    target: Target,
+    /// Recorded trials (COP, mm, 100 Hz); empty for reported measures.
+    trials: Vec<Trial>,
+    /// The library options (threads are set by whoever runs it).
+    options: FitOptions,
+}
+
+impl CheckedFit {
+    /// `target`, `trials` and `options` checked as one fit
+    /// ([`validate_fit`]): the errors the service answers at submission.
+    pub fn new(
+        target: Target,
+        trials: Vec<Trial>,
+        options: FitOptions,
+    ) -> Result<CheckedFit, FitError> {
+        let fit = CheckedFit {
+            target,
+            trials,
+            options,
+        };
+        validate_fit(fit.input(), &fit.options)?;
+        Ok(fit)
+    }
+
+    /// The input the fit runs on.
+    pub fn input(&self) -> FitInput<'_> {
+        if self.trials.is_empty() {
+            FitInput::Measures(&self.target)
+        } else {
+            FitInput::Recording {
+                trials: &self.trials,
+                measures: &self.target,
+            }
+        }
+    }
+
+    pub fn target(&self) -> &Target {
+        &self.target
+    }
+
+    pub fn trials(&self) -> &[Trial] {
+        &self.trials
+    }
+
+    pub fn options(&self) -> &FitOptions {
+        &self.options
+    }
+
+    /// The fit with the lab's low-pass `filter` where it declared none,
+    /// checked again (it is another fit).
+    pub fn with_lab_filter(mut self, filter: LabFilter) -> Result<CheckedFit, FitError> {
+        if self.options.lab_filter.is_some() {
+            return Ok(self);
+        }
+        self.options.lab_filter = Some(filter);
+        CheckedFit::new(self.target, self.trials, self.options)
+    }
+}
+
+/// Runs `fit` on `threads` threads (whoever runs a fit sets them; they
+/// change no result) with the method its options name
+/// (default: spectral for recordings, measures for measure sets).
 pub fn run_fit(
-    input: FitInput<'_>,
-    opts: &FitOptions,
+    fit: &CheckedFit,
+    threads: usize,
     progress: &(dyn Fn(Progress) + Sync),
     cancel: &CancelToken,
 ) -> Result<FitReport, FitError> {
-    // Everything, the start point included, is checked first: the CLI and
-    // the worker get the same errors the API answers at submission.
-    validate_fit(input, opts)?;
+    let input = fit.input();
+    let opts = &FitOptions {
+        threads,
+        ..fit.options.clone()
+    };
     let mut report = match (input.method(opts), input) {
-        (Method::Measures, FitInput::Measures(t)) => fit_with_hooks(t, opts, progress, cancel),
+        (Method::Measures, FitInput::Measures(t)) => fit_checked(t, opts, progress, cancel),
         (Method::Measures, FitInput::Recording { trials, measures }) => {
-            fit_with_hooks(measures, opts, progress, cancel)
+            fit_checked(measures, opts, progress, cancel)
                 .map(|r| beside_the_spectral_estimate(r, trials, measures, opts, cancel))
         }
         (Method::Spectral, FitInput::Measures(_)) => Err(FitError::Options {
@@ -139,7 +220,10 @@ fn beside_the_spectral_estimate(
         ..opts.clone()
     };
     r.notes.push("Fitted by the measures method, exploratory for a recording: a handful of sway measures determine K_P, K_D and τ_d far less than the recording's spectrum does. The spectral method (the default) is recommended; its estimate of the same recording is under spectral_estimate.".into());
-    let s = match fit_spectral(trials, measures, &spectral, &|_| {}, cancel) {
+    // Another fit than the one checked: it is checked on its own.
+    let checked = validate_spectral(trials, measures, &spectral);
+    let s = match checked.and_then(|()| fit_spectral(trials, measures, &spectral, &|_| {}, cancel))
+    {
         Ok(s) => s,
         Err(e) => {
             r.notes.push(format!(

@@ -257,6 +257,17 @@ pub fn fit_with_hooks(
     target.validate()?;
     opts.validate(target)?;
     check_determined(target, opts)?;
+    fit_checked(target, opts, progress, cancel)
+}
+
+/// The measures method on a target and options already checked (by
+/// [`super::CheckedFit::new`] or [`fit_with_hooks`]).
+pub(crate) fn fit_checked(
+    target: &Target,
+    opts: &FitOptions,
+    progress: &(dyn Fn(Progress) + Sync),
+    cancel: &CancelToken,
+) -> Result<FitReport, FitError> {
     let started = Instant::now();
     let engine = opts.resolved_engine();
     let k = opts.replicates;

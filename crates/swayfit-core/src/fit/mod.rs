@@ -8,7 +8,6 @@ mod adequacy;
 mod comparison;
 mod debiased;
 mod entry;
-mod flat;
 mod lab_filter;
 mod measures_fit;
 mod nelder_mead;
@@ -16,7 +15,6 @@ mod objective;
 mod options;
 mod periodogram;
 mod report;
-mod request;
 mod spectral;
 mod target;
 mod whittle;
@@ -30,8 +28,7 @@ pub use debiased::{
     DebiasedLines, EXACT_BELOW_HZ, KERNEL_REACH_HZ, MAX_EXACT_LINES, MIN_EXACT_LINES,
     exact_line_count,
 };
-pub use entry::{FitInput, run_fit, validate_fit};
-pub use flat::{FlatOptionError, FlatOptions, split_flat_option};
+pub use entry::{CheckedFit, FitInput, run_fit, validate_fit};
 pub use lab_filter::detect_lab_filter;
 pub use measures_fit::{fit, fit_with_hooks};
 pub use nelder_mead::{NelderMead, NmOutcome, NmSettings, StopReason};
@@ -45,12 +42,6 @@ pub use report::{
     Method, ModelSdf, ParamStats, RepeatSpread, Residual, SDF_MAX_LAG_S, SpectralEstimate,
     TrialFit, TrialSpectrum, UNBOUNDED_SPAN, Uncertainty, Verdict,
 };
-pub use request::{
-    FitLimits, FitOverrides, FitPlan, FitRequest, FitSource, FitSummary, MAX_LABEL_CHARS,
-    PlanError, PlanReference, PlannedFit, RecordingOptions, RecordingSummary, Subject, TrialPiece,
-    TrialUpload, TrialsRead, read_trials,
-};
-pub use spectral::validate_spectral;
 pub use target::{Target, TargetError, TargetMeasure};
 pub use whittle::{
     CONFIDENCE_LEVEL, DEBIASED_BAND_HZ, DEFAULT_BAND_HZ, Likelihood, LineModel, MIN_BAND_LINES,

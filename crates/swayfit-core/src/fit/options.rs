@@ -34,16 +34,6 @@ pub enum FitError {
 }
 
 impl FitError {
-    /// The problem's code, as the service and the Python package name it.
-    pub fn code(&self) -> &'static str {
-        match self {
-            FitError::Target(_) => "invalid-target",
-            FitError::Options { .. } => "invalid-options",
-            FitError::UnstableStart { .. } | FitError::UnstableStartLoop { .. } => "unstable-start",
-            FitError::Trial { .. } => "invalid-recording",
-        }
-    }
-
     /// The part of the request it is about, as the service names it.
     pub fn field(&self) -> Option<String> {
         Some(match self {

@@ -184,6 +184,9 @@ pub struct FitReport {
     /// declared, or detected from the periodogram above the band (spec §13).
     #[serde(default)]
     pub lab_filter: Option<LabFilter>,
+    // The engine leaves it empty; a request's fit has it from the norms
+    // table (`norms::FitResult::of`). (A plain comment: the doc comment is
+    // the OpenAPI description.)
     /// Spectral: how much estimates of one person move between repeated
     /// trials (the repeat study on the public database, docs/methods.md), to read
     /// beside `confidence`, whose intervals are within-trial.
@@ -207,11 +210,6 @@ pub struct FitReport {
     /// `ml` is the same model in the frontal plane, descriptive there.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub axis: Option<crate::recording::Axis>,
-    /// Where the result stands against people like this subject (their age,
-    /// sex, vision and surface, when given): percentile and z per measure
-    /// and parameter that has a reference (docs/norms.md).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub norms: Option<crate::norms::Standing>,
 }
 
 /// Longest lag of the SDF a report draws, s (spec §6: the long region ends at 10 s).
@@ -319,7 +317,6 @@ impl FitReport {
             correlation: None,
             goodness_of_fit: None,
             band_adequacy: Vec::new(),
-            norms: None,
             spectra: Vec::new(),
             trials: Vec::new(),
             at_bound: c.at_bound,

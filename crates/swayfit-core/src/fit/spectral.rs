@@ -9,8 +9,8 @@ use super::nelder_mead::StopReason;
 use super::options::{CancelToken, FitError, FitOptions, Progress, Trial};
 use super::periodogram::{Periodogram, tapered_periodogram};
 use super::report::{
-    FitCore, FitReport, FittedLines, KiComparison, Method, ModelSdf, RepeatSpread, TrialFit,
-    Verdict, default_body_note, honest_verdict, params_at_bound, residual_rows,
+    FitCore, FitReport, FittedLines, KiComparison, Method, ModelSdf, TrialFit, Verdict,
+    default_body_note, honest_verdict, params_at_bound, residual_rows,
 };
 use super::target::Target;
 use super::whittle::{
@@ -21,13 +21,11 @@ use crate::measures::{
     LabFilter, LabFilterSource, MeasureName, Protocol, ProtocolKind, SwayMeasures,
 };
 use crate::model::{ANALYSIS_RATE_HZ, Body, ControlParams, NOISE_TAU_S, ParamName, SimConfig};
-use crate::norms::{NormsTable, Quantity, Scale};
 use crate::spectral::{ExpectedEngine, LinearLoop, stability};
-use std::collections::BTreeMap;
 use std::time::Instant;
 
 /// Everything the spectral method checks before it starts.
-pub fn validate_spectral(
+pub(crate) fn validate_spectral(
     trials: &[Trial],
     measures: &Target,
     opts: &FitOptions,
@@ -116,40 +114,6 @@ fn trial_fit(
     })
 }
 
-/// The norms table's name for a parameter's repeat spread.
-fn repeat_quantity(p: ParamName) -> Option<Quantity> {
-    match p {
-        ParamName::Kp => Some(Quantity::KpOverMgh),
-        ParamName::Kd => Some(Quantity::KdOverMghS),
-        ParamName::Delay => Some(Quantity::DelayS),
-        ParamName::Ki => Some(Quantity::Ki),
-        ParamName::Kn => Some(Quantity::Kn),
-        ParamName::Kpas | ParamName::Bpas => None,
-    }
-}
-
-/// The within-subject SD of log estimates over repeats of one person in one
-/// condition, from the repeat study in the bundled norms table (`swayfit
-/// repeatability`, docs/norms.md); none when the table has no study.
-fn repeat_spread(free: &[ParamName]) -> Option<RepeatSpread> {
-    let table = NormsTable::bundled();
-    let sd_log: BTreeMap<ParamName, f64> = free
-        .iter()
-        .filter_map(|&p| {
-            let r = table.repeat(repeat_quantity(p)?)?;
-            (r.scale == Scale::Log).then_some((p, r.within_sd))
-        })
-        .collect();
-    let study = table.repeat(Quantity::KpOverMgh)?;
-    (!sd_log.is_empty()).then(|| RepeatSpread {
-        sd_log,
-        source: format!(
-            "within-subject SD of repeated trials ({} subjects, {} subject × condition cells, {} trials of the public BDS database; norms table {}, docs/norms.md)",
-            study.n_subjects, study.n_cells, study.n_trials, table.id()
-        ),
-    })
-}
-
 /// The debiased fit's comparison with K_I held at its start value (spec §13):
 /// 2ΔL against χ²₁.
 fn ki_comparison(
@@ -221,7 +185,6 @@ pub(crate) fn fit_spectral(
     progress: &(dyn Fn(Progress) + Sync),
     cancel: &CancelToken,
 ) -> Result<FitReport, FitError> {
-    validate_spectral(trials, measures, opts)?;
     let started = Instant::now();
     let periodograms: Vec<Periodogram> = trials
         .iter()
@@ -295,7 +258,6 @@ pub(crate) fn fit_spectral(
         lines: fitted_lines(&periodograms, opts),
         ki_comparison,
         lab_filter,
-        repeat_spread: repeat_spread(&opts.free),
         model_sdf,
         ..FitReport::new(FitCore {
             params: joint.params,

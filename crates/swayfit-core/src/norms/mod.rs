@@ -406,7 +406,9 @@ impl NormsTable {
     }
 }
 
+mod result;
 mod standing;
+pub use result::FitResult;
 pub use standing::{Placeable, REFERENCE_TRIAL_S, ReferenceQuery, Standing, StandingEntry};
 
 impl NormEntry {

@@ -8,7 +8,6 @@
 //! is the file `BDS00001.txt` in any sub-folder.
 
 use super::{Sex, Surface, Vision};
-use crate::fit::{FitOverrides, RecordingOptions, Subject};
 use thiserror::Error;
 
 /// One row: a file (or pattern) and what is known of it.
@@ -350,19 +349,6 @@ pub fn read_bds_panel(text: &str) -> Result<Vec<(String, [f64; 3])>, SubjectsErr
 }
 
 impl SubjectRow {
-    /// What this row says of its file, over the options given for every
-    /// file: age, sex, vision and surface where it has them, and the body
-    /// when it has both height and mass.
-    pub fn apply(&self, reading: &mut RecordingOptions, overrides: &mut FitOverrides) {
-        reading.age = self.age.or(reading.age);
-        reading.sex = self.sex.or(reading.sex);
-        reading.vision = self.vision.or(reading.vision);
-        reading.surface = self.surface.or(reading.surface);
-        if let (Some(height_m), Some(mass_kg)) = (self.height_m, self.mass_kg) {
-            overrides.subject = Some(Subject { height_m, mass_kg });
-        }
-    }
-
     /// Whether this row is about the file at `relative` (`/`-separated).
     pub fn matches(&self, relative: &str) -> bool {
         self.file == relative || glob(self.file.as_bytes(), relative.as_bytes())

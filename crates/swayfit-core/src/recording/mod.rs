@@ -19,6 +19,7 @@ mod read;
 mod resample;
 mod rows;
 mod standing;
+mod summary;
 mod units;
 
 pub use axis::{Axis, PlateAxes};
@@ -36,6 +37,7 @@ pub use read::{
     read_recordings_bytes, recording_protocol,
 };
 pub use resample::resample;
+pub use summary::{RecordingSummary, TrialPiece};
 pub use units::{MomentUnits, TimeUnits, Units, UnitsSource};
 
 /// The first two recordings that are the same samples (the same file sent

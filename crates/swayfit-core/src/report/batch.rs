@@ -4,9 +4,11 @@
 //! `swayfit batch` and the Python package's `batch` both run these.
 
 use super::ResultRow;
-use crate::fit::{FitReport, RecordingSummary, Trial};
+use crate::fit::{FitReport, Trial};
 use crate::measures::{LabFilter, LabFilterSource};
+use crate::norms::FitResult;
 use crate::norms::SubjectRow;
+use crate::recording::RecordingSummary;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -30,6 +32,12 @@ pub enum SessionFilesError {
     },
     #[error("no files to fit in {0}")]
     Empty(String),
+}
+
+/// Whether two paths name one file (a subjects table inside the folder
+/// it describes is not one of the session's recordings).
+pub fn same_file(a: &Path, b: &Path) -> bool {
+    matches!((a.canonicalize(), b.canonicalize()), (Ok(x), Ok(y)) if x == y)
 }
 
 /// A path's file name (or the whole path when it has none).
@@ -114,7 +122,10 @@ impl SessionLabFilter {
     /// The filter of `outcomes`, when it was detected on more than half of
     /// the fitted files and some fitted file has none.
     pub fn of(outcomes: &[FileOutcome]) -> Option<SessionLabFilter> {
-        let fitted: Vec<&FitReport> = outcomes.iter().filter_map(|o| o.report.as_ref()).collect();
+        let fitted: Vec<&FitReport> = outcomes
+            .iter()
+            .filter_map(|o| o.report.as_ref().map(|r| &r.report))
+            .collect();
         let mut found: Vec<LabFilter> = fitted
             .iter()
             .filter_map(|r| r.lab_filter)
@@ -142,7 +153,9 @@ impl SessionLabFilter {
 
     /// Whether `o` is fitted again with it: fitted, and with no filter.
     pub fn wants(&self, o: &FileOutcome) -> bool {
-        o.report.as_ref().is_some_and(|r| r.lab_filter.is_none())
+        o.report
+            .as_ref()
+            .is_some_and(|r| r.report.lab_filter.is_none())
     }
 
     /// What the batch says of it.
@@ -161,7 +174,7 @@ pub struct FileOutcome {
     pub subject: Option<SubjectRow>,
     pub trial: Option<Trial>,
     pub recording: Option<RecordingSummary>,
-    pub report: Option<FitReport>,
+    pub report: Option<FitResult>,
     pub error: Option<String>,
 }
 
@@ -268,7 +281,10 @@ mod session_filter_tests {
             subject: None,
             trial: None,
             recording: None,
-            report: Some(report),
+            report: Some(FitResult {
+                report,
+                norms: None,
+            }),
             error: None,
         }
     }

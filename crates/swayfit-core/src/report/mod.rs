@@ -15,7 +15,7 @@ mod table;
 
 pub use batch::{
     FileOutcome, SessionFile, SessionFilesError, SessionLabFilter, file_name, in_parallel,
-    session_files,
+    same_file, session_files,
 };
 pub use document::measures_document;
 pub use figures::FigureError;

@@ -2,19 +2,19 @@
 //! every string it inserts; the SVG figures are inserted as they are).
 
 use super::figures::{self, FigureError, NormMark, SdfLine};
-use crate::fit::{
-    FitReport, Method, RecordingSummary, SDF_MAX_LAG_S, SpectralLikelihood, Trial, Verdict,
-};
+use crate::fit::{FitReport, Method, SDF_MAX_LAG_S, SpectralLikelihood, Trial, Verdict};
 use crate::measures::{Detrend, LabFilterSource, LineWeights, Protocol, sdf_fast};
 use crate::model::{ANALYSIS_RATE_HZ, ParamName};
-use crate::norms::Standing;
+use crate::norms::{FitResult, Standing};
 use crate::recording::Axis;
+use crate::recording::RecordingSummary;
 use maud::{DOCTYPE, Markup, PreEscaped, html};
 
 /// What a report shows beside the fit itself.
 #[derive(Debug, Clone, Copy)]
 pub struct ReportInput<'a> {
-    pub report: &'a FitReport,
+    /// The fit's result: its report and its standing.
+    pub report: &'a FitResult,
     /// The recorded trials (empty for reported measures).
     pub trials: &'a [Trial],
     /// The fit's label, if any.
@@ -52,7 +52,7 @@ const ML_NOTE: &str = "This fit is of the medio-lateral sway. The model is the s
 
 /// The whole page.
 pub fn render(input: ReportInput<'_>) -> Result<String, FigureError> {
-    let r = input.report;
+    let r = &input.report.report;
     let figures = figure_list(input)?;
     let title = input.label.unwrap_or("Postural control fit");
     let page = html! {
@@ -74,7 +74,7 @@ pub fn render(input: ReportInput<'_>) -> Result<String, FigureError> {
                     (residual_table(r))
                 }
                 h2 { "Against people like this subject" }
-                (norms_section(r.norms.as_ref()))
+                (norms_section(input.report.norms.as_ref()))
                 h2 { "Figures" }
                 @for (id, caption, svg) in &figures {
                     figure id=(id) {
@@ -111,7 +111,7 @@ pub(super) fn head(title: &str) -> Markup {
 }
 
 fn header(input: ReportInput<'_>) -> Markup {
-    let r = input.report;
+    let r = &input.report.report;
     let method = match (r.method, r.engine, r.band_hz) {
         (Method::Spectral, _, Some([lo, hi])) => match (r.likelihood, r.lines) {
             (Some(SpectralLikelihood::Debiased), Some(l)) => format!(
@@ -421,7 +421,7 @@ fn quality(r: &FitReport) -> Markup {
 
 /// (id, caption, SVG) of every figure the fit has data for.
 fn figure_list(input: ReportInput<'_>) -> Result<Vec<(&'static str, String, String)>, FigureError> {
-    let r = input.report;
+    let r = &input.report.report;
     let mut out = Vec::new();
     if let Some(t) = input.trials.first() {
         out.push((
@@ -469,7 +469,12 @@ fn figure_list(input: ReportInput<'_>) -> Result<Vec<(&'static str, String, Stri
         out.push(("figure-residuals", format!("Each measure's ln(model / target), {model}: 0 is a perfect match; red bars are more than 25 % off (see z in the table for what chance gives)."),
             figures::residual_bars(&residuals)?));
     }
-    if let Some(n) = r.norms.as_ref().filter(|n| !n.entries.is_empty()) {
+    if let Some(n) = input
+        .report
+        .norms
+        .as_ref()
+        .filter(|n| !n.entries.is_empty())
+    {
         let marks: Vec<NormMark> = n
             .entries
             .iter()

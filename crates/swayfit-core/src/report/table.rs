@@ -1,10 +1,11 @@
 //! One row per fit, for a session of recordings: the table `swayfit batch`
 //! writes and `GET /v1/fits?format=csv` answers (one home for its columns).
 
-use crate::fit::{FitReport, Method, RecordingSummary};
+use crate::fit::{FitReport, Method};
 use crate::measures::MeasureName;
 use crate::model::ParamName;
-use crate::norms::{Quantity, SubjectRow};
+use crate::norms::{FitResult, Quantity, SubjectRow};
+use crate::recording::RecordingSummary;
 
 /// One fit (or one file that could not be fitted).
 #[derive(Debug, Clone, Copy)]
@@ -17,7 +18,7 @@ pub struct ResultRow<'a> {
     /// Length and rate of the (first) recording, when there is one.
     pub duration_s: Option<f64>,
     pub rate_hz: Option<f64>,
-    pub report: Option<&'a FitReport>,
+    pub report: Option<&'a FitResult>,
     /// What was read: the axis, the column and the 2-D panel.
     pub recording: Option<&'a RecordingSummary>,
     /// Who and which condition, from a session's subjects table.
@@ -124,7 +125,7 @@ fn body_cell(r: Option<&FitReport>) -> String {
 
 /// The group and each referenced quantity's percentile and z (empty where
 /// the result was not placed).
-fn norms_cells(r: Option<&FitReport>) -> Vec<String> {
+fn norms_cells(r: Option<&FitResult>) -> Vec<String> {
     let standing = r.and_then(|r| r.norms.as_ref());
     let mut c = vec![text_cell(standing.map_or("", |s| s.group.as_str()))];
     for q in Quantity::REFERENCED {
@@ -153,7 +154,7 @@ pub fn text_cell(s: &str) -> String {
 
 /// The cells of `row`, in [`header`]'s order.
 pub fn cells(row: &ResultRow<'_>) -> Vec<String> {
-    let r = row.report;
+    let r = row.report.map(|r| &r.report);
     let mut c = vec![text_cell(row.file), text_cell(row.label.unwrap_or(""))];
     c.extend(subject_cells(row.subject));
     c.extend([
@@ -206,7 +207,7 @@ pub fn cells(row: &ResultRow<'_>) -> Vec<String> {
             .unwrap_or_default()
     }));
     c.extend(recording_cells(row.recording));
-    c.extend(norms_cells(r));
+    c.extend(norms_cells(row.report));
     c.push(text_cell(row.error.unwrap_or("")));
     c
 }

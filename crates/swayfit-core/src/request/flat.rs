@@ -10,7 +10,7 @@
 //! So an option added to either type is spelled in the query and on the
 //! command line by that addition alone.
 
-use super::request::{FitOverrides, RecordingOptions, Subject};
+use super::options::{FitOverrides, RecordingOptions, Subject};
 use serde::de::{self, Deserialize, Deserializer, IntoDeserializer, Visitor};
 use serde::forward_to_deserialize_any;
 use std::cell::Cell;

@@ -1,0 +1,30 @@
+//! What was asked, apart from the engine that answers it: the one room
+//! every face (the service, the command line, Python) goes through. A
+//! request's options are spelled once here ([`RecordingOptions`],
+//! [`FitOverrides`], their flat `name=value` spelling), held to one budget
+//! ([`FitLimits`]), and taken through one of three doors: a fit
+//! ([`FitRequest::plan`] → a checked [`FitPlan`]), measures
+//! ([`MeasuresRequest::measure`]) and a session's batch ([`run_batch`]).
+//! Every refusal a request can get is in one table ([`error`]).
+//!
+//! This room sits above `fit/`, `norms/` and `report/`: the engine never
+//! reads a request, and a result is placed against the norms here.
+
+mod batch;
+pub mod error;
+mod fit;
+mod flat;
+mod limits;
+mod measures;
+mod options;
+mod stored;
+mod trials;
+
+pub use batch::{BatchError, BatchRequest, fit_session_file, run_batch};
+pub use error::PlanError;
+pub use fit::{FitPlan, FitRequest, FitSource, FitSummary, PlanReference, PlannedFit};
+pub use flat::{FlatOptionError, FlatOptions, split_flat_option};
+pub use limits::{FitLimits, MAX_LABEL_CHARS};
+pub use measures::{MeasuredTrial, MeasuresAnswer, MeasuresRequest};
+pub use options::{FitOverrides, RecordingOptions, Subject};
+pub use trials::{TrialUpload, TrialsRead, read_trials};
