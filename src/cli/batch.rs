@@ -11,7 +11,6 @@ use indicatif::{ProgressBar, ProgressStyle};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use swayfit::fit::Method;
-use swayfit::measures::ProtocolKind;
 use swayfit::norms::{NormsTable, SubjectRow, read_subjects};
 use swayfit::report::{
     CsvStyle, ReportInput, ResultRow, SessionTrial, file_name, render, render_session, session,
@@ -83,7 +82,7 @@ pub(super) use swayfit::report::FileOutcome as Outcome;
 /// The flags' options, every file's before the subjects table's row.
 fn base_options(a: &BatchArgs) -> Result<(RecordingOptions, FitOverrides)> {
     a.options.over(
-        a.recording.options(ProtocolKind::Matched, None, None),
+        a.recording.options(None, None, None),
         FitOverrides {
             method: a.method,
             subject: a.subject.subject(),

@@ -32,9 +32,9 @@ pub struct FitArgs {
     pub subject: SubjectArgs,
     #[command(flatten)]
     pub recording_args: RecordingArgs,
-    /// Protocol for --recording.
-    #[arg(long, default_value = "matched")]
-    pub protocol: ProtocolKind,
+    /// Protocol for --recording (default matched).
+    #[arg(long)]
+    pub protocol: Option<ProtocolKind>,
     /// Segment length for --recording under matched, s (default its length).
     #[arg(long)]
     pub segment_s: Option<f64>,

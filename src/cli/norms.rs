@@ -7,7 +7,6 @@ use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use swayfit::measures::ProtocolKind;
 use swayfit::norms::{
     AgeGroup, BuildInput, Observation, Quantity, Repeatability, Scale, SubjectRow, TableInfo,
     build_table, leave_one_subject_out, read_bds_panel, read_subjects, repeatability, row_for,
@@ -95,10 +94,7 @@ pub fn run(c: NormsCommand) -> Result<()> {
 /// The default fit of a file for the reference and the repeat study: the
 /// batch's defaults with the subject's body.
 fn default_fit(row: Option<&SubjectRow>) -> (RecordingOptions, FitOverrides) {
-    let reading = RecordingOptions {
-        protocol: Some(ProtocolKind::Matched.into()),
-        ..RecordingOptions::default()
-    };
+    let reading = RecordingOptions::default();
     let subject = row.and_then(|r| {
         Some(Subject {
             height_m: r.height_m?,

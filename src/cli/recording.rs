@@ -115,7 +115,7 @@ impl RecordingArgs {
     /// These flags, and the protocol's, as the core's reading options.
     pub fn options(
         &self,
-        protocol: ProtocolKind,
+        protocol: Option<ProtocolKind>,
         segment_s: Option<f64>,
         lowpass_hz: Option<f64>,
     ) -> RecordingOptions {
@@ -125,7 +125,7 @@ impl RecordingArgs {
             time_units: self.time_units,
             rate: self.rate,
             fill_gaps: Some(self.fill_gaps),
-            protocol: Some(protocol.into()),
+            protocol: protocol.map(Into::into),
             segment_s,
             lowpass_hz,
             detrend: self.detrend,
@@ -159,9 +159,9 @@ pub struct MeasuresArgs {
     pub file: PathBuf,
     #[command(flatten)]
     pub recording: RecordingArgs,
-    /// Measurement protocol.
-    #[arg(long, default_value = "full-record")]
-    pub protocol: ProtocolKind,
+    /// Measurement protocol (default full-record).
+    #[arg(long)]
+    pub protocol: Option<ProtocolKind>,
     /// Segment length, s (matched only; default the recording's length).
     #[arg(long)]
     pub segment_s: Option<f64>,

@@ -8,7 +8,7 @@
 
 use super::error::{PlanError, invalid_option};
 use super::limits::FitLimits;
-use super::options::{FitOverrides, RecordingOptions, Subject};
+use super::options::{DEFAULT_FIT_PROTOCOL, FitOverrides, RecordingOptions, Subject};
 use super::trials::{TrialUpload, TrialsRead, read_trials};
 use crate::fit::{
     CancelToken, CheckedFit, Engine, FitError, FitOptions, FitReport, Method, Objective, Progress,
@@ -230,7 +230,7 @@ fn recording_target(
     reading: &RecordingOptions,
     o: &FitOverrides,
 ) -> Result<(Target, Vec<String>), PlanError> {
-    let mut protocol = reading.protocol(ProtocolKind::Matched, recs)?;
+    let mut protocol = reading.protocol(DEFAULT_FIT_PROTOCOL, recs)?;
     protocol.detrend = protocol.detrend.or(Some(Detrend::Line));
     let slices: Vec<&[f64]> = recs.iter().map(|r| r.cop_ap_mm.as_slice()).collect();
     let m = compute_measures_trials(&slices, recs[0].rate_hz, &protocol)?;

@@ -6,9 +6,9 @@
 
 use super::error::PlanError;
 use super::limits::FitLimits;
-use super::options::RecordingOptions;
+use super::options::{DEFAULT_MEASURES_PROTOCOL, RecordingOptions};
 use super::trials::{TrialUpload, TrialsRead, read_trials};
-use crate::measures::{MeasureReport, ProtocolKind, compute_measures_trials};
+use crate::measures::{MeasureReport, compute_measures_trials};
 use crate::norms::{NormsTable, Placeable, Standing};
 use crate::recording::{Recording, RecordingError, RecordingSummary};
 
@@ -53,7 +53,7 @@ impl MeasuresRequest {
         } = read_trials(&self.uploads, &self.reading, limits)?;
         let protocol = self
             .reading
-            .protocol(ProtocolKind::FullRecord, &recordings)?;
+            .protocol(DEFAULT_MEASURES_PROTOCOL, &recordings)?;
         let slices: Vec<&[f64]> = recordings.iter().map(|r| r.cop_ap_mm.as_slice()).collect();
         let rate_hz = recordings[0].rate_hz;
         let all = compute_measures_trials(&slices, rate_hz, &protocol)?;

@@ -26,5 +26,7 @@ pub use fit::{FitPlan, FitRequest, FitSource, FitSummary, PlanReference, Planned
 pub use flat::{FlatOptionError, FlatOptions, split_flat_option};
 pub use limits::{FitLimits, MAX_LABEL_CHARS};
 pub use measures::{MeasuredTrial, MeasuresAnswer, MeasuresRequest};
-pub use options::{FitOverrides, RecordingOptions, Subject};
+pub use options::{
+    DEFAULT_FIT_PROTOCOL, DEFAULT_MEASURES_PROTOCOL, FitOverrides, RecordingOptions, Subject,
+};
 pub use trials::{TrialUpload, TrialsRead, read_trials};

@@ -18,6 +18,15 @@ use crate::recording::{
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
+/// The protocol a recording's measures are computed with when none is
+/// asked: the whole record, as the literature's measures are.
+pub const DEFAULT_MEASURES_PROTOCOL: ProtocolKind = ProtocolKind::FullRecord;
+
+/// The protocol of a recording's fit when none is asked: segments of the
+/// recording's length, so that the model's measures and the record's are
+/// of one length (spec §7).
+pub const DEFAULT_FIT_PROTOCOL: ProtocolKind = ProtocolKind::Matched;
+
 /// How to read an uploaded recording (query parameters of a `text/csv`
 /// upload, or the `options` part of a multipart upload).
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
