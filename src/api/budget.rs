@@ -8,8 +8,8 @@
 //! headers (an HTTP/2 stream needs no Content-Length).
 
 use super::Limits;
-use super::input::too_large;
 use super::problem::kind;
+use super::problem::too_large;
 use axum::body::Body;
 use axum::extract::{Request, State};
 use axum::http::{Method, header};

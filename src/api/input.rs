@@ -3,7 +3,7 @@
 //! the core's front door (`fit::FitRequest`).
 
 use super::dto::RecordingOptions;
-use super::problem::{Problem, ProblemKind, kind};
+use super::problem::{Problem, ProblemKind, kind, too_large};
 use super::{AppState, Limits};
 use crate::request::TrialUpload;
 use crate::request::error::refusal;
@@ -311,11 +311,6 @@ pub async fn multipart(req: Request, state: &AppState) -> Result<Upload, Problem
         ));
     }
     Ok(up)
-}
-
-/// A 413 that names the limit.
-pub fn too_large(kind: ProblemKind, detail: String, limit: &str) -> Problem {
-    Problem::of(kind, detail).with_limit(limit)
 }
 
 /// A multipart part's bytes, read chunk by chunk and stopped one byte past

@@ -208,6 +208,11 @@ impl Problem {
     }
 }
 
+/// A 413 that names the limit.
+pub fn too_large(kind: ProblemKind, detail: String, limit: &str) -> Problem {
+    Problem::of(kind, detail).with_limit(limit)
+}
+
 impl From<Refusal> for ProblemKind {
     fn from(r: Refusal) -> Self {
         ProblemKind::core(r)

@@ -2,12 +2,15 @@
 //! choice between the spectral and the measures method.
 
 use super::comparison::{Comparison, drift_note, removed_lines};
-use super::measures_fit::fit_checked;
-use super::options::{CancelToken, FitError, FitOptions, Progress, Trial, check_determined};
-use super::report::{Engine, FitReport, Method, ModelSdf, SpectralEstimate, Verdict};
+use super::measures::fit_checked;
+use super::options::{
+    CancelToken, Engine, FitError, FitOptions, Method, Progress, SpectralLikelihood, Trial,
+    check_determined,
+};
+use super::report::{FitReport, ModelSdf, SpectralEstimate};
 use super::spectral::{fit_spectral, validate_spectral};
 use super::target::Target;
-use super::whittle::SpectralLikelihood;
+use super::verdict::Verdict;
 use crate::measures::{Detrend, LabFilter, Protocol, SwayMeasures};
 use crate::model::{ParamName, SimConfig, simulate};
 use crate::spectral::{ExpectedEngine, ExpectedError};

@@ -1,10 +1,8 @@
 //! What every fit shares: its options (the one home of every default), its
 //! errors, progress and cancellation, and the recorded trial.
 
-use super::objective::Objective;
-use super::report::{Engine, Method};
+use super::measures::objective::Objective;
 use super::target::{Target, TargetError};
-use super::whittle::SpectralLikelihood;
 use crate::measures::LabFilter;
 use crate::model::{Body, ControlParams, ParamName, SimConfig};
 use serde::{Deserialize, Serialize};
@@ -295,4 +293,162 @@ pub struct Trial {
     /// The axis of `cop_ap_mm` (AP for plans stored before the ML axis).
     #[serde(default)]
     pub axis: crate::recording::Axis,
+}
+
+/// How a fit estimates: from the recording's spectrum or by
+/// matching summary measures with simulations.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, serde::Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[cfg_attr(feature = "openapi", schema(example = json!("spectral")))]
+#[serde(rename_all = "kebab-case")]
+pub enum Method {
+    /// Whittle likelihood of the tapered periodogram (recordings only).
+    Spectral,
+    /// Match the 15 sway measures against simulations.
+    Measures,
+}
+
+impl Method {
+    /// Wire name.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Method::Spectral => "spectral",
+            Method::Measures => "measures",
+        }
+    }
+}
+
+impl std::str::FromStr for Method {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "spectral" => Ok(Method::Spectral),
+            "measures" => Ok(Method::Measures),
+            _ => Err(format!(
+                "unknown method '{s}': expected spectral or measures"
+            )),
+        }
+    }
+}
+
+/// How a measures fit gets the model's measures at a parameter set (spec §8, §12).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, serde::Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[cfg_attr(feature = "openapi", schema(example = json!("analytic")))]
+#[serde(rename_all = "kebab-case")]
+pub enum Engine {
+    /// Expected measures from the spectrum: no seed, no noise, microseconds.
+    Analytic,
+    /// Measures of one simulation per evaluation, with the fit's seed.
+    Simulation,
+}
+
+impl Engine {
+    /// Wire name.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Engine::Analytic => "analytic",
+            Engine::Simulation => "simulation",
+        }
+    }
+}
+
+impl std::str::FromStr for Engine {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s.trim().to_ascii_lowercase().as_str() {
+            "analytic" => Ok(Engine::Analytic),
+            "simulation" => Ok(Engine::Simulation),
+            _ => Err(format!(
+                "unknown engine '{s}': expected analytic or simulation"
+            )),
+        }
+    }
+}
+
+/// Band of the plain Whittle fit, Hz (spec §11: below 0.05 Hz a 60-s record
+/// has 3 lines whose periodogram the taper and line removal bias; above
+/// 5 Hz plates add noise and the body is no longer one link).
+pub const DEFAULT_BAND_HZ: [f64; 2] = [0.05, 5.0];
+/// Band of the debiased fit, Hz (spec §13): every line from 1/T to 5 Hz.
+pub const DEBIASED_BAND_HZ: [f64; 2] = [0.0, 5.0];
+/// Parameters that spontaneous sway does not determine (spec §11: the bound
+/// on K_I alone is ≈ 330 % at 60 s from 0.05 Hz): freeing them needs an
+/// explicit override. The debiased fit reaches the lowest lines, which
+/// carry K_I (spec §13), so only the passive terms remain.
+pub const UNIDENTIFIABLE: [ParamName; 3] = [ParamName::Ki, ParamName::Kpas, ParamName::Bpas];
+
+/// Which expectation of the periodogram the likelihood compares it with.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[cfg_attr(feature = "openapi", schema(example = json!("debiased")))]
+#[serde(rename_all = "lowercase")]
+pub enum SpectralLikelihood {
+    /// S(f_k) on the band's lines, K_I held (spec §11).
+    Whittle,
+    /// The exact expected periodogram Ē_k on every line from 1/T, K_I
+    /// estimated (spec §13).
+    #[default]
+    Debiased,
+}
+
+impl SpectralLikelihood {
+    /// What fits stored before the choice existed ran.
+    pub fn stored_default() -> Self {
+        SpectralLikelihood::Whittle
+    }
+
+    pub fn as_str(self) -> &'static str {
+        match self {
+            SpectralLikelihood::Whittle => "whittle",
+            SpectralLikelihood::Debiased => "debiased",
+        }
+    }
+
+    /// The band when a request names none.
+    pub fn default_band_hz(self) -> [f64; 2] {
+        match self {
+            SpectralLikelihood::Whittle => DEFAULT_BAND_HZ,
+            SpectralLikelihood::Debiased => DEBIASED_BAND_HZ,
+        }
+    }
+
+    /// Parameters this likelihood refuses to free without an override.
+    pub fn unidentifiable(self) -> &'static [ParamName] {
+        match self {
+            SpectralLikelihood::Whittle => &UNIDENTIFIABLE,
+            SpectralLikelihood::Debiased => &UNIDENTIFIABLE[1..],
+        }
+    }
+}
+
+impl std::fmt::Display for SpectralLikelihood {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+impl std::str::FromStr for SpectralLikelihood {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "whittle" => Ok(SpectralLikelihood::Whittle),
+            "debiased" => Ok(SpectralLikelihood::Debiased),
+            _ => Err(format!(
+                "likelihood '{s}': expected debiased (the default) or whittle"
+            )),
+        }
+    }
+}
+
+/// Reads a band written `LO,HI` (Hz), as the CLI and query strings give it.
+pub fn parse_band_hz(s: &str) -> Result<[f64; 2], String> {
+    let parts: Vec<&str> = s.split(',').map(str::trim).collect();
+    let parsed: Result<Vec<f64>, _> = parts.iter().map(|p| p.parse::<f64>()).collect();
+    match parsed.as_deref() {
+        Ok([lo, hi]) => Ok([*lo, *hi]),
+        _ => Err(format!(
+            "band '{s}': expected two numbers LO,HI in Hz, e.g. 0.05,5"
+        )),
+    }
 }

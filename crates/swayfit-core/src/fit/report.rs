@@ -1,9 +1,10 @@
 //! What a fit reports (spec §8).
 
+use super::measures::objective::Objective;
 use super::nelder_mead::StopReason;
-use super::objective::Objective;
+use super::options::{Engine, Method, SpectralLikelihood};
 use super::target::Target;
-use super::whittle::SpectralLikelihood;
+use super::verdict::Verdict;
 use crate::measures::{LabFilter, MeasureName, Protocol, SwayMeasures};
 use crate::model::{Body, ControlParams, ParamName};
 use serde::Serialize;
@@ -392,78 +393,6 @@ pub struct RepeatSpread {
     pub source: String,
 }
 
-/// How close to a bound an estimate may come before it counts as at it.
-pub const AT_BOUND_SHARE: f64 = 0.02;
-
-/// The free parameters at or within [`AT_BOUND_SHARE`] of a bound (a gain
-/// that went to zero, a delay at its two-step minimum, anything at its maximum).
-pub(crate) fn params_at_bound(
-    p: &ControlParams,
-    free: &[ParamName],
-    step_s: f64,
-) -> Vec<ParamName> {
-    free.iter()
-        .copied()
-        .filter(|&name| {
-            let v = p.get(name);
-            let (lo, hi) = (name.lower_bound(step_s), name.max());
-            let near_lo = if lo > 0.0 {
-                v <= lo * (1.0 + AT_BOUND_SHARE)
-            } else {
-                v <= 1e-9 * hi
-            };
-            near_lo || v >= hi * (1.0 - AT_BOUND_SHARE)
-        })
-        .collect()
-}
-
-/// A verdict that cannot be "good" for a fit that did not converge or left
-/// a parameter at a bound, with the notes that say why.
-pub(crate) fn honest_verdict(
-    verdict: Verdict,
-    converged: bool,
-    stop: StopReason,
-    at_bound: &[ParamName],
-    step_s: f64,
-    notes: &mut Vec<String>,
-) -> Verdict {
-    let mut capped = verdict;
-    if stop == StopReason::Cancelled {
-        notes.push("stopped early: the fit was cancelled, so the estimate is where the search was, not an optimum".into());
-        capped = capped.max(Verdict::Fair);
-    } else if !converged {
-        let why = serde_json::to_value(stop)
-            .ok()
-            .and_then(|v| v.as_str().map(String::from))
-            .unwrap_or_default();
-        notes.push(format!(
-            "the search did not converge (it stopped: {why}); the estimate is where it stopped, not an optimum: allow more evaluations (max_evaluations) or fix a parameter"
-        ));
-        capped = capped.max(Verdict::Fair);
-    }
-    for &name in at_bound {
-        let lo = name.lower_bound(step_s);
-        let which = if lo > 0.0 {
-            format!(
-                "(or within 2 % of) its bound: valid {lo}–{} {}",
-                name.max(),
-                name.unit()
-            )
-        } else {
-            format!(
-                "(or within 2 % of) a bound: valid 0–{} {}",
-                name.max(),
-                name.unit()
-            )
-        };
-        notes.push(format!(
-            "{name} ended at {which}; the data drove it there, so the value is not an estimate: fix it, or fit with more measures or a recording"
-        ));
-        capped = capped.max(Verdict::Fair);
-    }
-    capped
-}
-
 /// The note a fit with the default body carries.
 pub(crate) fn default_body_note(body: &Body) -> Option<String> {
     (*body == Body::default()).then(|| {
@@ -475,97 +404,10 @@ pub(crate) fn default_body_note(body: &Body) -> Option<String> {
     })
 }
 
-/// The measures method's verdict from its objective (see [`FitReport::quality`]).
-pub(crate) fn measures_quality(objective: f64, kind: Objective, total_weight: f64) -> Verdict {
-    let typical = (objective / total_weight.max(f64::MIN_POSITIVE)).sqrt();
-    let (good, fair) = match kind {
-        Objective::Zscore => (1.0, 2.0),
-        Objective::Logratio | Objective::Relative => (0.1, 0.3),
-    };
-    if !typical.is_finite() || typical > fair {
-        Verdict::Poor
-    } else if typical > good {
-        Verdict::Fair
-    } else {
-        Verdict::Good
-    }
-}
-
 /// K_P and K_D per m_B g d_B (gains per radian over the gravitational stiffness).
 pub(crate) fn normalised_gains(p: &ControlParams, body: &Body) -> (f64, f64) {
     let mgh = body.gravity_stiffness_nm_per_deg();
     (p.kp / mgh, p.kd / mgh)
-}
-
-/// How a fit estimates: from the recording's spectrum or by
-/// matching summary measures with simulations.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, serde::Deserialize)]
-#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
-#[cfg_attr(feature = "openapi", schema(example = json!("spectral")))]
-#[serde(rename_all = "kebab-case")]
-pub enum Method {
-    /// Whittle likelihood of the tapered periodogram (recordings only).
-    Spectral,
-    /// Match the 15 sway measures against simulations.
-    Measures,
-}
-
-impl Method {
-    /// Wire name.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Method::Spectral => "spectral",
-            Method::Measures => "measures",
-        }
-    }
-}
-
-impl std::str::FromStr for Method {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, Self::Err> {
-        match s {
-            "spectral" => Ok(Method::Spectral),
-            "measures" => Ok(Method::Measures),
-            _ => Err(format!(
-                "unknown method '{s}': expected spectral or measures"
-            )),
-        }
-    }
-}
-
-/// How a measures fit gets the model's measures at a parameter set (spec §8, §12).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, serde::Deserialize)]
-#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
-#[cfg_attr(feature = "openapi", schema(example = json!("analytic")))]
-#[serde(rename_all = "kebab-case")]
-pub enum Engine {
-    /// Expected measures from the spectrum: no seed, no noise, microseconds.
-    Analytic,
-    /// Measures of one simulation per evaluation, with the fit's seed.
-    Simulation,
-}
-
-impl Engine {
-    /// Wire name.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Engine::Analytic => "analytic",
-            Engine::Simulation => "simulation",
-        }
-    }
-}
-
-impl std::str::FromStr for Engine {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, Self::Err> {
-        match s.trim().to_ascii_lowercase().as_str() {
-            "analytic" => Ok(Engine::Analytic),
-            "simulation" => Ok(Engine::Simulation),
-            _ => Err(format!(
-                "unknown engine '{s}': expected analytic or simulation"
-            )),
-        }
-    }
 }
 
 /// A free parameter's 95 % interval from the Fisher information.
@@ -630,18 +472,6 @@ pub struct Correlation {
     pub names: Vec<ParamName>,
     /// Symmetric, ones on the diagonal.
     pub matrix: Vec<Vec<f64>>,
-}
-
-/// A plain verdict on a fit.
-/// Ordered from best to worst.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize, serde::Deserialize)]
-#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
-#[cfg_attr(feature = "openapi", schema(example = json!("good")))]
-#[serde(rename_all = "kebab-case")]
-pub enum Verdict {
-    Good,
-    Fair,
-    Poor,
 }
 
 /// How well the model's spectrum explains the periodogram:
@@ -769,87 +599,5 @@ mod tests {
         };
         assert_eq!(ki.bounded_hi(), None);
         assert_eq!(ki.text(), "0.000–unbounded");
-    }
-
-    #[test]
-    fn an_estimate_at_a_bound_or_unconverged_is_never_good() {
-        let step = 0.01;
-        let free = [
-            ParamName::Kp,
-            ParamName::Kd,
-            ParamName::Delay,
-            ParamName::Kn,
-        ];
-        let mut p = ControlParams::center_normal();
-        assert!(params_at_bound(&p, &free, step).is_empty());
-        p.delay = 0.0202; // within 2 % of the two-step minimum
-        p.kd = 495.0; // within 2 % of the maximum
-        assert_eq!(
-            params_at_bound(&p, &free, step),
-            vec![ParamName::Kd, ParamName::Delay]
-        );
-        // A fixed parameter at a bound is not the fit's doing.
-        assert!(params_at_bound(&p, &[ParamName::Kp], step).is_empty());
-        let mut notes = Vec::new();
-        let v = honest_verdict(
-            Verdict::Good,
-            true,
-            StopReason::Tolerance,
-            &[ParamName::Delay],
-            step,
-            &mut notes,
-        );
-        assert_eq!(v, Verdict::Fair);
-        assert!(
-            notes[0].contains("delay ended at") && notes[0].contains("0.02"),
-            "{notes:?}"
-        );
-        let mut notes = Vec::new();
-        let v = honest_verdict(
-            Verdict::Good,
-            false,
-            StopReason::MaxEvaluations,
-            &[],
-            step,
-            &mut notes,
-        );
-        assert_eq!(v, Verdict::Fair);
-        assert!(notes[0].contains("max-evaluations"), "{notes:?}");
-        // A cancelled search stopped early: never good, and it says so.
-        let mut notes = Vec::new();
-        let v = honest_verdict(
-            Verdict::Good,
-            false,
-            StopReason::Cancelled,
-            &[],
-            step,
-            &mut notes,
-        );
-        assert_eq!(v, Verdict::Fair);
-        assert!(notes[0].starts_with("stopped early"), "{notes:?}");
-        // A poor fit stays poor; a good converged one stays good.
-        let mut notes = Vec::new();
-        assert_eq!(
-            honest_verdict(
-                Verdict::Poor,
-                false,
-                StopReason::MaxIterations,
-                &[],
-                step,
-                &mut notes
-            ),
-            Verdict::Poor
-        );
-        assert_eq!(
-            honest_verdict(
-                Verdict::Good,
-                true,
-                StopReason::Tolerance,
-                &[],
-                step,
-                &mut Vec::new()
-            ),
-            Verdict::Good
-        );
     }
 }

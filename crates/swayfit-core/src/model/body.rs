@@ -2,8 +2,10 @@
 //! subject's height and mass, and its valid ranges.
 
 use super::error::ModelError;
-use super::params::PER_DEG_TO_PER_RAD;
 use serde::{Deserialize, Serialize};
+
+/// Degrees → radians factor; gains on the wire are per degree (spec, units).
+pub(crate) const PER_DEG_TO_PER_RAD: f64 = 180.0 / std::f64::consts::PI;
 
 /// Heights a body is derived from, m (adults, with a margin).
 pub const SUBJECT_HEIGHT_RANGE_M: [f64; 2] = [1.0, 2.5];

@@ -8,9 +8,6 @@ use serde::{Deserialize, Serialize};
 use std::fmt;
 use std::str::FromStr;
 
-/// Degrees → radians factor; gains on the wire are per degree (spec, units).
-pub(crate) const PER_DEG_TO_PER_RAD: f64 = 180.0 / std::f64::consts::PI;
-
 /// Controller and disturbance parameters, in the paper's units (gains per degree).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]

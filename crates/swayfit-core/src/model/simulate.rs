@@ -7,8 +7,8 @@
 //! history interval is the same at every step: the Hermite weights of the three
 //! RK4 stage times are computed once per simulation.
 
+use super::body::PER_DEG_TO_PER_RAD;
 use super::noise::NoiseSequence;
-use super::params::PER_DEG_TO_PER_RAD;
 use super::{Body, ControlParams, ModelError, SimConfig};
 use serde::Serialize;
 use std::borrow::Cow;

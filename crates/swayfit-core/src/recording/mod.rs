@@ -13,6 +13,7 @@ mod gaps;
 mod layout;
 mod limits;
 mod pieces;
+mod plate_columns;
 mod plausible;
 mod rate;
 mod read;

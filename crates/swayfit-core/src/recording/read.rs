@@ -18,12 +18,13 @@
 //! - gaps: samples the time column skips and blank or NaN cells are an
 //!   error with their line, or (`fill_gaps`) interpolated up to 0.1 s.
 
-use super::axis::{
-    Axis, AxisColumns, CopSource, Frame, PlateAxes, analysed_axis, numbered_plates, other_axis,
-};
+use super::axis::{Axis, PlateAxes};
 use super::columns::is_time_name;
 use super::error::RecordingError;
 use super::layout::decode_text;
+use super::plate_columns::{
+    AxisColumns, CopSource, Frame, analysed_axis, numbered_plates, other_axis,
+};
 use super::plausible::{check_plausible, check_plausible_moments};
 use super::rate::{source_rate, time_scale};
 use super::rows::parse_rows;
@@ -1015,7 +1016,7 @@ fn choose_axes(
     };
     if opts.column.is_none()
         && let Some((analysed, other)) =
-            super::axis::board_axes(names, &layout.units_row, opts.axis, &opts.board)
+            super::plate_columns::board_axes(names, &layout.units_row, opts.axis, &opts.board)
     {
         if time.is_none() && opts.rate_hz.is_none() {
             return Err(RecordingError::RateUnknown);

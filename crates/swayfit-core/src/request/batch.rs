@@ -3,17 +3,16 @@
 //! batch` and the Python package's `batch` both go through [`run_batch`];
 //! they only spell its inputs and write its table.
 
-use super::error::PlanError;
+use super::error::{BatchError, PlanError};
 use super::fit::{FitRequest, FitSource};
 use super::limits::FitLimits;
 use super::options::{FitOverrides, RecordingOptions, Subject};
 use super::trials::TrialUpload;
 use crate::fit::CancelToken;
 use crate::measures::LabFilter;
-use crate::norms::{SubjectMatch, SubjectRow, SubjectsError, match_subjects, read_subjects};
+use crate::norms::{SubjectMatch, SubjectRow, match_subjects, read_subjects};
 use crate::report::{
-    FileOutcome, SessionFile, SessionFilesError, SessionLabFilter, in_parallel, same_file,
-    session_files,
+    FileOutcome, SessionFile, SessionLabFilter, in_parallel, same_file, session_files,
 };
 use std::path::PathBuf;
 
@@ -29,23 +28,6 @@ pub struct BatchRequest {
     pub overrides: FitOverrides,
     /// Files fitted at once (at least one).
     pub jobs: usize,
-}
-
-/// Why a batch cannot start (a file that cannot be fitted is a row, not this).
-#[derive(Debug, thiserror::Error)]
-pub enum BatchError {
-    /// The folders cannot be listed or hold nothing to fit.
-    #[error(transparent)]
-    Files(#[from] SessionFilesError),
-    /// The subjects table cannot be read.
-    #[error("cannot read {path}: {source}")]
-    SubjectsUnreadable {
-        path: String,
-        source: std::io::Error,
-    },
-    /// The subjects table is not one, or names no file of the session.
-    #[error("{path}: {error}")]
-    Subjects { path: String, error: SubjectsError },
 }
 
 impl SubjectRow {

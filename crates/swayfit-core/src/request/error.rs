@@ -5,11 +5,12 @@
 //! recording and the limit it broke. The service's own catalogue keeps only
 //! what is the service's (keys, idempotency, paging, storage, media types).
 
-use super::batch::BatchError;
 use crate::fit::{FitError, TargetError};
 use crate::measures::MeasureError;
 use crate::model::ModelError;
+use crate::norms::SubjectsError;
 use crate::recording::RecordingError;
+use crate::report::SessionFilesError;
 use crate::spectral::ExpectedError;
 
 /// A kind of refusal: its code, title and the HTTP status it is answered with.
@@ -58,6 +59,23 @@ pub mod refusal {
     pub(super) const MALFORMED_RECORDING: (u16, &str) = (400, "Malformed recording");
     pub(super) const UNUSABLE_RECORDING: (u16, &str) = (422, "Unusable recording");
     pub(super) const MEASURES: (u16, &str) = (422, "Measures cannot be computed");
+}
+
+/// Why a batch cannot start (a file that cannot be fitted is a row, not this).
+#[derive(Debug, thiserror::Error)]
+pub enum BatchError {
+    /// The folders cannot be listed or hold nothing to fit.
+    #[error(transparent)]
+    Files(#[from] SessionFilesError),
+    /// The subjects table cannot be read.
+    #[error("cannot read {path}: {source}")]
+    SubjectsUnreadable {
+        path: String,
+        source: std::io::Error,
+    },
+    /// The subjects table is not one, or names no file of the session.
+    #[error("{path}: {error}")]
+    Subjects { path: String, error: SubjectsError },
 }
 
 /// Why a request is not a fit. Each names what was wrong and what to do.

@@ -20,8 +20,8 @@ mod options;
 mod stored;
 mod trials;
 
-pub use batch::{BatchError, BatchRequest, fit_session_file, run_batch};
-pub use error::PlanError;
+pub use batch::{BatchRequest, fit_session_file, run_batch};
+pub use error::{BatchError, PlanError};
 pub use fit::{FitPlan, FitRequest, FitSource, FitSummary, PlanReference, PlannedFit};
 pub use flat::{FlatOptionError, FlatOptions, split_flat_option};
 pub use limits::{FitLimits, MAX_LABEL_CHARS};

@@ -394,8 +394,8 @@ fn ramp_coefficients(n: usize, lines: std::ops::Range<usize>) -> Vec<f64> {
 
 #[cfg(test)]
 mod tests {
+    use super::super::periodogram::tapered_periodogram;
     use super::*;
-    use crate::fit::periodogram::tapered_periodogram;
     use crate::model::NOISE_TAU_S;
 
     const RATE: f64 = 100.0;

@@ -2,16 +2,19 @@
 //! measures → objective), the search, the report and replicates.
 
 use super::nelder_mead::{NelderMead, NmSettings, StopReason};
-use super::objective::Objective;
+pub(super) mod objective;
+
 use super::options::{CancelToken, FitError, FitOptions, Progress, check_determined};
+use super::options::{Engine, Method};
 use super::report::{
-    Engine, FitCore, FitReport, Method, ParamStats, Uncertainty, default_body_note, honest_verdict,
-    measures_quality, params_at_bound, residual_rows,
+    FitCore, FitReport, ParamStats, Uncertainty, default_body_note, residual_rows,
 };
 use super::target::Target;
+use super::verdict::{honest_verdict, measures_quality, params_at_bound};
 use crate::measures::{SwayMeasures, compute_measures};
 use crate::model::{ControlParams, NoiseSequence, ParamName, SimConfig, Simulator};
 use crate::spectral::ExpectedEngine;
+pub use objective::Objective;
 use std::borrow::Cow;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;

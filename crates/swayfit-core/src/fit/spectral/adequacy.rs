@@ -4,7 +4,8 @@
 //! cannot see a model that is 2× too high over one band and a little low
 //! elsewhere; a band's mean can.
 
-use super::report::{TrialSpectrum, Verdict};
+use crate::fit::report::TrialSpectrum;
+use crate::fit::verdict::Verdict;
 use serde::{Deserialize, Serialize};
 use statrs::distribution::{ContinuousCDF, Gamma};
 

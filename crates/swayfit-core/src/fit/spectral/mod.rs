@@ -2,21 +2,42 @@
 //! the model's spectrum, several trials jointly and each on its own, and
 //! the report's comparison with the fitted model's expected measures.
 
-use super::adequacy::{band_adequacy, band_verdict};
-use super::debiased::exact_line_count;
-use super::lab_filter::detect_lab_filter;
+mod adequacy;
+mod debiased;
+mod fisher;
+mod lab_filter;
+mod likelihood;
+mod periodogram;
+mod search;
+
+pub use adequacy::{
+    ADEQUACY_BANDS_HZ, BAND_LEVEL, BandAdequacy, MIN_BAND_TEST_LINES, band_adequacy, band_verdict,
+    worst_band,
+};
+pub use debiased::{
+    DebiasedLines, EXACT_BELOW_HZ, KERNEL_REACH_HZ, MAX_EXACT_LINES, MIN_EXACT_LINES,
+    exact_line_count,
+};
+pub use lab_filter::detect_lab_filter;
+pub use likelihood::{
+    CONFIDENCE_LEVEL, Likelihood, LineModel, MIN_BAND_LINES, POORLY_DETERMINED_SE_LOG,
+    WhittleLikelihood, goodness_of_fit,
+};
+pub use periodogram::{
+    Periodogram, TAPER_SHARE_PER_END, detrend_linear, tapered_periodogram, tukey_window,
+};
+
+use self::search::{WhittleEstimate, whittle_fit, whittle_fit_on};
 use super::nelder_mead::StopReason;
-use super::options::{CancelToken, FitError, FitOptions, Progress, Trial};
-use super::periodogram::{Periodogram, tapered_periodogram};
+use super::options::Method;
+use super::options::UNIDENTIFIABLE;
+use super::options::{CancelToken, FitError, FitOptions, Progress, SpectralLikelihood, Trial};
 use super::report::{
-    FitCore, FitReport, FittedLines, KiComparison, Method, ModelSdf, TrialFit, Verdict,
-    default_body_note, honest_verdict, params_at_bound, residual_rows,
+    FitCore, FitReport, FittedLines, KiComparison, ModelSdf, TrialFit, default_body_note,
+    residual_rows,
 };
 use super::target::Target;
-use super::whittle::{
-    MIN_BAND_LINES, SpectralLikelihood, UNIDENTIFIABLE, WhittleEstimate, WhittleLikelihood,
-    whittle_fit, whittle_fit_on,
-};
+use super::verdict::{Verdict, honest_verdict, params_at_bound};
 use crate::measures::{
     LabFilter, LabFilterSource, MeasureName, Protocol, ProtocolKind, SwayMeasures,
 };
