@@ -7,6 +7,7 @@
 mod diffusion;
 mod filter;
 mod names;
+mod pipeline;
 mod planar;
 mod protocol;
 mod spectrum;
@@ -19,12 +20,10 @@ pub use filter::{
     lowpass_first_order, lowpass_power_gain,
 };
 pub use names::{MeasureName, SwayMeasures};
+pub(crate) use pipeline::SegmentRule;
+pub use pipeline::{MeasureReport, compute_measures, compute_measures_trials};
 pub use planar::{ELLIPSE_PROBABILITY, PlanarMeasures, planar_measures};
-pub(crate) use protocol::SegmentRule;
-pub use protocol::{
-    Detrend, MIN_SEGMENT_S, MeasureError, MeasureReport, Protocol, ProtocolInput, ProtocolKind,
-    compute_measures, compute_measures_trials,
-};
+pub use protocol::{Detrend, MIN_SEGMENT_S, MeasureError, Protocol, ProtocolInput, ProtocolKind};
 pub use spectrum::{Band, SpectrumMeasures, one_sided_psd, spectrum_measures};
 pub use time_domain::{TimeDomain, time_domain};
 

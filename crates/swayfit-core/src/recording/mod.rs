@@ -9,6 +9,8 @@ pub mod c3d;
 mod columns;
 mod container;
 mod error;
+mod file_rows;
+mod finish;
 mod gaps;
 mod layout;
 mod limits;
@@ -21,24 +23,27 @@ mod resample;
 mod rows;
 mod standing;
 mod summary;
+mod text;
+mod types;
 mod units;
 
 pub use axis::{Axis, PlateAxes};
 pub use board::{BoardOptions, MIN_BOARD_LOAD_KG, WII_BOARD_SIZE_MM};
 pub use container::{gunzip, unwrap_container};
 pub use error::RecordingError;
+pub use finish::SWAPPED_AXES_RATIO;
 pub use gaps::MAX_FILLED_GAP_S;
 pub use layout::decode_text;
 pub use limits::RecordingLimits;
 pub use pieces::{MAX_BASELINE_S, Piece, Segmenting};
 pub use plausible::PLAUSIBLE_RMS_MM;
-pub use read::{
-    MAX_NAMED_COLUMNS, MAX_PLATE_ORIGIN_Z_MM, MAX_PLATE_SPACING_MM, ReadOptions, Recording,
-    SWAPPED_AXES_RATIO, read_recording, read_recording_bytes, read_recordings,
-    read_recordings_bytes, recording_protocol,
-};
+pub use read::{read_recording, read_recording_bytes, read_recordings, read_recordings_bytes};
 pub use resample::resample;
 pub use summary::{RecordingSummary, TrialPiece};
+pub use types::{
+    MAX_NAMED_COLUMNS, MAX_PLATE_ORIGIN_Z_MM, MAX_PLATE_SPACING_MM, ReadOptions, Recording,
+    recording_protocol,
+};
 pub use units::{MomentUnits, TimeUnits, Units, UnitsSource};
 
 /// The first two recordings that are the same samples (the same file sent

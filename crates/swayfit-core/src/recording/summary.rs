@@ -4,7 +4,7 @@
 
 use super::axis::{Axis, PlateAxes};
 use super::pieces::Piece;
-use super::read::Recording;
+use super::types::Recording;
 use super::units::{Units, UnitsSource};
 use crate::measures::PlanarMeasures;
 use serde::{Deserialize, Serialize};

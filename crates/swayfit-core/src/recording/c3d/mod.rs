@@ -14,8 +14,8 @@ pub use platform::{MAX_PLATES, PlateCop, net_cop, plate_cop, plate_count, plate_
 
 use super::axis::Axis;
 use super::error::RecordingError;
-use super::read::{ReadOptions, Recording};
 use super::standing::{first_off_plate, median_abs};
+use super::types::{ReadOptions, Recording};
 
 use super::units::{Units, UnitsSource};
 
@@ -63,8 +63,8 @@ pub fn read_c3d(bytes: &[u8], opts: &ReadOptions) -> Result<Recording, Recording
         opts.axis.plate_letter(plate_axes),
         opts.axis.as_str().to_uppercase()
     );
-    let mut rec = super::read::from_axes(
-        super::read::AxesRead {
+    let mut rec = super::finish::from_axes(
+        super::finish::AxesRead {
             moment_units: None,
             analysed: analysed.clone(),
             other: Some(other.clone()),
@@ -72,7 +72,7 @@ pub fn read_c3d(bytes: &[u8], opts: &ReadOptions) -> Result<Recording, Recording
             samples: cop.x_mm.len(),
             duration_s,
             axis: opts.axis,
-            axes_reason: super::read::plate_axes_reason(opts.axes),
+            axes_reason: super::finish::plate_axes_reason(opts.axes),
             column: name(opts.axis),
             column_reason: reason,
             other_column: name(opts.axis.other()),
