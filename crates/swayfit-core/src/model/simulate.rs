@@ -197,42 +197,11 @@ impl<'a> Simulator<'a> {
         let inv_j = 1.0 / body.inertia_kg_m2;
         let grav = body.gravity_stiffness_nm_per_rad();
 
-        // Delay as whole steps m plus a fraction f of a step.
-        let d = params.delay / h;
-        let mut m = (d + 1e-9).floor() as usize;
-        let mut f = d - m as f64;
-        if f < 1e-9 {
-            f = 0.0;
-        }
-        if f > 1.0 - 1e-9 {
-            m += 1;
-            f = 0.0;
-        }
-        let taps = [
-            DelayTap::new(0.0, m, f, h),
-            DelayTap::new(0.5, m, f, h),
-            DelayTap::new(1.0, m, f, h),
-        ];
-        let pad = m + 2;
+        let (taps, pad) = delay_taps(params.delay, h);
 
         // Initial state: equilibrium for n(0) drawn from its stationary law (spec §5).
         let n0 = noise.initial_z * (config.noise_hold_s / (2.0 * config.noise_tau_s)).sqrt();
-        let (theta0, integral0) = if ki > 0.0 {
-            (0.0, kn * n0 / ki)
-        } else {
-            let k_total = kp + kpas;
-            let mut th = 0.0;
-            if k_total > grav {
-                th = kn * n0 / (k_total - grav);
-                // Newton on (K θ − G sin θ) = K_N n0: the exact static lean.
-                for _ in 0..3 {
-                    let g = k_total * th - grav * th.sin() - kn * n0;
-                    let dg = k_total - grav * th.cos();
-                    th -= g / dg;
-                }
-            }
-            (th, 0.0)
-        };
+        let (theta0, integral0) = equilibrium(n0, [kp + kpas, ki, kn], grav);
 
         // History of (θ, θ', θ'') at every grid point, t < 0 padded with the start.
         let len = pad + n_steps + 1;
@@ -380,6 +349,48 @@ impl<'a> Simulator<'a> {
             seed: noise.seed,
         })
     }
+}
+
+/// The delay as whole steps m plus a fraction f of a step: the three
+/// stage times' taps into the history (spec §5) and the history's padding
+/// before t = 0.
+fn delay_taps(delay_s: f64, h: f64) -> ([DelayTap; 3], usize) {
+    let d = delay_s / h;
+    let mut m = (d + 1e-9).floor() as usize;
+    let mut f = d - m as f64;
+    if f < 1e-9 {
+        f = 0.0;
+    }
+    if f > 1.0 - 1e-9 {
+        m += 1;
+        f = 0.0;
+    }
+    let taps = [
+        DelayTap::new(0.0, m, f, h),
+        DelayTap::new(0.5, m, f, h),
+        DelayTap::new(1.0, m, f, h),
+    ];
+    (taps, m + 2)
+}
+
+/// The equilibrium (θ₀, ∫θ) for the noise's first value `n0`: with K_I the
+/// integral holds the noise torque; without it the body leans where the
+/// stiffness `[K_P + K_pas, K_I, K_N]` (per radian) balances it against
+/// gravity `grav` (Newton on K θ − G sin θ = K_N n0, the exact static lean).
+fn equilibrium(n0: f64, [k_total, ki, kn]: [f64; 3], grav: f64) -> (f64, f64) {
+    if ki > 0.0 {
+        return (0.0, kn * n0 / ki);
+    }
+    let mut th = 0.0;
+    if k_total > grav {
+        th = kn * n0 / (k_total - grav);
+        for _ in 0..3 {
+            let g = k_total * th - grav * th.sin() - kn * n0;
+            let dg = k_total - grav * th.cos();
+            th -= g / dg;
+        }
+    }
+    (th, 0.0)
 }
 
 #[cfg(test)]

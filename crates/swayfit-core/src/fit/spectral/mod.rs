@@ -223,14 +223,7 @@ pub(crate) fn fit_spectral(
     let refs: Vec<&Periodogram> = periodograms.iter().collect();
     let likelihood = WhittleLikelihood::new(&refs, opts).map_err(spectral_error)?;
     let joint = whittle_fit_on(&likelihood, &named, opts, progress, cancel);
-    let per_trial: Vec<TrialFit> = if trials.len() > 1 {
-        named
-            .iter()
-            .filter_map(|(n, p)| trial_fit(n, p, opts, cancel))
-            .collect()
-    } else {
-        Vec::new()
-    };
+    let per_trial = per_trial_fits(&named, opts, cancel);
     let ki_comparison = ki_comparison(&likelihood, &named, &joint, opts, cancel);
     let reason = if cancel.is_cancelled() {
         StopReason::Cancelled
@@ -242,16 +235,14 @@ pub(crate) fn fit_spectral(
         .or_else(|| detected_lab_filter(trials, &joint.params, opts));
     let (model_measures, model_sdf) =
         expected_measures(&joint.params, &opts.body, trials, measures, lab_filter);
-    let mut notes = notes(&joint, opts, trials.len());
-    notes.extend(ki_note(ki_comparison.as_ref(), &joint));
-    notes.push(lab_filter_note(
+    let mut notes = report_notes(
+        &joint,
+        opts,
+        trials.len(),
+        ki_comparison.as_ref(),
         lab_filter,
-        velocity_gap(model_measures.as_ref(), measures),
-    ));
-    if model_measures.is_none() {
-        notes.push("The fitted model has no expected measures for this protocol and record length (an unstable or edge parameter set): the residuals show the recording's measures only.".into());
-    }
-    notes.extend(default_body_note(&opts.body));
+        (model_measures.as_ref(), measures),
+    );
     let converged = reason == StopReason::Tolerance;
     let step_s = 1.0 / trials.first().map_or(100.0, |t| t.rate_hz);
     let at_bound = params_at_bound(&joint.params, &opts.free, step_s);
@@ -300,6 +291,42 @@ pub(crate) fn fit_spectral(
             notes,
         })
     })
+}
+
+/// Each trial's own fit, when several were fitted jointly.
+fn per_trial_fits(
+    named: &[(&str, &Periodogram)],
+    opts: &FitOptions,
+    cancel: &CancelToken,
+) -> Vec<TrialFit> {
+    if named.len() < 2 {
+        return Vec::new();
+    }
+    named
+        .iter()
+        .filter_map(|(n, p)| trial_fit(n, p, opts, cancel))
+        .collect()
+}
+
+/// What the spectral report says of its fit before its verdict: what the
+/// trial determines, the K_I comparison, the lab's filter, a missing
+/// comparison and the default body.
+fn report_notes(
+    joint: &WhittleEstimate,
+    opts: &FitOptions,
+    trials: usize,
+    ki: Option<&KiComparison>,
+    lab_filter: Option<LabFilter>,
+    (model, measures): (Option<&SwayMeasures>, &Target),
+) -> Vec<String> {
+    let mut notes = notes(joint, opts, trials);
+    notes.extend(ki_note(ki, joint));
+    notes.push(lab_filter_note(lab_filter, velocity_gap(model, measures)));
+    if model.is_none() {
+        notes.push("The fitted model has no expected measures for this protocol and record length (an unstable or edge parameter set): the residuals show the recording's measures only.".into());
+    }
+    notes.extend(default_body_note(&opts.body));
+    notes
 }
 
 /// The lab's filter as the recordings show it above the fitted band, at
