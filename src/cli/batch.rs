@@ -133,7 +133,7 @@ fn write_report(
             .subject
             .as_ref()
             .and_then(|r| r.height_m.zip(r.mass_kg))
-            .or(subject.height.zip(subject.mass)),
+            .or(subject.height_m.zip(subject.mass_kg)),
         recording: o.recording.as_ref(),
     })?;
     let path = report_path(dir, &o.file);

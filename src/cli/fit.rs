@@ -55,8 +55,8 @@ pub struct FitArgs {
     #[arg(long, default_value_t = FitOptions::default().seed)]
     pub seed: u64,
     /// Simulated duration per evaluation, s.
-    #[arg(long, default_value_t = FitOptions::default().duration_s)]
-    pub duration: f64,
+    #[arg(long, alias = "duration", default_value_t = FitOptions::default().duration_s)]
+    pub duration_s: f64,
     /// Refits with independent seeds for uncertainty.
     #[arg(long, default_value_t = 1)]
     pub replicates: usize,
@@ -66,9 +66,10 @@ pub struct FitArgs {
     /// Objective: logratio, relative or zscore.
     #[arg(long, default_value = "logratio")]
     pub objective: Objective,
-    /// Search K_N like the others instead of solving it in closed form.
-    #[arg(long)]
-    pub no_kn_profile: bool,
+    /// Search K_N like the others instead of solving it in closed form
+    /// (option profile_kn=false).
+    #[arg(long, alias = "no-kn-profile")]
+    pub no_profile_kn: bool,
     /// Evaluation budget (default 200 × free parameters).
     #[arg(long)]
     pub max_evaluations: Option<usize>,
@@ -124,8 +125,8 @@ pub struct SpectralArgs {
     pub likelihood: SpectralLikelihood,
     /// Band of the spectral fit, Hz: LO,HI (default 0,5 for debiased: every
     /// line from 1/T; 0.05,5 for whittle).
-    #[arg(long, value_parser = parse_band_hz)]
-    pub band: Option<[f64; 2]>,
+    #[arg(long, alias = "band", value_parser = parse_band_hz)]
+    pub band_hz: Option<[f64; 2]>,
     /// The low-pass the lab's software ran over the recording, Hz (the
     /// model's measures pass through it too; detected when not given).
     #[arg(long)]
@@ -140,7 +141,7 @@ impl SpectralArgs {
     pub fn overrides(&self) -> FitOverrides {
         FitOverrides {
             likelihood: Some(self.likelihood),
-            band_hz: self.band,
+            band_hz: self.band_hz,
             lab_lowpass_hz: self.lab_lowpass_hz,
             lab_lowpass_order: self.lab_lowpass_hz.map(|_| self.lab_lowpass_order),
             ..FitOverrides::default()
@@ -151,18 +152,18 @@ impl SpectralArgs {
 /// The subject whose body the model takes.
 #[derive(Debug, Args, Clone, Copy)]
 pub struct SubjectArgs {
-    /// The subject's height, m (with --mass: the body from anthropometric tables).
-    #[arg(long, requires = "mass")]
-    pub height: Option<f64>,
+    /// The subject's height, m (with --mass-kg: the body from anthropometric tables).
+    #[arg(long, alias = "height", requires = "mass_kg")]
+    pub height_m: Option<f64>,
     /// The subject's mass, kg.
-    #[arg(long, requires = "height")]
-    pub mass: Option<f64>,
+    #[arg(long, alias = "mass", requires = "height_m")]
+    pub mass_kg: Option<f64>,
 }
 
 impl SubjectArgs {
     /// The body: from height and mass when given, else the paper's adult.
     pub fn body(&self) -> Result<Body> {
-        Ok(match (self.height, self.mass) {
+        Ok(match (self.height_m, self.mass_kg) {
             (Some(h), Some(m)) => Body::from_height_mass(h, m)?,
             _ => Body::default(),
         })
@@ -170,8 +171,8 @@ impl SubjectArgs {
 
     /// The subject, when both height and mass are given.
     pub fn subject(&self) -> Option<Subject> {
-        self.height
-            .zip(self.mass)
+        self.height_m
+            .zip(self.mass_kg)
             .map(|(height_m, mass_kg)| Subject { height_m, mass_kg })
     }
 }
@@ -229,12 +230,12 @@ impl FitArgs {
             free: self.free.clone(),
             start: (start != ParamOverrides::default()).then_some(start),
             seed: Some(self.seed),
-            duration_s: Some(self.duration),
+            duration_s: Some(self.duration_s),
             replicates: Some(self.replicates),
             objective: Some(self.objective),
             subject: self.subject.subject(),
             label: self.label.clone(),
-            profile_kn: Some(!self.no_kn_profile),
+            profile_kn: Some(!self.no_profile_kn),
             max_evaluations: self.max_evaluations,
             measures: self.measures.clone(),
             method: self.method,
@@ -287,7 +288,7 @@ pub(super) fn run_fit_command(a: FitArgs) -> Result<()> {
             trials: planned.plan.trials(),
             label: a.label.as_deref(),
             created_at: None,
-            subject: a.subject.height.zip(a.subject.mass),
+            subject: a.subject.height_m.zip(a.subject.mass_kg),
             recording: planned.summary.recording.as_ref(),
         })?;
         std::fs::write(path, html).with_context(|| format!("cannot write {}", path.display()))?;

@@ -74,44 +74,71 @@ pub enum Command {
 }
 
 /// A message of the core (which names options as the API spells them:
-/// `units=cm`, `pass column`) in the command line's words (`--units cm`,
-/// `pass --column`).
+/// `units=cm`, `pass column`, `split_on`) in the command line's words
+/// (`--units cm`, `pass --column`, `--split-on`). A spelling rule, not a
+/// table: every flag is its option's name with `-` for `_`, so an option
+/// name that is a flag of this command line becomes the flag where it
+/// stands as a name — written `name=`, after `pass `, or (a name with `_`,
+/// never an English word) standing alone; `options.name` stays.
 pub fn in_flag_words(message: &str) -> String {
-    let mut out = message.to_string();
-    for (api, cli) in [
-        ("time_units=", "--time-units "),
-        ("moment_units=", "--moment-units "),
-        ("axes=", "--axes "),
-        ("split_baseline_s", "--split-baseline-s"),
-        ("split_threshold", "--split-threshold"),
-        ("split_on", "--split-on"),
-        ("start_s", "--start-s"),
-        ("plate_spacing_mm", "--plate-spacing-mm"),
-        ("board_size_mm", "--board-size-mm"),
-        ("board_tare_s", "--board-tare-s"),
-        ("board_offsets", "--board-offsets"),
-        ("board_gains", "--board-gains"),
-        ("end_s", "--end-s"),
-        ("units=", "--units "),
-        ("pass time_units", "pass --time-units"),
-        ("pass units", "pass --units"),
-        ("pass column", "pass --column"),
-        ("pass rate", "pass --rate"),
-        ("pass fill_gaps", "pass --fill-gaps"),
-    ] {
-        let mut rebuilt = String::with_capacity(out.len());
-        let mut rest = out.as_str();
-        while let Some(i) = rest.find(api) {
-            let prev = rest[..i].chars().last().or_else(|| rebuilt.chars().last());
-            let standalone = prev.is_none_or(|c| !(c.is_alphanumeric() || c == '_' || c == '-'));
-            rebuilt.push_str(&rest[..i]);
-            rebuilt.push_str(if standalone { cli } else { api });
-            rest = &rest[i + api.len()..];
+    let mut out = String::with_capacity(message.len() + 16);
+    let mut rest = message;
+    while let Some(start) = rest.find(|c: char| c.is_ascii_lowercase()) {
+        let (before, word_on) = rest.split_at(start);
+        let len = word_on
+            .find(|c: char| !(c.is_ascii_lowercase() || c.is_ascii_digit() || c == '_'))
+            .unwrap_or(word_on.len());
+        let (word, after) = word_on.split_at(len);
+        out.push_str(before);
+        rest = after;
+        match as_flag(word, &out, after) {
+            Some(flag) if after.starts_with('=') => {
+                out.push_str(&format!("--{flag} "));
+                rest = &after[1..];
+            }
+            Some(flag) => out.push_str(&format!("--{flag}")),
+            None => out.push_str(word),
         }
-        rebuilt.push_str(rest);
-        out = rebuilt;
     }
+    out.push_str(rest);
     out
+}
+
+/// The flag `word` names (what precedes it is `before`, what follows
+/// `after`), when it stands as an option's name and the option is a flag.
+fn as_flag(word: &str, before: &str, after: &str) -> Option<String> {
+    let prev = before.chars().last();
+    if prev.is_some_and(|c| c.is_alphanumeric() || matches!(c, '_' | '-' | '.')) {
+        return None;
+    }
+    let passed = before
+        .strip_suffix("pass ")
+        .is_some_and(|b| b.chars().last().is_none_or(|c| !c.is_alphanumeric()));
+    if !(after.starts_with('=') || passed || word.contains('_')) {
+        return None;
+    }
+    let flag = word.replace('_', "-");
+    flag_names().contains(&flag).then_some(flag)
+}
+
+/// Every long flag of every command.
+fn flag_names() -> &'static std::collections::BTreeSet<String> {
+    static NAMES: std::sync::OnceLock<std::collections::BTreeSet<String>> =
+        std::sync::OnceLock::new();
+    NAMES.get_or_init(|| {
+        fn walk(c: &clap::Command, out: &mut std::collections::BTreeSet<String>) {
+            out.extend(
+                c.get_arguments()
+                    .filter_map(|a| a.get_long().map(str::to_string)),
+            );
+            for sub in c.get_subcommands() {
+                walk(sub, out);
+            }
+        }
+        let mut out = std::collections::BTreeSet::new();
+        walk(&<Cli as clap::CommandFactory>::command(), &mut out);
+        out
+    })
 }
 
 /// Runs one parsed command line.
@@ -154,7 +181,7 @@ mod tests {
 
     /// Every fit option has a flag: a `fit` with every flag leaves only the
     /// options the flags spell otherwise (the start's and fixed values are
-    /// `--kp …`, the body is `--height --mass`).
+    /// `--kp …`, the body is `--height-m --mass-kg`).
     #[test]
     fn every_fit_option_has_a_flag() {
         let cli = Cli::try_parse_from([
@@ -212,7 +239,7 @@ mod tests {
             .map(|(k, _)| k.clone())
             .collect();
         // What no flag spells, `-o NAME=VALUE` does (the objects `fixed`
-        // and `body` are `--kp …` and `--height --mass`).
+        // and `body` are `--kp …` and `--height-m --mass-kg`).
         let flat = swayfit::request::FlatOptions::names();
         for k in &unset {
             assert!(
@@ -260,6 +287,26 @@ mod tests {
         assert!(Cli::try_parse_from(["swayfit", "fit", "--recording", "a", "-o", "seed"]).is_err());
     }
 
+    /// A flag is its option's name with `-` for `_`, or `--no-` and it for
+    /// a switch whose default is on (the old spellings, `--duration`,
+    /// `--band`, `--height`, `--mass`, `--no-kn-profile`, are hidden aliases).
+    #[test]
+    fn every_flag_of_an_option_is_spelled_as_its_name() {
+        let missing: Vec<&str> = swayfit::request::FlatOptions::names()
+            .into_iter()
+            .filter(|n| {
+                let flag = n.replace('_', "-");
+                let names = super::flag_names();
+                !(names.contains(&flag) || names.contains(&format!("no-{flag}")))
+            })
+            .collect();
+        assert_eq!(
+            missing,
+            Vec::<&str>::new(),
+            "options without a flag of their name"
+        );
+    }
+
     #[test]
     fn messages_name_the_flags() {
         assert_eq!(
@@ -273,6 +320,10 @@ mod tests {
         assert_eq!(
             in_flag_words("pass column (a name or a number from 1); pass fill_gaps to interpolate"),
             "pass --column (a name or a number from 1); pass --fill-gaps to interpolate"
+        );
+        assert_eq!(
+            in_flag_words("split_on and start_s; options.duration_s stays; the units stay"),
+            "--split-on and --start-s; options.duration_s stays; the units stay"
         );
         // Names inside other words stay.
         assert_eq!(

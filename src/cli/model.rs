@@ -11,8 +11,8 @@ pub struct ExpectedArgs {
     #[command(flatten)]
     pub subject: SubjectArgs,
     /// Record length, s.
-    #[arg(long, default_value_t = SimConfig::default().duration_s)]
-    pub duration: f64,
+    #[arg(long, alias = "duration", default_value_t = SimConfig::default().duration_s)]
+    pub duration_s: f64,
     /// Measurement protocol.
     #[arg(long, default_value = "full-record")]
     pub protocol: ProtocolKind,
@@ -48,8 +48,8 @@ pub struct SimulateArgs {
     #[command(flatten)]
     pub params: ParamFlags,
     /// Duration, s.
-    #[arg(long, default_value_t = SimConfig::default().duration_s)]
-    pub duration: f64,
+    #[arg(long, alias = "duration", default_value_t = SimConfig::default().duration_s)]
+    pub duration_s: f64,
     /// Noise seed.
     #[arg(long, default_value_t = SimConfig::default().seed)]
     pub seed: u64,
@@ -58,7 +58,7 @@ pub struct SimulateArgs {
 pub(super) fn run_simulate(a: SimulateArgs) -> Result<()> {
     let params = a.params.overrides().resolve();
     let cfg = SimConfig {
-        duration_s: a.duration,
+        duration_s: a.duration_s,
         seed: a.seed,
         ..SimConfig::default()
     };
@@ -78,7 +78,7 @@ pub(super) fn run_expected(a: ExpectedArgs) -> Result<()> {
         &a.params.overrides().resolve(),
         &a.subject.body()?,
         &a.protocol(),
-        a.duration,
+        a.duration_s,
     )?;
     print_measures(&expected, None, None)
 }
@@ -88,7 +88,7 @@ pub(super) fn run_sensitivity(a: SensitivityArgs) -> Result<()> {
         &a.point.params.overrides().resolve(),
         &a.point.subject.body()?,
         &a.point.protocol(),
-        a.point.duration,
+        a.point.duration_s,
         a.parameters.as_deref(),
     )?;
     print_json(&s)

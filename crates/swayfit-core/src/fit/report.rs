@@ -397,7 +397,7 @@ pub struct RepeatSpread {
 pub(crate) fn default_body_note(body: &Body) -> Option<String> {
     (*body == Body::default()).then(|| {
         format!(
-            "the default body was used ({} kg, centre of mass {} m above the ankle): give the subject's height and mass (options.subject; --height and --mass) for gains scaled to them",
+            "the default body was used ({} kg, centre of mass {} m above the ankle): give the subject's height and mass (options.subject; --height-m and --mass-kg) for gains scaled to them",
             body.mass_kg + body.feet_mass_kg,
             body.com_height_m
         )
