@@ -29,7 +29,7 @@ fn spectral(c: &mut Criterion) {
     let trial = Trial {
         name: "bench".into(),
         rate_hz: sim.rate_hz,
-        cop_ap_mm: sim.cop_ap_mm.clone(),
+        cop_mm: sim.cop_ap_mm.clone(),
         axis: swayfit::recording::Axis::Ap,
     };
     let opts = FitOptions {
@@ -41,14 +41,14 @@ fn spectral(c: &mut Criterion) {
         free: FitOptions::default_free(Method::Spectral, SpectralLikelihood::Debiased),
         ..FitOptions::default()
     };
-    let periodogram = tapered_periodogram(&trial.cop_ap_mm, 100.0, opts.band_hz);
-    let whole = tapered_periodogram(&trial.cop_ap_mm, 100.0, debiased.band_hz);
+    let periodogram = tapered_periodogram(&trial.cop_mm, 100.0, opts.band_hz);
+    let whole = tapered_periodogram(&trial.cop_mm, 100.0, debiased.band_hz);
     let debiased_likelihood = WhittleLikelihood::new(&[&whole], &debiased).unwrap();
     let spectrum = SampledSpectrum::new(&periodogram.freqs_hz, &body, 100.0, 0.01, 2).unwrap();
     let mut out = vec![0.0; spectrum.len()];
     let likelihood = WhittleLikelihood::new(&[&periodogram], &opts).unwrap();
     let protocol = Protocol::matched(60.0, None);
-    let m = compute_measures(&trial.cop_ap_mm, 100.0, &protocol).unwrap();
+    let m = compute_measures(&trial.cop_mm, 100.0, &protocol).unwrap();
     let target = Target::from_measures(protocol, &m.measures);
 
     c.bench_function("spectrum_298_lines", |b| {

@@ -43,7 +43,7 @@ fn trial(truth: &ControlParams, seed: u64) -> Trial {
     Trial {
         name: format!("seed-{seed}"),
         rate_hz: sim.rate_hz,
-        cop_ap_mm: x,
+        cop_mm: x,
         axis: swayfit::recording::Axis::Ap,
     }
 }
@@ -137,7 +137,7 @@ fn fit_and_tally(
     tally: &mut [Tally],
 ) -> f64 {
     let protocol = Protocol::matched(WINDOW_S.1 - WINDOW_S.0, None);
-    let m = compute_measures(&t.cop_ap_mm, t.rate_hz, &protocol).expect("measures");
+    let m = compute_measures(&t.cop_mm, t.rate_hz, &protocol).expect("measures");
     let target = Target::from_measures(protocol, &m.measures);
     // Fixed parameters (K_I under whittle) at the truth. The measures
     // method fits the 13 measures of the recovery table in docs/methods.md;

@@ -110,7 +110,7 @@ fn agreement(r: &FitReport, trial: &Trial) -> Option<Vec<f64>> {
     ];
     let rate = trial.rate_hz;
     let max_lag = (SDF_LAGS_S[2] * rate) as usize;
-    let mut x = trial.cop_ap_mm.clone();
+    let mut x = trial.cop_mm.clone();
     remove_mean(&mut x);
     let data = sdf_fast(&x, max_lag);
     let cfg = SimConfig {
@@ -221,13 +221,13 @@ fn fit_all(fitter: &Fitter, dir: &Path, rows: &[Row]) -> Fitted {
         };
         let text = std::fs::read_to_string(&path).expect("readable trial");
         let rec = read_recording(&text, &ReadOptions::default()).expect("a BDS trial");
-        let protocol = Protocol::matched(rec.cop_ap_mm.len() as f64 / rec.rate_hz, None);
-        let m = compute_measures(&rec.cop_ap_mm, rec.rate_hz, &protocol).expect("measures");
+        let protocol = Protocol::matched(rec.cop_mm.len() as f64 / rec.rate_hz, None);
+        let m = compute_measures(&rec.cop_mm, rec.rate_hz, &protocol).expect("measures");
         let target = Target::from_measures(protocol, &m.measures);
         let trial = Trial {
             name: row.trial.clone(),
             rate_hz: rec.rate_hz,
-            cop_ap_mm: rec.cop_ap_mm,
+            cop_mm: rec.cop_mm,
             axis: rec.axis,
         };
         let opts = fitter.options(FitOptions::default());

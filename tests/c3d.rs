@@ -107,7 +107,7 @@ fn bds_head() -> swayfit::recording::Recording {
 fn a_c3d_gives_the_numbers_of_the_text_file_it_was_made_from() {
     let text = bds_head();
     let measures = |r: &swayfit::recording::Recording| {
-        compute_measures(&r.cop_ap_mm, r.rate_hz, &Protocol::full_record())
+        compute_measures(&r.cop_mm, r.rate_hz, &Protocol::full_record())
             .unwrap()
             .measures
     };
@@ -164,7 +164,7 @@ fn a_foot_on_each_plate_reads_their_net_cop() {
         rec.warnings
     );
     let rms = |r: &swayfit::recording::Recording| {
-        compute_measures(&r.cop_ap_mm, r.rate_hz, &Protocol::full_record())
+        compute_measures(&r.cop_mm, r.rate_hz, &Protocol::full_record())
             .unwrap()
             .measures
             .get(MeasureName::RMS)
@@ -194,7 +194,7 @@ fn a_foot_on_each_plate_reads_their_net_cop() {
         },
     )
     .unwrap();
-    assert_eq!(asked.cop_ap_mm, rec.cop_ap_mm);
+    assert_eq!(asked.cop_mm, rec.cop_mm);
 }
 
 #[test]

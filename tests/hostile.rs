@@ -91,12 +91,12 @@ fn drive(case: &Case) -> Result<(), String> {
         e.code().to_string()
     })?;
     assert!(
-        rec.cop_ap_mm.len() <= limits.max_analysis_samples(),
+        rec.cop_mm.len() <= limits.max_analysis_samples(),
         "{} samples at the analysis rate",
-        rec.cop_ap_mm.len()
+        rec.cop_mm.len()
     );
     assert!(
-        rec.cop_ap_mm.iter().all(|v| v.is_finite()),
+        rec.cop_mm.iter().all(|v| v.is_finite()),
         "a non-finite sample"
     );
     assert!(
@@ -105,14 +105,14 @@ fn drive(case: &Case) -> Result<(), String> {
         rec.source_rate_hz
     );
     let protocol = Protocol::full_record();
-    let m = compute_measures_trials(&[&rec.cop_ap_mm], rec.rate_hz, &protocol)
+    let m = compute_measures_trials(&[&rec.cop_mm], rec.rate_hz, &protocol)
         .map_err(|e| format!("measures: {e}"))?;
     let (target, _) = Target::from_measures(protocol, &m.measures)
         .without_non_positive(swayfit::fit::Method::Spectral);
     let trials = [Trial {
         name: "case".into(),
         rate_hz: rec.rate_hz,
-        cop_ap_mm: rec.cop_ap_mm,
+        cop_mm: rec.cop_mm,
         axis: rec.axis,
     }];
     let input = FitInput::Recording {

@@ -86,7 +86,7 @@ fn per_axis_values_match_the_shared_readme() {
     assert_eq!(ml.column, "COPy[cm]");
     assert_eq!(ml.other_column.as_deref(), Some("COPx[cm]"));
     let rms = |r: &Recording| {
-        compute_measures(&r.cop_ap_mm, r.rate_hz, &Protocol::full_record())
+        compute_measures(&r.cop_mm, r.rate_hz, &Protocol::full_record())
             .unwrap()
             .measures
             .get(MeasureName::RMS)
@@ -118,9 +118,9 @@ fn forces_and_moments_give_the_same_numbers_as_the_cop_columns() {
         );
         // The COP columns are the moments' COP rounded to 1e-6 cm.
         let worst = cop
-            .cop_ap_mm
+            .cop_mm
             .iter()
-            .zip(&forces.cop_ap_mm)
+            .zip(&forces.cop_mm)
             .map(|(a, b)| (a - b).abs())
             .fold(0.0, f64::max);
         assert!(worst < 1e-4, "{trial}: {worst} mm");
@@ -188,13 +188,13 @@ fn the_plate_origin_depth_is_undone() {
         .map(|i| 5.0 * (0.7 * i as f64 / 100.0).sin())
         .sum::<f64>()
         / 3000.0;
-    for (i, v) in rec.cop_ap_mm.iter().enumerate().step_by(97) {
+    for (i, v) in rec.cop_mm.iter().enumerate().step_by(97) {
         let x = 5.0 * (0.7 * i as f64 / 100.0).sin() - x_mean;
         assert!((v - x).abs() < 1e-9, "sample {i}: {v} vs {x}");
     }
     // Without z₀ the COP is off by z₀·Fx/Fz.
     let wrong = read(&text, ReadOptions::default());
-    let off = (wrong.cop_ap_mm[0] - rec.cop_ap_mm[0]).abs();
+    let off = (wrong.cop_mm[0] - rec.cop_mm[0]).abs();
     assert!(off > 0.05, "{off}");
 }
 
@@ -341,7 +341,7 @@ fn moments_as(text: &str, scale: f64, unit: Option<&str>, units_row: bool) -> St
 #[test]
 fn moment_units_are_read_in_every_spelling() {
     let text = real("BDS00001.txt");
-    let reference = read(&forces_only(&text), ReadOptions::default()).cop_ap_mm;
+    let reference = read(&forces_only(&text), ReadOptions::default()).cop_mm;
     let spellings = [
         ("N.mm", 1000.0),
         ("Nmm", 1000.0),
@@ -357,7 +357,7 @@ fn moment_units_are_read_in_every_spelling() {
                 &moments_as(&text, scale, Some(unit), units_row),
                 ReadOptions::default(),
             );
-            let worst = largest_gap_mm(&rec.cop_ap_mm, &reference);
+            let worst = largest_gap_mm(&rec.cop_mm, &reference);
             assert!(worst < 1e-6, "{unit} (units row {units_row}): {worst} mm");
             assert!(
                 !rec.warnings.iter().any(|w| w.contains("assumed N·m")),
@@ -374,7 +374,7 @@ fn moment_units_are_read_in_every_spelling() {
 fn moments_without_units_are_refused_with_the_unit_they_look_like() {
     use swayfit::recording::MomentUnits;
     let text = real("BDS00001.txt");
-    let reference = read(&forces_only(&text), ReadOptions::default()).cop_ap_mm;
+    let reference = read(&forces_only(&text), ReadOptions::default()).cop_mm;
     let bare = moments_as(&text, 1000.0, None, false);
     let e = read_recording(&bare, &ReadOptions::default()).unwrap_err();
     assert_eq!(e.code(), "implausible-units");
@@ -400,7 +400,7 @@ fn moments_without_units_are_refused_with_the_unit_they_look_like() {
             ..Default::default()
         },
     );
-    let worst = largest_gap_mm(&rec.cop_ap_mm, &reference);
+    let worst = largest_gap_mm(&rec.cop_mm, &reference);
     assert!(worst < 1e-6, "{worst} mm");
     // N·m moments without a unit: read, and the assumption said.
     let plain = read(&moments_as(&text, 1.0, None, false), ReadOptions::default());
@@ -443,7 +443,7 @@ fn a_wii_board_gives_back_the_trial_s_cop() {
             / n as f64)
             .sqrt()
     };
-    let gap = rms_gap(&rec.cop_ap_mm, &reference.cop_ap_mm);
+    let gap = rms_gap(&rec.cop_mm, &reference.cop_mm);
     assert!(gap < 0.5, "AP {gap} mm RMS; {:?}", rec.warnings);
     assert!(
         rec.warnings.iter().any(|w| w.contains("uneven")),
@@ -463,7 +463,7 @@ fn a_wii_board_gives_back_the_trial_s_cop() {
             ..Default::default()
         },
     );
-    let raw_gap = rms_gap(&uncalibrated.cop_ap_mm, &reference.cop_ap_mm);
+    let raw_gap = rms_gap(&uncalibrated.cop_mm, &reference.cop_mm);
     assert!(raw_gap > 2.0 * gap, "{raw_gap} vs {gap}");
     // An 8-kg load is no one standing: refused with its line.
     let light = lab_day::wii_board(&text, 3.0, 8.0 / 70.0);

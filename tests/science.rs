@@ -151,7 +151,7 @@ fn bds_recording_loads_and_mv_matches_hand_computation() {
         .collect();
     let path: f64 = x.windows(2).map(|w| (w[1] - w[0]).abs()).sum();
     let mv_hand = path / (x.len() as f64 / 100.0);
-    let m = compute_measures(&rec.cop_ap_mm, rec.rate_hz, &Protocol::full_record()).unwrap();
+    let m = compute_measures(&rec.cop_mm, rec.rate_hz, &Protocol::full_record()).unwrap();
     assert!(
         (m.measures.mv - mv_hand).abs() < 1e-9 * mv_hand,
         "{} vs {mv_hand}",
@@ -167,7 +167,7 @@ fn bds_recording_loads_and_mv_matches_hand_computation() {
 fn every_real_recording_loads() {
     for f in ["BDS00004.txt", "BDS00007.txt", "BDS00037.txt"] {
         let rec = read_recording(&real_recording(f), &ReadOptions::default()).unwrap();
-        assert_eq!(rec.cop_ap_mm.len(), 6000, "{f}");
+        assert_eq!(rec.cop_mm.len(), 6000, "{f}");
     }
     // PDS: COP in metres, unit-less header: reading it as mm is flagged…
     let pds = real_recording("PDS13OR1grf.txt");
@@ -184,8 +184,8 @@ fn every_real_recording_loads() {
     .unwrap();
     assert_eq!(rec.column, "COPNET_X");
     assert_eq!(rec.time_column.as_deref(), Some("Time"));
-    assert_eq!(rec.cop_ap_mm.len(), 6000);
-    let m = compute_measures(&rec.cop_ap_mm, rec.rate_hz, &Protocol::matched(60.0, None)).unwrap();
+    assert_eq!(rec.cop_mm.len(), 6000);
+    let m = compute_measures(&rec.cop_mm, rec.rate_hz, &Protocol::matched(60.0, None)).unwrap();
     assert!(m.measures.rms > 1.0 && m.measures.rms < 20.0);
 }
 

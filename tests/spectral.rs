@@ -166,7 +166,7 @@ mod whittle {
         Trial {
             name: name.to_string(),
             rate_hz: rec.rate_hz,
-            cop_ap_mm: rec.cop_ap_mm,
+            cop_mm: rec.cop_mm,
             axis: rec.axis,
         }
     }
@@ -179,8 +179,8 @@ mod whittle {
         measures: Option<&[MeasureName]>,
         likelihood: SpectralLikelihood,
     ) -> FitReport {
-        let protocol = Protocol::matched(t.cop_ap_mm.len() as f64 / t.rate_hz, None);
-        let m = compute_measures(&t.cop_ap_mm, t.rate_hz, &protocol).unwrap();
+        let protocol = Protocol::matched(t.cop_mm.len() as f64 / t.rate_hz, None);
+        let m = compute_measures(&t.cop_mm, t.rate_hz, &protocol).unwrap();
         let mut target = Target::from_measures(protocol, &m.measures);
         if let Some(names) = measures {
             target = target.restricted_to(names);
@@ -320,7 +320,7 @@ mod whittle {
         }
         // The declared lab filter reaches the analytic engine's measures.
         let protocol = Protocol::matched(60.0, None);
-        let m = compute_measures(&t.cop_ap_mm, t.rate_hz, &protocol).unwrap();
+        let m = compute_measures(&t.cop_mm, t.rate_hz, &protocol).unwrap();
         let target = Target::from_measures(protocol, &m.measures);
         let filtered = FitOptions {
             method: Some(Method::Measures),
@@ -356,7 +356,7 @@ mod whittle {
         Trial {
             name: format!("seed-{seed}"),
             rate_hz: sim.rate_hz,
-            cop_ap_mm: sim.cop_ap_mm[12_000..].to_vec(),
+            cop_mm: sim.cop_ap_mm[12_000..].to_vec(),
             axis: swayfit::recording::Axis::Ap,
         }
     }
@@ -427,11 +427,11 @@ mod whittle {
     fn with_fast_noise(t: &Trial, psd_at_4_hz: f64, seed: u64) -> Trial {
         let shape_at_4_hz = 4.0 * (std::f64::consts::PI * 4.0 / t.rate_hz).sin().powi(2);
         let sd_mm = (psd_at_4_hz / shape_at_4_hz * t.rate_hz / 2.0).sqrt();
-        let w = swayfit::model::NoiseSequence::generate(seed, t.cop_ap_mm.len() + 1).values;
+        let w = swayfit::model::NoiseSequence::generate(seed, t.cop_mm.len() + 1).values;
         Trial {
             name: format!("{} + noise", t.name),
-            cop_ap_mm: t
-                .cop_ap_mm
+            cop_mm: t
+                .cop_mm
                 .iter()
                 .zip(w.windows(2))
                 .map(|(x, w)| x + sd_mm * (w[1] - w[0]))
@@ -520,9 +520,9 @@ mod whittle {
     fn fit_with_ramp(name: &str, ramp_mm: f64) -> FitReport {
         use swayfit::request::{FitLimits, FitRequest, FitSource, RecordingOptions, TrialUpload};
         let t = real_trial(name);
-        let n = t.cop_ap_mm.len();
+        let n = t.cop_mm.len();
         let csv: String = std::iter::once("time_s,cop_ap_mm\n".to_string())
-            .chain(t.cop_ap_mm.iter().enumerate().map(|(i, v)| {
+            .chain(t.cop_mm.iter().enumerate().map(|(i, v)| {
                 let ramp = ramp_mm * i as f64 / (n - 1) as f64;
                 format!("{:.4},{:.6}\n", i as f64 / t.rate_hz, v + ramp)
             }))

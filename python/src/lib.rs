@@ -160,7 +160,7 @@ fn read<'py>(
 ) -> PyResult<(String, Bound<'py, PyArray1<f64>>)> {
     let (text, cop) = detached(py, || {
         let rec = read_one(&data, &options)?;
-        Ok((json(&rec)?, rec.cop_ap_mm.clone()))
+        Ok((json(&rec)?, rec.cop_mm.clone()))
     })?;
     Ok((text, PyArray1::from_vec(py, cop)))
 }

@@ -23,11 +23,11 @@
 //! let truth = Preset::CenterNormal.params();
 //! let config = SimConfig { duration_s: 60.0, seed: 7, ..SimConfig::default() };
 //! let sim = simulate(&truth, &Body::default(), &config)?;
-//! let trial = Trial { name: "trial 1".into(), rate_hz: sim.rate_hz, cop_ap_mm: sim.cop_ap_mm, axis: Axis::Ap };
+//! let trial = Trial { name: "trial 1".into(), rate_hz: sim.rate_hz, cop_mm: sim.cop_ap_mm, axis: Axis::Ap };
 //!
 //! // The recording's own measures: the comparison the report shows.
 //! let protocol = Protocol::matched(60.0, None);
-//! let measures = compute_measures(&trial.cop_ap_mm, trial.rate_hz, &protocol)?;
+//! let measures = compute_measures(&trial.cop_mm, trial.rate_hz, &protocol)?;
 //! let target = Target::from_measures(protocol, &measures.measures);
 //!
 //! let input = FitInput::Recording { trials: std::slice::from_ref(&trial), measures: &target };

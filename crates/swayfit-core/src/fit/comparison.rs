@@ -66,10 +66,10 @@ pub(crate) fn removed_lines(trials: &[Trial], model_line_var_mm2: Option<f64>) -
     trials
         .iter()
         .map(|t| {
-            let (slope_per_sample, mean) = least_squares_line(&t.cop_ap_mm);
-            let n = t.cop_ap_mm.len() as f64;
+            let (slope_per_sample, mean) = least_squares_line(&t.cop_mm);
+            let n = t.cop_mm.len() as f64;
             let raw_rms =
-                (t.cop_ap_mm.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n.max(1.0)).sqrt();
+                (t.cop_mm.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n.max(1.0)).sqrt();
             let line_rms = line_rms_mm(slope_per_sample, n);
             RemovedLine {
                 trial: t.name.clone(),
@@ -119,7 +119,7 @@ pub(crate) fn raw_measures(trials: &[Trial], protocol: &Protocol) -> Option<Sway
         detrend: Some(Detrend::Mean),
         ..*protocol
     };
-    let slices: Vec<&[f64]> = trials.iter().map(|t| t.cop_ap_mm.as_slice()).collect();
+    let slices: Vec<&[f64]> = trials.iter().map(|t| t.cop_mm.as_slice()).collect();
     compute_measures_trials(&slices, trials[0].rate_hz, &raw)
         .ok()
         .map(|m| m.measures)
@@ -221,7 +221,7 @@ impl Comparison {
         }
         let duration_s = trials
             .iter()
-            .map(|t| t.cop_ap_mm.len() as f64 / t.rate_hz)
+            .map(|t| t.cop_mm.len() as f64 / t.rate_hz)
             .fold(f64::INFINITY, f64::min);
         let sampled = sampling_cv(p, body, protocol, duration_s, seed);
         let sampling_sd = sampled.as_ref().map(|s| {
@@ -251,7 +251,7 @@ mod tests {
         Trial {
             name: "t".into(),
             rate_hz: 100.0,
-            cop_ap_mm: cop,
+            cop_mm: cop,
             axis: Axis::Ap,
         }
     }
@@ -291,7 +291,7 @@ mod tests {
             ..Protocol::full_record()
         };
         let raw = raw_measures(std::slice::from_ref(&t), &line).unwrap();
-        let removed = compute_measures_trials(&[&t.cop_ap_mm], 100.0, &line)
+        let removed = compute_measures_trials(&[&t.cop_mm], 100.0, &line)
             .unwrap()
             .measures;
         assert!(raw.get(MeasureName::RMS) > removed.get(MeasureName::RMS));

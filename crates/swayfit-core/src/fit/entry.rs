@@ -265,7 +265,7 @@ fn beside_the_spectral_estimate(
 /// rate and through the lab's filter; none for a set without expectations.
 fn model_sdf(r: &FitReport, trial: Option<&Trial>) -> Option<ModelSdf> {
     let duration_s = trial
-        .map_or(r.duration_s, |t| t.cop_ap_mm.len() as f64 / t.rate_hz)
+        .map_or(r.duration_s, |t| t.cop_mm.len() as f64 / t.rate_hz)
         .max(20.0);
     let config = SimConfig {
         duration_s,
@@ -284,7 +284,7 @@ fn model_sdf(r: &FitReport, trial: Option<&Trial>) -> Option<ModelSdf> {
     ModelSdf::of(
         &engine,
         &r.params,
-        trial.map_or(usize::MAX, |t| t.cop_ap_mm.len()),
+        trial.map_or(usize::MAX, |t| t.cop_mm.len()),
     )
 }
 

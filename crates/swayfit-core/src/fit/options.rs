@@ -286,11 +286,13 @@ pub(crate) fn check_determined(target: &Target, opts: &FitOptions) -> Result<(),
 pub struct Trial {
     /// Its name (file or upload part), as reports show it.
     pub name: String,
-    /// Sampling rate of `cop_ap_mm`, Hz.
+    /// Sampling rate of `cop_mm`, Hz.
     pub rate_hz: f64,
-    /// COP along `axis`, mm.
-    pub cop_ap_mm: Vec<f64>,
-    /// The axis of `cop_ap_mm` (AP for plans stored before the ML axis).
+    /// COP along `axis`, mm (plans stored before the ML axis named it
+    /// `cop_ap_mm`).
+    #[serde(alias = "cop_ap_mm")]
+    pub cop_mm: Vec<f64>,
+    /// The axis of `cop_mm` (AP for plans stored before the ML axis).
     #[serde(default)]
     pub axis: crate::recording::Axis,
 }

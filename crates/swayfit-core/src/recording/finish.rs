@@ -91,7 +91,7 @@ pub(super) fn from_axes(
         .and_then(|o| planar_panel(a.axis, &cop, o, a.rate_hz, &mut warnings));
     let cop = to_analysis_rate(cop, a.rate_hz, &mut warnings)?;
     Ok(Recording {
-        cop_ap_mm: cop,
+        cop_mm: cop,
         rate_hz: ANALYSIS_RATE_HZ,
         source_rate_hz: a.rate_hz,
         samples: a.samples,

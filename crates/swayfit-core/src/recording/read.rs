@@ -153,7 +153,7 @@ mod tests {
         assert_eq!(r.units, Units::Mm);
         assert_eq!(r.units_source, UnitsSource::Header);
         assert_eq!(r.source_rate_hz, 100.0);
-        assert_eq!(r.cop_ap_mm.len(), 3000);
+        assert_eq!(r.cop_mm.len(), 3000);
         assert!(r.warnings.is_empty());
     }
 
@@ -169,7 +169,7 @@ mod tests {
             )
             .unwrap();
             assert_eq!(r.column, "COP_AP");
-            assert_eq!(r.cop_ap_mm.len(), 2000);
+            assert_eq!(r.cop_mm.len(), 2000);
         }
         let text = "time;ap [cm]\n".to_string()
             + &(0..1500)
@@ -466,7 +466,7 @@ mod tests {
         )
         .unwrap();
         assert_eq!(r.source_rate_hz, 1000.0);
-        assert_eq!(r.cop_ap_mm.len(), 2000);
+        assert_eq!(r.cop_mm.len(), 2000);
         assert!(r.warnings.iter().any(|w| w.contains("resampled")));
         let e = read_recording(
             &csv(2000, 100.0, ",", "time_s,cop_ap_mm,x"),

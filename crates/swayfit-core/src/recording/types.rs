@@ -77,8 +77,8 @@ pub struct Recording {
     /// Centre of pressure along `axis` (AP unless asked otherwise), mm,
     /// mean removed, at `rate_hz`.
     #[serde(skip)]
-    pub cop_ap_mm: Vec<f64>,
-    /// Analysis rate of `cop_ap_mm`, Hz.
+    pub cop_mm: Vec<f64>,
+    /// Analysis rate of `cop_mm`, Hz.
     pub rate_hz: f64,
     /// Rate of the file, Hz.
     pub source_rate_hz: f64,
@@ -86,7 +86,7 @@ pub struct Recording {
     pub samples: usize,
     /// Duration of the file, s (samples / source rate).
     pub duration_s: f64,
-    /// The axis analysed (`cop_ap_mm` holds it).
+    /// The axis analysed (`cop_mm` holds it).
     pub axis: Axis,
     /// Which of the plate's axes was taken as AP.
     pub axes: PlateAxes,
@@ -124,7 +124,7 @@ pub fn recording_protocol(
 ) -> Protocol {
     let shortest = recordings
         .iter()
-        .map(|r| r.cop_ap_mm.len() as f64 / r.rate_hz)
+        .map(|r| r.cop_mm.len() as f64 / r.rate_hz)
         .fold(f64::INFINITY, f64::min);
     let segment_s = match kind {
         ProtocolKind::Matched => segment_s.or(Some(shortest).filter(|s| s.is_finite())),

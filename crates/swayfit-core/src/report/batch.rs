@@ -192,7 +192,7 @@ impl FileOutcome {
             duration_s: self
                 .trial
                 .as_ref()
-                .map(|t| t.cop_ap_mm.len() as f64 / t.rate_hz),
+                .map(|t| t.cop_mm.len() as f64 / t.rate_hz),
             rate_hz: self.trial.as_ref().map(|t| t.rate_hz),
             report: self.report.as_ref(),
             recording: self.recording.as_ref(),

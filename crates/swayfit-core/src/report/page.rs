@@ -143,7 +143,7 @@ fn header(input: ReportInput<'_>) -> Markup {
                 dt { "Axis" } dd { (axis_line(rec)) }
             }
             @if let Some(t) = input.trials.first() {
-                dt { "Duration" } dd { (format!("{:.1} s at {} Hz", t.cop_ap_mm.len() as f64 / t.rate_hz, t.rate_hz)) }
+                dt { "Duration" } dd { (format!("{:.1} s at {} Hz", t.cop_mm.len() as f64 / t.rate_hz, t.rate_hz)) }
             }
             @if let Some((height_m, mass_kg)) = input.subject {
                 dt { "Subject" } dd { (format!("{height_m:.2} m, {mass_kg:.1} kg")) }
@@ -427,7 +427,7 @@ fn figure_list(input: ReportInput<'_>) -> Result<Vec<(&'static str, String, Stri
         out.push((
             "figure-cop",
             format!("COP trace of {} ({}).", t.name, t.axis.words()),
-            figures::cop_trace(&t.name, t.axis, &t.cop_ap_mm, t.rate_hz)?,
+            figures::cop_trace(&t.name, t.axis, &t.cop_mm, t.rate_hz)?,
         ));
     }
     if let (Some(s), Some(band)) = (r.spectra.first(), r.band_hz) {
@@ -528,7 +528,7 @@ fn diffusion_caption(r: &FitReport, trial: Option<&Trial>) -> Option<String> {
 /// the recording's alone).
 fn diffusion_figure(r: &FitReport, trial: Option<&Trial>) -> Result<String, FigureError> {
     let rate_hz = ANALYSIS_RATE_HZ;
-    let n = trial.map_or(usize::MAX, |t| t.cop_ap_mm.len());
+    let n = trial.map_or(usize::MAX, |t| t.cop_mm.len());
     let max_lag = ((SDF_MAX_LAG_S * rate_hz) as usize).min(n / 2);
     let model = r
         .model_sdf
@@ -539,7 +539,7 @@ fn diffusion_figure(r: &FitReport, trial: Option<&Trial>) -> Result<String, Figu
     let model = model.map(|m| &m[..=max_lag]);
     let lag_s: Vec<f64> = (0..=max_lag).map(|m| m as f64 / rate_hz).collect();
     let data = trial.map(|t| {
-        let mut x = t.cop_ap_mm.clone();
+        let mut x = t.cop_mm.clone();
         r.protocol.removal().apply(&mut x);
         sdf_fast(&x, max_lag)
     });

@@ -167,7 +167,7 @@ impl FitRequest {
                     .map(|(name, r)| Trial {
                         name,
                         rate_hz: r.rate_hz,
-                        cop_ap_mm: r.cop_ap_mm,
+                        cop_mm: r.cop_mm,
                         axis: r.axis,
                     })
                     .collect();
@@ -232,7 +232,7 @@ fn recording_target(
 ) -> Result<(Target, Vec<String>), PlanError> {
     let mut protocol = reading.protocol(DEFAULT_FIT_PROTOCOL, recs)?;
     protocol.detrend = protocol.detrend.or(Some(Detrend::Line));
-    let slices: Vec<&[f64]> = recs.iter().map(|r| r.cop_ap_mm.as_slice()).collect();
+    let slices: Vec<&[f64]> = recs.iter().map(|r| r.cop_mm.as_slice()).collect();
     let m = compute_measures_trials(&slices, recs[0].rate_hz, &protocol)?;
     Ok(Target::for_recording(
         protocol,

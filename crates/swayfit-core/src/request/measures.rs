@@ -54,7 +54,7 @@ impl MeasuresRequest {
         let protocol = self
             .reading
             .protocol(DEFAULT_MEASURES_PROTOCOL, &recordings)?;
-        let slices: Vec<&[f64]> = recordings.iter().map(|r| r.cop_ap_mm.as_slice()).collect();
+        let slices: Vec<&[f64]> = recordings.iter().map(|r| r.cop_mm.as_slice()).collect();
         let rate_hz = recordings[0].rate_hz;
         let all = compute_measures_trials(&slices, rate_hz, &protocol)?;
         let table = NormsTable::bundled();
@@ -72,7 +72,7 @@ impl MeasuresRequest {
             .into_iter()
             .zip(recordings)
             .map(|(name, recording)| {
-                let report = compute_measures_trials(&[&recording.cop_ap_mm], rate_hz, &protocol)?;
+                let report = compute_measures_trials(&[&recording.cop_mm], rate_hz, &protocol)?;
                 let standing = table.standing(
                     &query,
                     &Placeable {

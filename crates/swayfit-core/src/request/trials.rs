@@ -65,7 +65,7 @@ pub fn read_trials(
                 });
             }
             total_s += rec.duration_s;
-            if let Some(i) = recs.iter().position(|r| r.cop_ap_mm == rec.cop_ap_mm) {
+            if let Some(i) = recs.iter().position(|r| r.cop_mm == rec.cop_mm) {
                 return Err(PlanError::DuplicateTrials {
                     first: names[i].clone(),
                     second: name,

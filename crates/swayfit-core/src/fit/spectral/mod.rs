@@ -93,10 +93,10 @@ pub(crate) fn validate_spectral(
                 t.rate_hz
             )));
         }
-        if let Some(i) = t.cop_ap_mm.iter().position(|v| !v.is_finite()) {
+        if let Some(i) = t.cop_mm.iter().position(|v| !v.is_finite()) {
             return Err(bad(format!("sample {} is not a finite number", i + 1)));
         }
-        let duration = t.cop_ap_mm.len() as f64 / t.rate_hz;
+        let duration = t.cop_mm.len() as f64 / t.rate_hz;
         let lines = ((hi.min(nyquist) * duration).floor() - (lo * duration).ceil().max(1.0) + 1.0)
             .max(0.0) as usize;
         if lines < MIN_BAND_LINES {
@@ -209,7 +209,7 @@ pub(crate) fn fit_spectral(
     let started = Instant::now();
     let periodograms: Vec<Periodogram> = trials
         .iter()
-        .map(|t| tapered_periodogram(&t.cop_ap_mm, t.rate_hz, opts.band_hz))
+        .map(|t| tapered_periodogram(&t.cop_mm, t.rate_hz, opts.band_hz))
         .collect();
     let named: Vec<(&str, &Periodogram)> = trials
         .iter()
@@ -336,7 +336,7 @@ fn detected_lab_filter(
     p: &ControlParams,
     opts: &FitOptions,
 ) -> Option<LabFilter> {
-    let records: Vec<&[f64]> = trials.iter().map(|t| t.cop_ap_mm.as_slice()).collect();
+    let records: Vec<&[f64]> = trials.iter().map(|t| t.cop_mm.as_slice()).collect();
     let rate_hz = trials.first().map_or(ANALYSIS_RATE_HZ, |t| t.rate_hz);
     detect_lab_filter(&records, rate_hz, p, &opts.body, opts.band_hz[1])
 }
@@ -345,7 +345,7 @@ fn detected_lab_filter(
 fn recorded_duration_s(trials: &[Trial]) -> f64 {
     trials
         .iter()
-        .map(|t| t.cop_ap_mm.len() as f64 / t.rate_hz)
+        .map(|t| t.cop_mm.len() as f64 / t.rate_hz)
         .sum::<f64>()
         / trials.len().max(1) as f64
 }
@@ -363,7 +363,7 @@ fn expected_measures(
     let mut total = SwayMeasures::zero();
     let mut sdf = None;
     for (i, t) in trials.iter().enumerate() {
-        let duration_s = t.cop_ap_mm.len() as f64 / t.rate_hz;
+        let duration_s = t.cop_mm.len() as f64 / t.rate_hz;
         let cfg = SimConfig {
             duration_s,
             ..SimConfig::default()
@@ -375,7 +375,7 @@ fn expected_measures(
             engine = engine.with_output_filter(move |hz| f.power_gain(hz));
         }
         if i == 0 && whole_trial_unfiltered(&measures.protocol, duration_s) {
-            sdf = ModelSdf::of(&engine, p, t.cop_ap_mm.len());
+            sdf = ModelSdf::of(&engine, p, t.cop_mm.len());
         }
         let Ok(m) = engine.measures(p) else {
             return (None, sdf);
