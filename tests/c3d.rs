@@ -291,6 +291,19 @@ mod crafted {
             .unwrap_or_else(|_| panic!("the read did not finish within {within:?}"))
     }
 
+    /// What band-limited resampling costs whatever the record's length:
+    /// its sinc table (256 taps, 256-fold oversampled), built once per
+    /// resampled axis. A small file at another rate than 100 Hz pays it on
+    /// top of its size (a 10-s, 200-Hz file: about 1.6 MB), which is a
+    /// fixed cost and no bomb.
+    fn resampler_table_bytes() -> usize {
+        let x = vec![0.0; 64];
+        PEAK.with(|p| p.set(LIVE.with(Cell::get)));
+        let before = LIVE.with(Cell::get);
+        let _ = swayfit::recording::resample(&x, 200.0, 100.0);
+        PEAK.with(Cell::get) - before
+    }
+
     #[test]
     fn the_writer_makes_files_that_read() {
         let (outcome, _) = read_bounded(craft::good(), Duration::from_secs(10));
@@ -502,7 +515,8 @@ mod crafted {
             if let Err(e) = &outcome {
                 prop_assert!(!e.starts_with(':'), "{e}");
             }
-            prop_assert!(peak <= 16 * size + 1_000_000, "{peak} bytes for a {size}-byte file");
+            let fixed = 1_000_000 + resampler_table_bytes();
+            prop_assert!(peak <= 16 * size + fixed, "{peak} bytes for a {size}-byte file");
         }
     }
 }
