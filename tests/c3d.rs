@@ -297,11 +297,14 @@ mod crafted {
     /// top of its size (a 10-s, 200-Hz file: about 1.6 MB), which is a
     /// fixed cost and no bomb.
     fn resampler_table_bytes() -> usize {
-        let x = vec![0.0; 64];
-        PEAK.with(|p| p.set(LIVE.with(Cell::get)));
-        let before = LIVE.with(Cell::get);
-        let _ = swayfit::recording::resample(&x, 200.0, 100.0);
-        PEAK.with(Cell::get) - before
+        static BYTES: std::sync::OnceLock<usize> = std::sync::OnceLock::new();
+        *BYTES.get_or_init(|| {
+            let x = vec![0.0; 64];
+            PEAK.with(|p| p.set(LIVE.with(Cell::get)));
+            let before = LIVE.with(Cell::get);
+            let _ = swayfit::recording::resample(&x, 200.0, 100.0);
+            PEAK.with(Cell::get) - before
+        })
     }
 
     #[test]

@@ -408,7 +408,8 @@ fn batch(
                 all.push(w.to_string());
             }
         };
-        let outcomes = run_batch(&request, &warn, &|_| {})?;
+        let files = request.files()?;
+        let outcomes = run_batch(&request, &files, &warn, &|_| {})?;
         let table: Vec<_> = outcomes.iter().map(|o| o.row(label.as_deref())).collect();
         let csv = to_csv(&table).map_err(|e| Problem::of(refusal::INTERNAL, e.to_string()))?;
         Ok((csv, warnings.into_inner().unwrap_or_default()))

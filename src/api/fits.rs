@@ -536,11 +536,11 @@ pub async fn fit_report(
     let html = blocking(move || {
         let report: crate::norms::FitResult = serde_json::from_value(result)
             .map_err(|e| Problem::internal(format!("stored result unreadable: {e}")))?;
-        let spec: crate::jobs::JobSpec = serde_json::from_str(&request)
+        let trials = crate::request::stored_trials(&request)
             .map_err(|e| Problem::internal(format!("stored request unreadable: {e}")))?;
         crate::report::render(crate::report::ReportInput {
             report: &report,
-            trials: spec.trials(),
+            trials: &trials,
             label: summary.label.as_deref(),
             created_at: Some(&rec.created_at),
             subject: summary.subject.map(|s| (s.height_m, s.mass_kg)),

@@ -179,8 +179,9 @@ pub fn run(a: BatchArgs) -> Result<()> {
         bar.set_message(o.file.clone());
         bar.inc(1);
     };
-    bar.set_length(request.files()?.len() as u64);
-    let mut outcomes = run_batch(&request, &warn, &done)?;
+    let files = request.files()?;
+    bar.set_length(files.len() as u64);
+    let mut outcomes = run_batch(&request, &files, &warn, &done)?;
     for o in &mut outcomes {
         o.error = o.error.as_deref().map(in_flag_words);
     }

@@ -326,8 +326,7 @@ pub(crate) fn plan(request: FitRequest, warn: &dyn Fn(&str)) -> Result<PlannedFi
         ),
         other => anyhow::Error::new(other),
     })?;
-    let read = planned.summary.recording.iter().flat_map(|r| &r.warnings);
-    for w in read.chain(planned.summary.warnings.iter().flatten()) {
+    for w in planned.summary.reading_warnings() {
         warn(&in_flag_words(w));
     }
     Ok(planned)

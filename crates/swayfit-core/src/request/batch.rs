@@ -45,7 +45,8 @@ impl SubjectRow {
     }
 }
 
-/// Every file of the session fitted on its own on `jobs` threads, in the
+/// Every file of the session (`files`, from [`BatchRequest::files`],
+/// listed once by the caller) fitted on its own on `jobs` threads, in the
 /// files' order. `warn` gets each file's reading warnings (named by the
 /// file), the files the table leaves out and the session's lab filter;
 /// `done` sees each outcome as it is finished (a progress bar's step).
@@ -53,10 +54,10 @@ impl SubjectRow {
 /// the files where it was not found, which are fitted again.
 pub fn run_batch(
     request: &BatchRequest,
+    files: &[SessionFile],
     warn: &(dyn Fn(&str) + Sync),
     done: &(dyn Fn(&FileOutcome) + Sync),
 ) -> Result<Vec<FileOutcome>, BatchError> {
-    let files = request.files()?;
     let rows = subjects_table(request)?;
     let names: Vec<&str> = files.iter().map(|f| f.name.as_str()).collect();
     let matched = match_subjects(&rows, &names).map_err(|error| BatchError::Subjects {

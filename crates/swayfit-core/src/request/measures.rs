@@ -57,6 +57,7 @@ impl MeasuresRequest {
         let slices: Vec<&[f64]> = recordings.iter().map(|r| r.cop_mm.as_slice()).collect();
         let rate_hz = recordings[0].rate_hz;
         let all = compute_measures_trials(&slices, rate_hz, &protocol)?;
+        let single = recordings.len() == 1;
         let table = NormsTable::bundled();
         let query = self.reading.reference();
         let standing = table.standing(
@@ -72,7 +73,12 @@ impl MeasuresRequest {
             .into_iter()
             .zip(recordings)
             .map(|(name, recording)| {
-                let report = compute_measures_trials(&[&recording.cop_mm], rate_hz, &protocol)?;
+                // One trial's measures are the request's; several each have their own.
+                let report = if single {
+                    all.clone()
+                } else {
+                    compute_measures_trials(&[&recording.cop_mm], rate_hz, &protocol)?
+                };
                 let standing = table.standing(
                     &query,
                     &Placeable {

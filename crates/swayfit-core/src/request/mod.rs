@@ -29,4 +29,5 @@ pub use measures::{MeasuredTrial, MeasuresAnswer, MeasuresRequest};
 pub use options::{
     DEFAULT_FIT_PROTOCOL, DEFAULT_MEASURES_PROTOCOL, FitOverrides, RecordingOptions, Subject,
 };
+pub use stored::stored_trials;
 pub use trials::{TrialUpload, TrialsRead, read_trials};

@@ -71,6 +71,17 @@ impl<'de> Deserialize<'de> for FitPlan {
     }
 }
 
+/// The trials of a stored plan, for a page that draws them: read without
+/// checking the fit again (it is not run), in either stored shape.
+pub fn stored_trials(stored: &str) -> Result<Vec<Trial>, serde_json::Error> {
+    #[derive(Deserialize)]
+    struct Trials {
+        #[serde(default)]
+        trials: Vec<Trial>,
+    }
+    Ok(serde_json::from_str::<Trials>(stored)?.trials)
+}
+
 impl super::FitSummary {
     /// A stored summary as far as it reads (one stored by an earlier
     /// release may lack fields or hold others): nothing when it does not.
@@ -96,6 +107,19 @@ mod tests {
         assert!(plan.trials().is_empty());
         let again: FitPlan = serde_json::from_str(&serde_json::to_string(&plan).unwrap()).unwrap();
         assert_eq!(again, plan);
+    }
+
+    /// A page reads a stored plan's trials without checking its fit: the
+    /// flat shape has none, and a plan that would no longer load still draws.
+    #[test]
+    fn a_stored_plans_trials_read_without_its_checks() {
+        let flat = r#"{"target": {"protocol": {"name": "full-record"}, "measures": {"MV": 5.9}},
+            "free": ["kp", "kn"], "seed": 3}"#;
+        assert!(stored_trials(flat).unwrap().is_empty());
+        let current = r#"{"target": {}, "options": {},
+            "trials": [{"name": "a", "rate_hz": 100.0, "cop_ap_mm": [1.0, 2.0]}]}"#;
+        let trials = stored_trials(current).unwrap();
+        assert_eq!((trials[0].name.as_str(), trials[0].cop_mm.len()), ("a", 2));
     }
 
     /// A stored plan is checked when it loads: one that does not hold (here
