@@ -14,7 +14,7 @@ use swayfit::fit::Method;
 use swayfit::norms::{NormsTable, SubjectRow, read_subjects};
 use swayfit::report::{
     CsvStyle, ReportInput, ResultRow, SessionTrial, file_name, render, render_session, session,
-    session_files, to_csv_styled,
+    session_files, to_csv_styled, to_parquet,
 };
 use swayfit::request::{BatchRequest, FitOverrides, RecordingOptions, run_batch};
 
@@ -25,7 +25,9 @@ pub struct BatchArgs {
     /// folder (`S01/EO1.txt`), a file named on its own by its name.
     #[arg(required = true)]
     pub inputs: Vec<PathBuf>,
-    /// Where the results table goes (CSV).
+    /// Where the results table goes: CSV, or Parquet when the name ends
+    /// in `.parquet` (typed columns, each unit in the file's metadata
+    /// `swayfit.units`).
     #[arg(long)]
     pub out: PathBuf,
     /// Write the table with `;` and decimal commas, as spreadsheets set to
@@ -42,6 +44,12 @@ pub struct BatchArgs {
     /// Files fitted at once (default: the number of cores).
     #[arg(long)]
     pub jobs: Option<usize>,
+    /// Fit only the I-th of N shares of the files (I from 1), for N array
+    /// tasks that cover the folder exactly once: the file at place k (from
+    /// 0) of the sorted list is shard k mod N + 1. With SLURM,
+    /// `--array=1-N` and `--shard $SLURM_ARRAY_TASK_ID/N`.
+    #[arg(long, value_name = "I/N")]
+    pub shard: Option<swayfit::request::Shard>,
     /// A label for every row and report.
     #[arg(long)]
     pub label: Option<String>,
@@ -158,7 +166,37 @@ fn report_path(dir: &Path, name: &str) -> PathBuf {
     path
 }
 
+/// Whether `--out` names a Parquet file.
+fn writes_parquet(out: &Path) -> bool {
+    out.extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("parquet"))
+}
+
+/// The table as `--out` asks for it.
+fn table_bytes(a: &BatchArgs, rows: &[ResultRow<'_>]) -> Result<Vec<u8>> {
+    if writes_parquet(&a.out) {
+        return Ok(to_parquet(rows)?);
+    }
+    let style = if a.semicolons {
+        CsvStyle::SemicolonDecimalComma
+    } else {
+        CsvStyle::Comma
+    };
+    Ok(to_csv_styled(rows, style)?.into_bytes())
+}
+
 pub fn run(a: BatchArgs) -> Result<()> {
+    if a.semicolons && writes_parquet(&a.out) {
+        bail!(
+            "--semicolons with --out {}: a Parquet file holds typed numbers, not spelled ones; leave --semicolons out, or write a .csv",
+            a.out.display()
+        );
+    }
+    if let (Some(shard), Some(_)) = (a.shard, &a.session_dir) {
+        bail!(
+            "--session-dir with --shard {shard}: a subject's page needs all of the session's files, and a shard has only its share; write the pages in a run without --shard"
+        );
+    }
     let (reading, overrides) = base_options(&a)?;
     if let Some(d) = &a.report_dir {
         std::fs::create_dir_all(d).with_context(|| format!("cannot create {}", d.display()))?;
@@ -169,6 +207,7 @@ pub fn run(a: BatchArgs) -> Result<()> {
         reading,
         overrides,
         jobs: job_count(a.jobs),
+        shard: a.shard,
     };
     let bar = progress_bar(0);
     let warn = |w: &str| say(&bar, &in_flag_words(w));
@@ -180,6 +219,14 @@ pub fn run(a: BatchArgs) -> Result<()> {
         bar.inc(1);
     };
     let files = request.files()?;
+    if let (Some(shard), true) = (a.shard, files.is_empty()) {
+        say(
+            &bar,
+            &format!(
+                "shard {shard}: no files (fewer files than shards); the table has its header only"
+            ),
+        );
+    }
     bar.set_length(files.len() as u64);
     let mut outcomes = run_batch(&request, &files, &warn, &done)?;
     for o in &mut outcomes {
@@ -194,12 +241,7 @@ pub fn run(a: BatchArgs) -> Result<()> {
     }
     bar.finish_with_message("done");
     let rows: Vec<ResultRow<'_>> = outcomes.iter().map(|o| o.row(a.label.as_deref())).collect();
-    let style = if a.semicolons {
-        CsvStyle::SemicolonDecimalComma
-    } else {
-        CsvStyle::Comma
-    };
-    std::fs::write(&a.out, to_csv_styled(&rows, style)?)
+    std::fs::write(&a.out, table_bytes(&a, &rows)?)
         .with_context(|| format!("cannot write {}", a.out.display()))?;
     if let Some(dir) = &a.session_dir {
         write_sessions(dir, &outcomes, a.label.as_deref())?;

@@ -28,6 +28,87 @@ pub struct BatchRequest {
     pub overrides: FitOverrides,
     /// Files fitted at once (at least one).
     pub jobs: usize,
+    /// The share of the files this run fits (all of them without one).
+    pub shard: Option<Shard>,
+}
+
+/// Most shards a session is split into.
+pub const MAX_SHARDS: usize = 100_000;
+
+/// One of `count` runs that fit a session between them (an array job's
+/// task): the files whose place k = 0, 1, … in the session's order (the
+/// inputs in the order given, each folder's files sorted by their relative
+/// path) has k mod `count` = `index` − 1. Every file is in exactly one
+/// shard and the shards' sizes differ by at most one; a shard's table rows
+/// keep the session's order, so the shards' tables, concatenated and
+/// sorted by `file`, are the one-run table.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Shard {
+    /// Which shard, from 1.
+    index: usize,
+    /// How many shards, 1–[`MAX_SHARDS`].
+    count: usize,
+}
+
+/// Why a shard is not one.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum ShardError {
+    #[error(
+        "shard {0:?}: give I/N, the I-th of N shards (1 <= I <= N <= {MAX_SHARDS}), e.g. 2/4; with a SLURM array --array=1-N, $SLURM_ARRAY_TASK_ID/N"
+    )]
+    Spelling(String),
+    #[error(
+        "shard {index}/{count}: shards count from 1 to {count} (with a 0-based array task id, give $((ID + 1))/{count})"
+    )]
+    OutOfRange { index: usize, count: usize },
+    #[error("shard {index}/{count}: at most {MAX_SHARDS} shards")]
+    TooMany { index: usize, count: usize },
+}
+
+impl Shard {
+    /// The `index`-th (from 1) of `count` shards.
+    pub fn new(index: usize, count: usize) -> Result<Self, ShardError> {
+        if count > MAX_SHARDS {
+            return Err(ShardError::TooMany { index, count });
+        }
+        if index == 0 || count == 0 || index > count {
+            return Err(ShardError::OutOfRange { index, count });
+        }
+        Ok(Shard { index, count })
+    }
+
+    /// Which shard, from 1.
+    pub fn index(&self) -> usize {
+        self.index
+    }
+
+    /// How many shards.
+    pub fn count(&self) -> usize {
+        self.count
+    }
+
+    /// Whether the file at place `k` (from 0) of the session is this shard's.
+    pub fn holds(&self, k: usize) -> bool {
+        k % self.count == self.index - 1
+    }
+}
+
+impl std::str::FromStr for Shard {
+    type Err = ShardError;
+
+    /// `I/N`, spaces around either number allowed.
+    fn from_str(s: &str) -> Result<Self, ShardError> {
+        let spelling = || ShardError::Spelling(s.to_string());
+        let (i, n) = s.split_once('/').ok_or_else(spelling)?;
+        let number = |t: &str| t.trim().parse::<usize>().map_err(|_| spelling());
+        Shard::new(number(i)?, number(n)?)
+    }
+}
+
+impl std::fmt::Display for Shard {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}/{}", self.index, self.count)
+    }
 }
 
 impl SubjectRow {
@@ -95,13 +176,19 @@ pub fn run_batch(
             outcomes[*i] = o;
         }
         warn(&format!("batch: {}", shared.summary(again.len())));
+        if let Some(shard) = request.shard {
+            warn(&format!(
+                "batch: shard {shard}: that filter is this shard's files' (another shard's may differ): declare lab_lowpass_hz so that every shard fits its files alike"
+            ));
+        }
     }
     Ok(outcomes)
 }
 
 impl BatchRequest {
     /// The session's files in the order they are fitted, the subjects
-    /// table itself left out.
+    /// table itself left out; with a shard, only its share (which may be
+    /// none, when there are more shards than files).
     pub fn files(&self) -> Result<Vec<SessionFile>, BatchError> {
         Ok(session_files(&self.inputs)?
             .into_iter()
@@ -110,6 +197,9 @@ impl BatchRequest {
                     .as_deref()
                     .is_none_or(|s| !same_file(&f.path, s))
             })
+            .enumerate()
+            .filter(|(k, _)| self.shard.is_none_or(|s| s.holds(*k)))
+            .map(|(_, f)| f)
             .collect())
     }
 }
@@ -195,5 +285,59 @@ pub fn fit_session_file(
             report: None,
             error: Some(e),
         },
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// N shards take every place exactly once, in sizes within one of each other.
+    #[test]
+    fn shards_cover_the_files_exactly_once() {
+        for count in 1..=7 {
+            let shards: Vec<Shard> = (1..=count).map(|i| Shard::new(i, count).unwrap()).collect();
+            let mut sizes = vec![0usize; count];
+            for k in 0..23 {
+                let holders: Vec<usize> = shards
+                    .iter()
+                    .filter(|s| s.holds(k))
+                    .map(|s| s.index())
+                    .collect();
+                assert_eq!(holders.len(), 1, "place {k} of {count} shards: {holders:?}");
+                sizes[holders[0] - 1] += 1;
+            }
+            let (lo, hi) = (sizes.iter().min().unwrap(), sizes.iter().max().unwrap());
+            assert!(hi - lo <= 1, "{sizes:?}");
+        }
+    }
+
+    #[test]
+    fn a_shard_is_spelled_i_of_n_from_one() {
+        assert_eq!("2/4".parse::<Shard>(), Shard::new(2, 4));
+        assert_eq!(" 4 / 4 ".parse::<Shard>().unwrap().to_string(), "4/4");
+        assert!(matches!(
+            "0/4".parse::<Shard>(),
+            Err(ShardError::OutOfRange { index: 0, count: 4 })
+        ));
+        assert!(matches!(
+            "5/4".parse::<Shard>(),
+            Err(ShardError::OutOfRange { .. })
+        ));
+        assert!(matches!(
+            "1/0".parse::<Shard>(),
+            Err(ShardError::OutOfRange { .. })
+        ));
+        assert!(matches!(
+            "1/100001".parse::<Shard>(),
+            Err(ShardError::TooMany { .. })
+        ));
+        for bad in ["2", "2-4", "a/4", "-1/4", "1/4/5", ""] {
+            let e = bad.parse::<Shard>().unwrap_err();
+            assert!(matches!(e, ShardError::Spelling(_)), "{bad}: {e:?}");
+            assert!(e.to_string().contains("SLURM_ARRAY_TASK_ID"), "{e}");
+        }
+        let e = "0/4".parse::<Shard>().unwrap_err().to_string();
+        assert!(e.contains("$((ID + 1))/4"), "{e}");
     }
 }

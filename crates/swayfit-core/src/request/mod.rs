@@ -20,7 +20,7 @@ mod options;
 mod stored;
 mod trials;
 
-pub use batch::{BatchRequest, fit_session_file, run_batch};
+pub use batch::{BatchRequest, MAX_SHARDS, Shard, ShardError, fit_session_file, run_batch};
 pub use error::{BatchError, PlanError};
 pub use fit::{FitPlan, FitRequest, FitSource, FitSummary, PlanReference, PlannedFit};
 pub use flat::{FlatOptionError, FlatOptions, split_flat_option};
