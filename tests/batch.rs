@@ -380,3 +380,178 @@ fn a_lab_filter_found_on_most_files_is_applied_to_the_rest() {
         assert!(r[hz].parse::<f64>().is_ok_and(|f| f > 5.0), "{r:?}");
     }
 }
+
+/// `--shard I/N`: N runs cover the session exactly once, and their tables,
+/// concatenated and sorted by file, are the one-run table row for row.
+#[test]
+fn four_shards_make_the_one_run_table() {
+    let dir = tempfile::tempdir().unwrap();
+    let session = dir.path().join("session");
+    let files = [
+        ("S01/EO1.txt", "BDS00001.txt"),
+        ("S01/EC1.txt", "BDS00004.txt"),
+        ("S01/foam/EO1.txt", "BDS00007.txt"),
+        ("S02/EO1.txt", "BDS00037.txt"),
+        ("S02/EC1.txt", "BDS00001.txt"),
+        ("S03/EO1.txt", "BDS00004.txt"),
+    ];
+    for (name, source) in files {
+        put(&session.join(name), &real(source));
+    }
+    put(&session.join("S03/notes.txt"), b"not a recording\n");
+    let whole = dir.path().join("whole.csv");
+    batch(&[
+        "--jobs".as_ref(),
+        "2".as_ref(),
+        "--out".as_ref(),
+        whole.as_os_str(),
+        session.as_os_str(),
+    ]);
+    let (header, mut expected) = read_table(&whole);
+    let mut union = Vec::new();
+    let mut sizes = Vec::new();
+    for i in 1..=4 {
+        let out = dir.path().join(format!("shard{i}.csv"));
+        let shard = format!("{i}/4");
+        batch(&[
+            "--shard".as_ref(),
+            shard.as_ref(),
+            "--jobs".as_ref(),
+            "1".as_ref(),
+            "--out".as_ref(),
+            out.as_os_str(),
+            session.as_os_str(),
+        ]);
+        let (h, rows) = read_table(&out);
+        assert_eq!(h, header, "shard {shard}'s columns");
+        sizes.push(rows.len());
+        union.extend(rows);
+    }
+    assert_eq!(sizes, [2, 2, 2, 1], "7 files in 4 shards");
+    let by_file = |a: &csv::StringRecord, b: &csv::StringRecord| a[0].cmp(&b[0]);
+    union.sort_by(by_file);
+    expected.sort_by(by_file);
+    assert_eq!(union.len(), 7);
+    assert!(
+        expected
+            .iter()
+            .any(|r| r.iter().any(|c| c.contains("failed"))),
+        "the session has a file that fails, and its row is in a shard"
+    );
+    for (u, e) in union.iter().zip(&expected) {
+        assert_eq!(u, e, "the shard's row of {} is the one run's", &e[0]);
+    }
+}
+
+/// More shards than files: a shard with none writes the header and exits 0;
+/// a shard out of range or a session page of a shard is refused.
+#[test]
+fn a_shard_beyond_the_files_is_empty_and_bad_shards_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let session = dir.path().join("session");
+    put(&session.join("a.txt"), &real("BDS00001.txt"));
+    let out = dir.path().join("t.csv");
+    let stderr = batch(&[
+        "--shard".as_ref(),
+        "3/4".as_ref(),
+        "--out".as_ref(),
+        out.as_os_str(),
+        session.as_os_str(),
+    ]);
+    assert!(stderr.contains("shard 3/4: no files"), "{stderr}");
+    let (header, rows) = read_table(&out);
+    assert_eq!(&header[0], "file");
+    assert!(rows.is_empty());
+    let (code, stderr) = batch_outcome(&[
+        "--shard".as_ref(),
+        "0/4".as_ref(),
+        "--out".as_ref(),
+        out.as_os_str(),
+        session.as_os_str(),
+    ]);
+    assert_eq!(code, Some(2), "{stderr}");
+    assert!(stderr.contains("shards count from 1"), "{stderr}");
+    let pages = dir.path().join("pages");
+    let (code, stderr) = batch_outcome(&[
+        "--shard".as_ref(),
+        "1/2".as_ref(),
+        "--session-dir".as_ref(),
+        pages.as_os_str(),
+        "--out".as_ref(),
+        out.as_os_str(),
+        session.as_os_str(),
+    ]);
+    assert_ne!(code, Some(0));
+    assert!(
+        stderr.contains("a subject's page needs all of the session's files"),
+        "{stderr}"
+    );
+}
+
+/// `--out x.parquet`: the CSV's columns, in order, typed (text as strings,
+/// numbers as doubles equal to the CSV's to the last bit, empty as null),
+/// with the units in the file's metadata.
+#[test]
+fn the_parquet_table_holds_the_csv_values() {
+    use parquet::file::reader::{FileReader, SerializedFileReader};
+    use parquet::record::Field;
+    let dir = tempfile::tempdir().unwrap();
+    let session = dir.path().join("session");
+    put(&session.join("S01/EO1.txt"), &real("BDS00001.txt"));
+    put(&session.join("S01/EC1.txt"), &real("BDS00004.txt"));
+    put(&session.join("broken.txt"), b"time,cop\n0,x\n");
+    let (csv_out, parquet_out) = (dir.path().join("t.csv"), dir.path().join("t.parquet"));
+    for out in [&csv_out, &parquet_out] {
+        batch(&[
+            "--jobs".as_ref(),
+            "2".as_ref(),
+            "--out".as_ref(),
+            out.as_os_str(),
+            session.as_os_str(),
+        ]);
+    }
+    let (header, rows) = read_table(&csv_out);
+    let reader = SerializedFileReader::new(std::fs::File::open(&parquet_out).unwrap()).unwrap();
+    let meta = reader.metadata().file_metadata();
+    assert_eq!(meta.num_rows() as usize, rows.len());
+    let units = meta
+        .key_value_metadata()
+        .unwrap()
+        .iter()
+        .find(|kv| kv.key == "swayfit.units")
+        .and_then(|kv| kv.value.clone())
+        .unwrap();
+    let units: serde_json::Value = serde_json::from_str(&units).unwrap();
+    assert_eq!(units["kp_nm_per_deg"], "Nm/deg");
+    assert_eq!(units["rms_mm"], "mm");
+    let mut numbers = 0;
+    for (csv_row, read) in rows.iter().zip(reader.get_row_iter(None).unwrap()) {
+        let read = read.unwrap();
+        let fields: Vec<(&String, &Field)> = read.get_column_iter().collect();
+        assert_eq!(fields.len(), header.len());
+        for ((name, field), (h, cell)) in fields.iter().zip(header.iter().zip(csv_row.iter())) {
+            assert_eq!(name.as_str(), h);
+            match field {
+                Field::Null => assert_eq!(cell, "", "{h}"),
+                Field::Str(s) => assert_eq!(s, cell, "{h}"),
+                Field::Double(v) => {
+                    numbers += 1;
+                    assert_eq!(v.to_bits(), cell.parse::<f64>().unwrap().to_bits(), "{h}")
+                }
+                other => panic!("{h}: {other:?}"),
+            }
+        }
+    }
+    assert!(numbers > 60, "{numbers} numbers compared");
+    let (code, stderr) = batch_outcome(&[
+        "--semicolons".as_ref(),
+        "--out".as_ref(),
+        parquet_out.as_os_str(),
+        session.as_os_str(),
+    ]);
+    assert_eq!(code, Some(2), "{stderr}");
+    assert!(
+        stderr.contains("a Parquet file holds typed numbers"),
+        "{stderr}"
+    );
+}

@@ -10,6 +10,8 @@ mod batch;
 mod document;
 mod figures;
 mod page;
+#[cfg(feature = "parquet")]
+mod parquet;
 mod session;
 mod table;
 
@@ -20,7 +22,11 @@ pub use batch::{
 pub use document::measures_document;
 pub use figures::FigureError;
 pub use page::{ReportInput, render};
+#[cfg(feature = "parquet")]
+pub use parquet::{UNITS_KEY, to_parquet};
 pub use session::{
     Condition, ConditionValue, Contrast, Session, SessionTrial, render_session, session,
 };
-pub use table::{CsvStyle, ResultRow, to_csv, to_csv_styled};
+pub use table::{
+    Cell, Column, ColumnKind, CsvStyle, ResultRow, columns, to_csv, to_csv_styled, typed_cells,
+};

@@ -94,18 +94,111 @@ pub fn header() -> Vec<String> {
     h
 }
 
+/// What a column holds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ColumnKind {
+    Text,
+    Number,
+}
+
+/// A column of the table: its name (as in [`header`]), kind and unit
+/// (none for text and dimensionless numbers) — what a typed table
+/// (Parquet, a spreadsheet) declares.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Column {
+    pub name: String,
+    pub kind: ColumnKind,
+    pub unit: Option<&'static str>,
+}
+
+/// The columns of text; every other column is a number.
+const TEXT_COLUMNS: [&str; 18] = [
+    "file",
+    "label",
+    "subject",
+    "sex",
+    "vision",
+    "surface",
+    "trial",
+    "body",
+    "status",
+    "method",
+    "engine",
+    "quality",
+    "lab_lowpass_source",
+    "axis",
+    "plate_axes",
+    "column",
+    "norms_group",
+    "error",
+];
+
+/// The unit of the number column `name` (none: dimensionless).
+fn unit_of(name: &str) -> Option<&'static str> {
+    if let Some(p) = ParamName::ALL.iter().find(|p| {
+        let (n, u) = (p.as_str(), p.unit_suffix());
+        [
+            format!("{n}_{u}"),
+            format!("{n}_lo_{u}"),
+            format!("{n}_hi_{u}"),
+        ]
+        .iter()
+        .any(|c| c == name)
+    }) {
+        return Some(p.unit());
+    }
+    if name.starts_with("percentile_") {
+        return Some("%");
+    }
+    match name {
+        "age_years" => Some("year"),
+        "duration_s" | "kd_over_mgh_s" => Some("s"),
+        "rate_hz" | "lab_lowpass_hz" | "mean_frequency_hz" => Some("Hz"),
+        "rms_mm" | "path_length_mm" | "rms_ap_mm" | "rms_ml_mm" | "range_ap_mm" | "range_ml_mm" => {
+            Some("mm")
+        }
+        "mv_mm_s" | "drift_mm_s" | "mean_velocity_mm_s" => Some("mm/s"),
+        "ellipse_area_95_mm2" => Some("mm²"),
+        _ => None,
+    }
+}
+
+/// Every column of [`header`], typed, with its unit.
+pub fn columns() -> Vec<Column> {
+    header()
+        .into_iter()
+        .map(|name| {
+            let kind = if TEXT_COLUMNS.contains(&name.as_str()) {
+                ColumnKind::Text
+            } else {
+                ColumnKind::Number
+            };
+            let unit = (kind == ColumnKind::Number)
+                .then(|| unit_of(&name))
+                .flatten();
+            Column { name, kind, unit }
+        })
+        .collect()
+}
+
 /// The subject's cells (empty without a subjects table).
-fn subject_cells(s: Option<&SubjectRow>) -> Vec<String> {
-    let text = |v: Option<&String>| text_cell(v.map_or("", |s| s.as_str()));
+fn subject_cells(s: Option<&SubjectRow>) -> Vec<Cell> {
+    let text = |v: Option<&String>| Cell::text(v.map_or("", |s| s.as_str()));
     vec![
         text(s.and_then(|s| s.subject.as_ref())),
         number(s.and_then(|s| s.age)),
-        s.and_then(|s| s.sex)
-            .map_or(String::new(), |x| x.to_string()),
-        s.and_then(|s| s.vision)
-            .map_or(String::new(), |x| x.to_string()),
-        s.and_then(|s| s.surface)
-            .map_or(String::new(), |x| x.to_string()),
+        Cell::Text(
+            s.and_then(|s| s.sex)
+                .map_or(String::new(), |x| x.to_string()),
+        ),
+        Cell::Text(
+            s.and_then(|s| s.vision)
+                .map_or(String::new(), |x| x.to_string()),
+        ),
+        Cell::Text(
+            s.and_then(|s| s.surface)
+                .map_or(String::new(), |x| x.to_string()),
+        ),
         text(s.and_then(|s| s.trial.as_ref())),
     ]
 }
@@ -113,21 +206,21 @@ fn subject_cells(s: Option<&SubjectRow>) -> Vec<String> {
 /// Whether the fit scaled to the subject's body (`given`) or used the
 /// default body (`default`): a session whose table did not reach a file
 /// shows it here, not only in the notes. Empty without a fit.
-fn body_cell(r: Option<&FitReport>) -> String {
-    r.map_or(String::new(), |r| {
+fn body_cell(r: Option<&FitReport>) -> Cell {
+    Cell::Text(r.map_or(String::new(), |r| {
         if r.body == crate::model::Body::default() {
             "default".into()
         } else {
             "given".into()
         }
-    })
+    }))
 }
 
 /// The group and each referenced quantity's percentile and z (empty where
 /// the result was not placed).
-fn norms_cells(r: Option<&FitResult>) -> Vec<String> {
+fn norms_cells(r: Option<&FitResult>) -> Vec<Cell> {
     let standing = r.and_then(|r| r.norms.as_ref());
-    let mut c = vec![text_cell(standing.map_or("", |s| s.group.as_str()))];
+    let mut c = vec![Cell::text(standing.map_or("", |s| s.group.as_str()))];
     for q in Quantity::REFERENCED {
         let e = standing.and_then(|s| s.get(q));
         c.push(number(e.map(|e| e.percentile)));
@@ -136,9 +229,31 @@ fn norms_cells(r: Option<&FitResult>) -> Vec<String> {
     c
 }
 
-fn number(v: Option<f64>) -> String {
-    v.filter(|x| x.is_finite())
-        .map_or_else(String::new, |x| format!("{x}"))
+fn number(v: Option<f64>) -> Cell {
+    Cell::Number(v.filter(|x| x.is_finite()))
+}
+
+/// One cell of the table, typed: text (empty when there is none) or a
+/// finite number (none when there is none).
+#[derive(Debug, Clone, PartialEq)]
+pub enum Cell {
+    Text(String),
+    Number(Option<f64>),
+}
+
+impl Cell {
+    fn text(s: &str) -> Cell {
+        Cell::Text(s.to_string())
+    }
+
+    /// The cell as CSV spells it: a number in Rust's shortest form that
+    /// reads back to the same f64, text guarded by [`text_cell`].
+    pub fn to_csv(&self) -> String {
+        match self {
+            Cell::Text(s) => text_cell(s),
+            Cell::Number(v) => v.map_or_else(String::new, |x| format!("{x}")),
+        }
+    }
 }
 
 /// A cell of the user's own text (a label, a file name, an error that may
@@ -152,19 +267,18 @@ pub fn text_cell(s: &str) -> String {
     }
 }
 
-/// The cells of `row`, in [`header`]'s order.
-pub fn cells(row: &ResultRow<'_>) -> Vec<String> {
+/// The cells of `row`, in [`header`]'s order, typed as [`columns`] says.
+pub fn typed_cells(row: &ResultRow<'_>) -> Vec<Cell> {
     let r = row.report.map(|r| &r.report);
-    let mut c = vec![text_cell(row.file), text_cell(row.label.unwrap_or(""))];
+    let mut c = vec![Cell::text(row.file), Cell::text(row.label.unwrap_or(""))];
     c.extend(subject_cells(row.subject));
     c.extend([
         body_cell(r),
-        row.status.to_string(),
+        Cell::text(row.status),
         number(row.duration_s),
         number(row.rate_hz),
-        r.map_or(String::new(), |r| r.method.as_str().to_string()),
-        r.and_then(|r| r.engine)
-            .map_or(String::new(), |e| e.as_str().to_string()),
+        Cell::text(r.map_or("", |r| r.method.as_str())),
+        Cell::text(r.and_then(|r| r.engine).map_or("", |e| e.as_str())),
     ]);
     for p in ParamName::ALL {
         let interval = r.and_then(|r| r.confidence.as_ref()?.params.get(&p).copied());
@@ -181,14 +295,17 @@ pub fn cells(row: &ResultRow<'_>) -> Vec<String> {
                 .map(|x| x.raw.unwrap_or(x.target))
         })
     };
+    let spelled = |v: Option<serde_json::Value>| {
+        Cell::Text(
+            v.and_then(|v| v.as_str().map(String::from))
+                .unwrap_or_default(),
+        )
+    };
     c.push(number(r.map(|r| r.kp_over_mgh)));
     c.push(number(r.map(|r| r.kd_over_mgh)));
-    c.push(r.map_or(String::new(), |r| {
-        serde_json::to_value(r.quality)
-            .ok()
-            .and_then(|v| v.as_str().map(String::from))
-            .unwrap_or_default()
-    }));
+    c.push(spelled(
+        r.and_then(|r| serde_json::to_value(r.quality).ok()),
+    ));
     c.push(number(r.and_then(|r| {
         (r.method == Method::Spectral).then_some(r.goodness_of_fit.as_ref()?.whitened_variance)
     })));
@@ -200,26 +317,23 @@ pub fn cells(row: &ResultRow<'_>) -> Vec<String> {
     ));
     let filter = r.and_then(|r| r.lab_filter);
     c.push(number(filter.map(|f| f.lowpass_hz)));
-    c.push(filter.map_or(String::new(), |f| {
-        serde_json::to_value(f.source)
-            .ok()
-            .and_then(|v| v.as_str().map(String::from))
-            .unwrap_or_default()
-    }));
+    c.push(spelled(
+        filter.and_then(|f| serde_json::to_value(f.source).ok()),
+    ));
     c.extend(recording_cells(row.recording));
     c.extend(norms_cells(row.report));
-    c.push(text_cell(row.error.unwrap_or("")));
+    c.push(Cell::text(row.error.unwrap_or("")));
     c
 }
 
 /// The axis, the column and the 2-D panel's cells (empty without them).
-fn recording_cells(recording: Option<&RecordingSummary>) -> Vec<String> {
+fn recording_cells(recording: Option<&RecordingSummary>) -> Vec<Cell> {
     let panel = recording.and_then(|r| r.planar);
     let p = |f: fn(&crate::measures::PlanarMeasures) -> f64| number(panel.as_ref().map(f));
     vec![
-        recording.map_or(String::new(), |r| r.axis.as_str().to_string()),
-        recording.map_or(String::new(), |r| r.axes.as_str().to_string()),
-        text_cell(recording.map_or("", |r| r.column.as_str())),
+        Cell::text(recording.map_or("", |r| r.axis.as_str())),
+        Cell::text(recording.map_or("", |r| r.axes.as_str())),
+        Cell::text(recording.map_or("", |r| r.column.as_str())),
         p(|m| m.ellipse_area_95_mm2),
         p(|m| m.mean_velocity_mm_s),
         p(|m| m.path_length_mm),
@@ -254,37 +368,15 @@ pub fn to_csv_styled(rows: &[ResultRow<'_>], style: CsvStyle) -> Result<String, 
     let mut w = csv::WriterBuilder::new()
         .delimiter(delimiter)
         .from_writer(Vec::new());
-    let names = header();
-    /// The columns of text, whose dots stay (a file `1.5.txt`, a label `v2.1`).
-    const TEXT: [&str; 16] = [
-        "file",
-        "label",
-        "subject",
-        "sex",
-        "vision",
-        "surface",
-        "trial",
-        "status",
-        "method",
-        "engine",
-        "quality",
-        "axis",
-        "plate_axes",
-        "column",
-        "norms_group",
-        "error",
-    ];
-    w.write_record(&names)?;
+    w.write_record(header())?;
     for row in rows {
-        let mut c = cells(row);
-        if style == CsvStyle::SemicolonDecimalComma {
-            for (cell, name) in c.iter_mut().zip(&names) {
-                if !TEXT.contains(&name.as_str()) {
-                    *cell = cell.replace('.', ",");
-                }
-            }
-        }
-        w.write_record(c)?;
+        let typed = typed_cells(row);
+        let record = typed.iter().map(|cell| match (cell, style) {
+            // Decimal commas for numbers only: a file `1.5.txt` keeps its dots.
+            (Cell::Number(_), CsvStyle::SemicolonDecimalComma) => cell.to_csv().replace('.', ","),
+            _ => cell.to_csv(),
+        });
+        w.write_record(record.collect::<Vec<_>>())?;
     }
     let bytes = w.into_inner().map_err(|e| e.into_error())?;
     Ok(String::from_utf8_lossy(&bytes).into_owned())
@@ -293,6 +385,63 @@ pub fn to_csv_styled(rows: &[ResultRow<'_>], style: CsvStyle) -> Result<String, 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Each cell is of its column's kind, and every number column whose
+    /// name ends in a unit declares that unit.
+    #[test]
+    fn every_column_is_typed_and_carries_its_unit() {
+        let cols = columns();
+        assert_eq!(cols.len(), header().len());
+        let row = ResultRow {
+            file: "a.txt",
+            label: Some("x"),
+            status: "failed",
+            duration_s: Some(60.0),
+            rate_hz: Some(100.0),
+            report: None,
+            recording: None,
+            subject: None,
+            error: Some("why"),
+        };
+        let cells = typed_cells(&row);
+        assert_eq!(cells.len(), cols.len());
+        for (c, cell) in cols.iter().zip(&cells) {
+            let kind = match cell {
+                Cell::Text(_) => ColumnKind::Text,
+                Cell::Number(_) => ColumnKind::Number,
+            };
+            assert_eq!(kind, c.kind, "{}", c.name);
+        }
+        for c in cols.iter().filter(|c| c.kind == ColumnKind::Number) {
+            let n = c.name.as_str();
+            if n.starts_with("percentile_") {
+                assert_eq!(c.unit, Some("%"), "{n}");
+                continue;
+            }
+            if n.starts_with("z_") {
+                assert_eq!(c.unit, None, "{n}");
+                continue;
+            }
+            let by_suffix = [
+                ("_mm_s", "mm/s"),
+                ("_mm2", "mm²"),
+                ("_mm", "mm"),
+                ("_hz", "Hz"),
+            ]
+            .iter()
+            .find(|(s, _)| n.ends_with(s))
+            .map(|(_, u)| *u)
+            .or((n.ends_with("_s") && !n.ends_with("per_deg_s")).then_some("s"));
+            if let Some(u) = by_suffix {
+                assert_eq!(c.unit, Some(u), "{n}");
+            }
+        }
+        let unit = |n: &str| cols.iter().find(|c| c.name == n).unwrap().unit;
+        assert_eq!(unit("kp_nm_per_deg"), Some("Nm/deg"));
+        assert_eq!(unit("delay_lo_s"), Some("s"));
+        assert_eq!(unit("kp_over_mgh"), None);
+        assert_eq!(unit("file"), None);
+    }
 
     #[test]
     fn user_text_cannot_become_a_formula() {
@@ -382,7 +531,7 @@ mod tests {
         );
         assert_eq!(
             header().len(),
-            cells(&ResultRow {
+            typed_cells(&ResultRow {
                 file: "",
                 label: None,
                 status: "",
