@@ -2,7 +2,8 @@
 //! load balancer: fits submitted to either are listed by both; SIGKILL one
 //! while it fits and the other takes its fits over when their leases
 //! expire; every accepted fit succeeds exactly once (the processes' logs
-//! name each fit's end once). Needs `SWAYFIT_TEST_POSTGRES_URL`.
+//! name each fit's end once). The same with an API-only `serve --workers 0`
+//! and two `swayfit worker`s. Needs `SWAYFIT_TEST_POSTGRES_URL`.
 
 mod common;
 
@@ -39,6 +40,39 @@ async fn start_instance(db: &str, log: &Path) -> Instance {
         db,
     ];
     let (child, base) = common::spawn_binary(&args, "info", Stdio::from(err)).await;
+    Instance {
+        child,
+        base,
+        log: log.to_path_buf(),
+    }
+}
+
+/// A `swayfit worker` with one thread and its metrics on a loopback port
+/// (`base` is that port's URL).
+async fn start_worker(db: &str, log: &Path) -> Instance {
+    let err = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(log)
+        .expect("log file");
+    let args = [
+        "worker",
+        "--workers",
+        "1",
+        "--lease-seconds",
+        LEASE_S,
+        "--metrics-addr",
+        "127.0.0.1:0",
+        "--status-every-s",
+        "1",
+        "--database-url",
+        db,
+    ];
+    let (child, line) = common::spawn_binary(&args, "info", Stdio::from(err)).await;
+    let base = line
+        .strip_prefix("metrics on ")
+        .unwrap_or_else(|| panic!("the worker printed {line:?}"))
+        .to_string();
     Instance {
         child,
         base,
@@ -350,4 +384,80 @@ async fn a_nul_is_an_answer_not_a_storage_failure() {
     assert_eq!(r.status(), 202);
     let v: serde_json::Value = r.json().await.unwrap();
     assert_eq!(v["request"]["trials"][0], "S01\u{FFFD}.csv", "{v}");
+}
+
+/// An API-only front (`serve --workers 0`) takes the fits and runs none;
+/// two workers run them; one is SIGKILLed mid-fit and the other takes its
+/// fit over: every accepted fit succeeds exactly once.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_front_without_workers_and_two_workers_run_every_fit_once() {
+    let Some(db) = common::postgres_database().await else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let client = reqwest::Client::new();
+    let front_log = dir.path().join("front.log");
+    let err = std::fs::File::create(&front_log).unwrap();
+    let (mut front_child, front) = common::spawn_binary(
+        &[
+            "serve",
+            "--addr",
+            "127.0.0.1:0",
+            "--workers",
+            "0",
+            "--lease-seconds",
+            LEASE_S,
+            "--database-url",
+            &db,
+        ],
+        "info",
+        Stdio::from(err),
+    )
+    .await;
+    let mut w1 = start_worker(&db, &dir.path().join("w1.log")).await;
+    let w2 = start_worker(&db, &dir.path().join("w2.log")).await;
+    let metrics = client
+        .get(format!("{}/metrics", w2.base))
+        .send()
+        .await
+        .unwrap()
+        .text()
+        .await
+        .unwrap();
+    assert!(
+        metrics.contains("swayfit_fitting_threads_max 1"),
+        "{metrics}"
+    );
+    let mut ids = Vec::new();
+    for seed in 21..=26 {
+        ids.push(submit(&client, &front, &fit_body(seed)).await);
+    }
+    let taken = kill_mid_fit(&client, &mut w1, &front, &ids).await;
+    wait_all_succeeded(&client, &front, &ids).await;
+    assert!(
+        w2.logged("fit started")
+            .iter()
+            .any(|(id, line)| *id == taken && line.contains("attempt=2")),
+        "the second worker did not take over {taken}: {:?}",
+        w2.logged("fit started")
+    );
+    assert_finished_once(&[&w1, &w2], &ids);
+    let front_text = std::fs::read_to_string(&front_log).unwrap();
+    assert!(
+        !front_text.contains("fit started"),
+        "the API-only front ran a fit: {front_text}"
+    );
+    assert!(
+        std::fs::read_to_string(&w2.log)
+            .unwrap()
+            .contains("status queued="),
+        "the worker logs its status"
+    );
+    eprintln!(
+        "front without workers; worker 1 killed while fitting {taken}; worker 2 ran it again; all {} fits succeeded once (w1 {}, w2 {})",
+        ids.len(),
+        w1.logged("fit finished").len(),
+        w2.logged("fit finished").len()
+    );
+    front_child.start_kill().unwrap();
 }

@@ -91,7 +91,17 @@ pub async fn readyz(State(state): State<AppState>) -> Result<Json<Health>, Probl
         (status = 403, description = "With API keys: only the operator's labels (--metrics-lab) read the counts of every lab", body = Problem, content_type = "application/problem+json"),
     ))]
 pub async fn metrics(State(state): State<AppState>) -> Response {
-    if let Ok(counts) = state.store.counts().await {
+    metrics_answer(state.store.as_ref(), &state.pool, &state.metrics).await
+}
+
+/// The Prometheus text of `store`'s counts and `pool`'s threads (also a
+/// `swayfit worker`'s `/metrics`).
+pub(crate) async fn metrics_answer(
+    store: &dyn crate::jobs::FitStore,
+    pool: &crate::jobs::WorkerPool,
+    handle: &metrics_exporter_prometheus::PrometheusHandle,
+) -> Response {
+    if let Ok(counts) = store.counts().await {
         for s in FitStatus::ALL {
             let n = counts.get(&s).copied().unwrap_or(0) as f64;
             metrics::gauge!("swayfit_fits", "status" => s.as_str()).set(n);
@@ -101,14 +111,14 @@ pub async fn metrics(State(state): State<AppState>) -> Response {
         metrics::gauge!("swayfit_fits_running")
             .set(counts.get(&FitStatus::Running).copied().unwrap_or(0) as f64);
     }
-    metrics::gauge!("swayfit_fitting_threads_busy").set(state.pool.busy_threads() as f64);
-    metrics::gauge!("swayfit_fitting_threads_max").set(state.pool.workers() as f64);
+    metrics::gauge!("swayfit_fitting_threads_busy").set(pool.busy_threads() as f64);
+    metrics::gauge!("swayfit_fitting_threads_max").set(pool.workers() as f64);
     (
         [(
             header::CONTENT_TYPE,
             "text/plain; version=0.0.4; charset=utf-8",
         )],
-        state.metrics.render(),
+        handle.render(),
     )
         .into_response()
 }

@@ -251,6 +251,22 @@ fn cors_layer(origins: &[axum::http::HeaderValue]) -> Option<tower_http::cors::C
     })
 }
 
+/// The only routes of a `swayfit worker` with `--metrics-addr`: `/metrics`
+/// (counts only, no key: for a scraper on the cluster's network) and
+/// `/healthz`. It serves no fit: the fits are the API instances'.
+pub fn worker_router(store: Arc<dyn FitStore>, pool: Arc<WorkerPool>) -> Router {
+    let handle = prometheus();
+    Router::new()
+        .route(
+            "/metrics",
+            get(move || {
+                let (store, pool, handle) = (Arc::clone(&store), Arc::clone(&pool), handle.clone());
+                async move { meta::metrics_answer(store.as_ref(), &pool, &handle).await }
+            }),
+        )
+        .route("/healthz", get(|| async { "ok" }))
+}
+
 /// Server settings.
 #[derive(Debug, Clone)]
 pub struct ServeConfig {
@@ -281,7 +297,7 @@ impl ServeConfig {
 }
 
 /// Opens the store, re-queues what a crash left running, starts the workers
-/// (and the retention sweep, if any).
+/// (none with `workers = 0`: an API-only front) and the retention sweep, if any.
 pub async fn start(
     cfg: &ServeConfig,
 ) -> Result<(AppState, tokio::task::JoinHandle<()>), crate::jobs::StoreError> {
@@ -295,28 +311,16 @@ pub async fn start_with_store(
     cfg: &ServeConfig,
     store: Arc<dyn FitStore>,
 ) -> Result<(AppState, tokio::task::JoinHandle<()>), crate::jobs::StoreError> {
-    let requeued = store.recover_at_start().await?;
-    if requeued > 0 {
-        tracing::warn!(
-            requeued,
-            "fits left running by an instance that stopped were queued again"
-        );
-    }
-    if let Some(policy) = cfg.retention {
-        tokio::spawn(crate::jobs::keep_deleting_expired(
-            Arc::clone(&store),
-            policy,
-        ));
-    }
-    let pool = WorkerPool::new(
-        store.clone(),
+    let (pool, dispatcher) = crate::jobs::join_queue(
+        Arc::clone(&store),
         WorkerSettings {
             workers: cfg.workers,
             lease_s: cfg.limits.lease_s,
             ..WorkerSettings::default()
         },
-    );
-    let dispatcher = pool.start();
+        cfg.retention,
+    )
+    .await?;
     let state = AppState {
         store,
         pool,

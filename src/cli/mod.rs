@@ -7,6 +7,7 @@ mod model;
 mod norms;
 mod recording;
 mod serve;
+mod worker;
 
 use fit::run_fit_command;
 pub use fit::{FitArgs, OptionArgs, ParamFlags, SpectralArgs, SubjectArgs};
@@ -16,6 +17,8 @@ pub use recording::{MeasuresArgs, RecordingArgs};
 use recording::{print_measures, run_measures};
 pub use serve::ServeArgs;
 use serve::run_serve;
+pub use worker::WorkerArgs;
+use worker::run_worker;
 
 use anyhow::{Context, Result, bail};
 use clap::{Args, Parser, Subcommand};
@@ -59,7 +62,7 @@ pub enum Command {
     Sensitivity(SensitivityArgs),
     /// Fit every recording of a folder (or the files given), each on its
     /// own: one CSV row per file, optional HTML reports.
-    Batch(batch::BatchArgs),
+    Batch(Box<batch::BatchArgs>),
     /// The reference table: build it from the public BDS database, or check
     /// its P5–P95 ranges by leaving one subject out.
     #[command(subcommand)]
@@ -69,6 +72,9 @@ pub enum Command {
     Repeatability(norms::RepeatabilityArgs),
     /// Run the HTTP service.
     Serve(ServeArgs),
+    /// Run queued fits without the HTTP API: a compute node's consumer of
+    /// the PostgreSQL queue that `serve` instances fill.
+    Worker(WorkerArgs),
     /// Print the OpenAPI document.
     Openapi,
 }
@@ -149,10 +155,11 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Fit(a) => run_fit_command(*a),
         Command::Expected(a) => run_expected(a),
         Command::Sensitivity(a) => run_sensitivity(a),
-        Command::Batch(a) => batch::run(a),
+        Command::Batch(a) => batch::run(*a),
         Command::Norms(c) => norms::run(c),
         Command::Repeatability(a) => norms::run_repeatability(a),
         Command::Serve(a) => run_serve(a),
+        Command::Worker(a) => run_worker(a),
         Command::Openapi => {
             println!("{}", swayfit::api::openapi_json());
             Ok(())

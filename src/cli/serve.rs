@@ -16,7 +16,9 @@ pub struct ServeArgs {
         default_value = "sqlite://swayfit.db"
     )]
     pub database_url: String,
-    /// Most threads fitting at once (replicates included); default the number of cores.
+    /// Most threads fitting at once (replicates included); default the
+    /// number of cores. 0 on PostgreSQL: an API-only front whose fits
+    /// `swayfit worker` processes run.
     #[arg(long)]
     pub workers: Option<usize>,
     /// An origin (scheme://host[:port]) allowed cross-origin requests;
@@ -66,7 +68,8 @@ pub struct ServeArgs {
     pub lease_seconds: i64,
 }
 
-pub(super) fn run_serve(a: ServeArgs) -> Result<()> {
+/// Logs to stderr at `RUST_LOG` (default info), coloured only at a terminal.
+pub(super) fn init_logging() {
     use std::io::IsTerminal;
     tracing_subscriber::fmt()
         .with_writer(std::io::stderr)
@@ -77,11 +80,18 @@ pub(super) fn run_serve(a: ServeArgs) -> Result<()> {
                 .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")),
         )
         .init();
+}
+
+pub(super) fn run_serve(a: ServeArgs) -> Result<()> {
+    init_logging();
     let workers = a
         .workers
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
-    if workers == 0 {
-        bail!("--workers must be at least 1");
+    if workers == 0 && !swayfit::jobs::is_shared_database(&a.database_url) {
+        bail!(
+            "--workers 0 on {}: an API-only front needs a database that `swayfit worker`s share (postgres://…); the embedded SQLite file is this process's, which would then run no fit",
+            swayfit::jobs::redact_database_url(&a.database_url)
+        );
     }
     let rt = tokio::runtime::Builder::new_multi_thread()
         .enable_all()
@@ -167,7 +177,7 @@ pub(super) fn run_serve(a: ServeArgs) -> Result<()> {
 }
 
 /// How long the runtime waits for its blocking tasks after the grace.
-const RUNTIME_EXIT: std::time::Duration = std::time::Duration::from_millis(500);
+pub(super) const RUNTIME_EXIT: std::time::Duration = std::time::Duration::from_millis(500);
 
 /// Re-reads the key file on SIGHUP (tokens added work at once, tokens
 /// removed are refused); a file that does not read keeps the keys in force.
@@ -210,7 +220,7 @@ fn reload_keys_on_hangup(
     Ok(())
 }
 
-async fn shutdown_signal() {
+pub(super) async fn shutdown_signal() {
     let ctrl_c = async {
         let _ = tokio::signal::ctrl_c().await;
     };

@@ -248,8 +248,14 @@ pub(crate) fn rfc3339(t: chrono::DateTime<chrono::Utc>) -> String {
 
 /// Opens the store a database URL names: `postgres://…` (or `postgresql://…`)
 /// for PostgreSQL, anything else as SQLite (`sqlite://PATH`, a plain path).
+/// Whether several processes can share the database of `url` (PostgreSQL;
+/// the embedded SQLite file is one process's).
+pub fn is_shared_database(url: &str) -> bool {
+    url.starts_with("postgres://") || url.starts_with("postgresql://")
+}
+
 pub async fn open(url: &str) -> StoreResult<std::sync::Arc<dyn FitStore>> {
-    if url.starts_with("postgres://") || url.starts_with("postgresql://") {
+    if is_shared_database(url) {
         Ok(std::sync::Arc::new(super::PostgresStore::open(url).await?))
     } else {
         Ok(std::sync::Arc::new(super::SqliteStore::open(url).await?))

@@ -67,14 +67,13 @@ fn failure(title: &str, detail: String) -> FitFailure {
 type Outcome = Result<Result<FitResult, crate::fit::FitError>, tokio::task::JoinError>;
 
 impl WorkerPool {
+    /// A pool of `settings.workers` fitting threads; with none it claims
+    /// nothing (an API-only front whose fits other processes run).
     pub fn new(store: Arc<dyn FitStore>, settings: WorkerSettings) -> Arc<Self> {
-        let workers = settings.workers.max(1);
+        let workers = settings.workers;
         Arc::new(WorkerPool {
             store,
-            settings: WorkerSettings {
-                workers,
-                ..settings
-            },
+            settings,
             owner: format!("swayfit-{}", uuid::Uuid::new_v4()),
             permits: Arc::new(Semaphore::new(workers)),
             wake: Notify::new(),
@@ -171,6 +170,12 @@ impl WorkerPool {
     }
 
     async fn dispatch(self: Arc<Self>) {
+        if self.settings.workers == 0 {
+            tracing::info!(
+                "no fitting threads (--workers 0): queued fits wait for a `swayfit worker`"
+            );
+            return;
+        }
         loop {
             if self.shutting_down.load(Ordering::SeqCst) {
                 return;
