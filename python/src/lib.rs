@@ -15,11 +15,11 @@ use swayfit_core::fit::{CancelToken, FitError, Target};
 use swayfit_core::measures::{MeasureError, Protocol, ProtocolKind};
 use swayfit_core::model::{Body, ModelError, ParamOverrides, SimConfig, simulate};
 use swayfit_core::recording::{Recording, RecordingError, RecordingLimits, read_recording_bytes};
-use swayfit_core::report::{measures_document, to_csv};
+use swayfit_core::report::{ColumnKind, columns, measures_document, to_csv};
 use swayfit_core::request::error::{Refusal, refusal};
 use swayfit_core::request::{
     BatchError, BatchRequest, FitLimits, FitOverrides, FitRequest, FitSource, FlatOptions,
-    MeasuresRequest, PlanError, RecordingOptions, TrialUpload, run_batch,
+    MeasuresRequest, PlanError, RecordingOptions, Shard, TrialUpload, run_batch,
 };
 use swayfit_core::spectral::{ExpectedError, expected_measures};
 
@@ -383,7 +383,8 @@ fn samples_text(
 /// files given, each fitted on its own on `jobs` threads; the table as CSV
 /// text (the CLI's columns) and the per-file warnings.
 #[pyfunction]
-#[pyo3(signature = (paths, options, objects=None, subjects=None, label=None, jobs=1))]
+#[pyo3(signature = (paths, options, objects=None, subjects=None, label=None, jobs=1, shard=None))]
+#[allow(clippy::too_many_arguments)] // the keyword arguments of `swayfit.batch`
 fn batch(
     py: Python<'_>,
     paths: Vec<PathBuf>,
@@ -392,15 +393,21 @@ fn batch(
     subjects: Option<PathBuf>,
     label: Option<String>,
     jobs: usize,
+    shard: Option<String>,
 ) -> PyResult<(String, Vec<String>)> {
     detached(py, || {
         let (reading, overrides) = self::options(&options, objects.as_deref())?;
+        let shard = shard
+            .map(|s| s.parse::<Shard>())
+            .transpose()
+            .map_err(|e| Problem::of(refusal::INVALID_OPTIONS, e.to_string()))?;
         let request = BatchRequest {
             inputs: paths,
             subjects,
             reading,
             overrides,
             jobs,
+            shard,
         };
         let warnings = Mutex::new(Vec::new());
         let warn = |w: &str| {
@@ -416,6 +423,22 @@ fn batch(
     })
 }
 
+/// The batch table's columns: (name, "text" or "number", unit or None), so
+/// that its DataFrame is typed as the command line's Parquet file is.
+#[pyfunction]
+fn table_columns() -> Vec<(String, &'static str, Option<&'static str>)> {
+    columns()
+        .into_iter()
+        .map(|c| {
+            let kind = match c.kind {
+                ColumnKind::Text => "text",
+                ColumnKind::Number => "number",
+            };
+            (c.name, kind, c.unit)
+        })
+        .collect()
+}
+
 /// The names of every flat option (the keyword arguments `fit` takes).
 #[pyfunction]
 fn option_names() -> Vec<&'static str> {
@@ -427,6 +450,7 @@ fn _swayfit(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("SwayfitError", m.py().get_type::<SwayfitError>())?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add_function(wrap_pyfunction!(read, m)?)?;
+    m.add_function(wrap_pyfunction!(table_columns, m)?)?;
     m.add_function(wrap_pyfunction!(measures, m)?)?;
     m.add_function(wrap_pyfunction!(fit, m)?)?;
     m.add_function(wrap_pyfunction!(fit_measures, m)?)?;

@@ -45,6 +45,7 @@ __all__ = [
     "simulate",
     "batch",
     "option_names",
+    "table_columns",
     "__version__",
 ]
 
@@ -365,6 +366,7 @@ def batch(
     subjects: Optional[Union[str, "os.PathLike[str]"]] = None,
     label: Optional[str] = None,
     jobs: Optional[int] = None,
+    shard: Optional[Union[str, Tuple[int, int]]] = None,
     **options: Any,
 ):
     """Fits every recording of the folders (and their sub-folders) and the
@@ -372,11 +374,14 @@ def batch(
     the cores): the table ``swayfit batch`` writes, as a pandas DataFrame
     when pandas is installed, else a dict of columns. ``subjects`` is the
     subjects table (``file,subject,age,sex,height_m,mass_kg,vision,surface,trial``
-    or the BDS info table)."""
+    or the BDS info table). ``shard`` (``"2/4"`` or ``(2, 4)``) fits only
+    that share of the files, as ``swayfit batch --shard``."""
     if isinstance(paths, (str, os.PathLike)):
         paths = [paths]
     pairs, objects = _options(options)
     jobs = jobs or os.cpu_count() or 1
+    if isinstance(shard, tuple):
+        shard = "%d/%d" % shard
     text, warns = _swayfit.batch(
         [os.fspath(p) for p in paths],
         pairs,
@@ -384,10 +389,30 @@ def batch(
         None if subjects is None else os.fspath(subjects),
         label,
         int(jobs),
+        shard,
     )
     _warn(warns)
     try:
         import pandas as pd
     except ImportError:
         return _columns(text)
-    return pd.read_csv(io.StringIO(text), keep_default_na=False, na_values=[""])
+    return _typed_frame(pd, text)
+
+
+def table_columns() -> List[Tuple[str, str, Optional[str]]]:
+    """The batch table's columns: ``(name, "text" or "number", unit)``."""
+    return _swayfit.table_columns()
+
+
+def _typed_frame(pd, text: str):
+    """The table as a DataFrame typed as ``swayfit batch --out x.parquet``
+    writes it (text as strings, numbers as float64, empty cells missing),
+    each column's unit in ``frame.attrs["units"]``: ``to_parquet`` then
+    writes the command line's columns and types."""
+    columns = _swayfit.table_columns()
+    dtypes = {name: (str if kind == "text" else "float64") for name, kind, _ in columns}
+    frame = pd.read_csv(
+        io.StringIO(text), keep_default_na=False, na_values=[""], dtype=dtypes
+    )
+    frame.attrs["units"] = {name: unit for name, _, unit in columns if unit}
+    return frame

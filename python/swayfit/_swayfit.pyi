@@ -52,4 +52,7 @@ def batch(
     subjects: Optional[str] = ...,
     label: Optional[str] = ...,
     jobs: int = ...,
+    shard: Optional[str] = ...,
 ) -> Tuple[str, List[str]]: ...
+
+def table_columns() -> List[Tuple[str, str, Optional[str]]]: ...
