@@ -1,9 +1,10 @@
 """The package where a lab's cluster uses it: shards that cover a folder
 once, the table as Parquet through pandas (the command line's columns,
-types and values), and a Dask LocalCluster of two process workers that
-gives ``swayfit.batch``'s rows (the recipe of docs/python.md, run as it is).
+types and values), a Dask LocalCluster of two process workers that gives
+``swayfit.batch``'s rows (the recipe of docs/python.md, run as it is), and
+Ray tasks that give them too.
 
-pandas, pyarrow and dask[distributed] are optional: without them these
+pandas, pyarrow, dask[distributed] and ray are optional: without them these
 tests are skipped, unless ``SWAYFIT_REQUIRE_CLUSTER_TESTS=1`` (as in CI)
 makes a missing one a failure."""
 
@@ -127,5 +128,32 @@ def test_a_dask_cluster_of_two_processes_gives_the_batch_rows(session):
     pd.testing.assert_frame_equal(table, whole.sort_values("file", kind="stable").reset_index(drop=True))
     local = swayfit.fit(REAL / "BDS00001.txt")
     a, b = remote.to_dict(), local.to_dict()
+    a.pop("wall_time_s"), b.pop("wall_time_s")
+    assert a == b
+
+
+def test_ray_tasks_give_the_batch_rows(session):
+    need("pandas")
+    ray = need("ray")
+    import pandas as pd
+
+    whole = swayfit.batch(session, jobs=2)
+    folder = str(session)
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    try:
+
+        @ray.remote
+        def one_shard(i, n):
+            return swayfit.batch(folder, shard=(i, n), jobs=1), os.getpid()
+
+        done = ray.get([one_shard.remote(i, 2) for i in (1, 2)])
+        remote_fit = ray.get(ray.remote(swayfit.fit).remote(str(REAL / "BDS00001.txt")))
+    finally:
+        ray.shutdown()
+    assert all(pid != os.getpid() for _, pid in done)
+    table = pd.concat([t for t, _ in done], ignore_index=True)
+    table = table.sort_values("file", kind="stable").reset_index(drop=True)
+    pd.testing.assert_frame_equal(table, whole.reset_index(drop=True))
+    a, b = remote_fit.to_dict(), swayfit.fit(REAL / "BDS00001.txt").to_dict()
     a.pop("wall_time_s"), b.pop("wall_time_s")
     assert a == b
