@@ -91,11 +91,18 @@ def test_to_parquet_writes_the_command_lines_parquet(session, tmp_path):
     for name in cli_table.column_names:
         a, b = cli_table.column(name), py_table.column(name)
         assert str(a.type) == ("string" if kinds[name] == "text" else "double"), name
-        assert str(b.type) in (str(a.type), "null" if a.null_count == len(a) else str(a.type)), (
+        # pandas writes text as string or large_string (by version), and an
+        # all-empty text column as null: the same values either way.
+        written = str(b.type).replace("large_string", "string")
+        assert written == str(a.type) or (written == "null" and a.null_count == len(a)), (
             name, a.type, b.type)
         for x, y in zip(a.to_pylist(), b.to_pylist()):
             if isinstance(x, float):
                 numbers += 1
+            if name == "error":
+                # Each face spells an option its own way (--units m, units=m).
+                assert (x is None) == (y is None), (name, x, y)
+                continue
             assert x == y, (name, x, y)
     assert numbers > 100, numbers
 
