@@ -8,8 +8,9 @@ use super::Trial;
 use crate::measures::{
     Detrend, MeasureName, Protocol, SwayMeasures, compute_measures_trials, least_squares_line,
 };
-use crate::model::{Body, ControlParams, SimConfig, simulate};
+use crate::model::{Body, ControlParams, NoiseSequence, SimConfig, simulate_with_noise};
 use serde::Serialize;
+use std::rc::Rc;
 
 /// A removed line's share of a trial's raw RMS above which the report says
 /// the trial drifts (the comparison then differs visibly from the raw one),
@@ -141,15 +142,18 @@ pub(crate) fn sampling_cv(
         duration_s: duration_s + SPREAD_SETTLE_S,
         ..SimConfig::default()
     };
+    let noise = spread_noise(seed, &cfg)?;
     let measured: Vec<(SwayMeasures, f64)> = (0..SPREAD_TRIALS)
-        .filter_map(|i| {
-            let s = simulate(
+        .zip(noise.iter())
+        .filter_map(|(i, noise)| {
+            let s = simulate_with_noise(
                 p,
                 body,
                 &SimConfig {
                     seed: seed.wrapping_add(i),
                     ..cfg
                 },
+                noise,
             )
             .ok()
             .filter(|s| !s.fell())?;
@@ -178,6 +182,37 @@ pub(crate) fn sampling_cv(
         cv.set(name, var.sqrt() / mean.abs());
     }
     Some(Sampled { cv, line_var_mm2 })
+}
+
+/// The noise of the spread's simulated trials (seeds `seed`, `seed` + 1, …,
+/// as `simulate` draws them), kept by the thread for the last seed and
+/// length: every fit of a batch's trials of one length draws the same
+/// sequences, and drawing them was a fifth of the spread's cost. None when
+/// the configuration does not simulate.
+fn spread_noise(seed: u64, cfg: &SimConfig) -> Option<Rc<Vec<NoiseSequence>>> {
+    /// The sequences of one first seed and length.
+    type Kept = (u64, usize, Rc<Vec<NoiseSequence>>);
+    thread_local! {
+        static LAST: std::cell::RefCell<Option<Kept>> = const { std::cell::RefCell::new(None) };
+    }
+    cfg.validate().ok()?;
+    let intervals = cfg.steps().div_ceil(cfg.steps_per_noise_value().ok()?);
+    let kept = LAST.with(|l| {
+        l.borrow()
+            .as_ref()
+            .filter(|(s, n, _)| *s == seed && *n == intervals)
+            .map(|(_, _, noise)| Rc::clone(noise))
+    });
+    if let Some(noise) = kept {
+        return Some(noise);
+    }
+    let noise: Rc<Vec<NoiseSequence>> = Rc::new(
+        (0..SPREAD_TRIALS)
+            .map(|i| NoiseSequence::generate(seed.wrapping_add(i), intervals))
+            .collect(),
+    );
+    LAST.with(|l| *l.borrow_mut() = Some((seed, intervals, Rc::clone(&noise))));
+    Some(noise)
 }
 
 /// What the simulated trials at the estimate say: each measure's CV, and

@@ -276,7 +276,7 @@ fn model_sdf(r: &FitReport, trial: Option<&Trial>) -> Option<ModelSdf> {
         detrend: r.protocol.detrend,
         ..Protocol::full_record()
     };
-    let engine = ExpectedEngine::new(&protocol, &r.body, &config).ok()?;
+    let engine = ExpectedEngine::prepared(&protocol, &r.body, &config).ok()?;
     let engine = match r.lab_filter {
         Some(f) => engine.with_output_filter(move |hz| f.power_gain(hz)),
         None => engine,

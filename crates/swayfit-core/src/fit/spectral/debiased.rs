@@ -140,7 +140,7 @@ impl Default for Resolution {
 
 /// The expected periodogram Ē_k of one trial's lines k = `first..first+len`
 /// at K_N = 1 (Ē scales as K_N², like S).
-#[derive(Debug)]
+#[derive(Debug, Clone)]
 pub struct DebiasedLines {
     /// How many of the leading lines take their kernel rows.
     exact: usize,
@@ -186,6 +186,46 @@ impl DebiasedLines {
             filter,
             Resolution::default(),
         )
+    }
+
+    /// As [`DebiasedLines::new`], from this thread's last prepared lines
+    /// when they were prepared for the same trial shape, body and filter:
+    /// the kernels' weights depend on nothing else, and a batch's trials of
+    /// one length would otherwise integrate them again for every file. The
+    /// same weights, so the same likelihood to the bit.
+    pub fn prepared(
+        n: usize,
+        rate_hz: f64,
+        (first, count): (usize, usize),
+        body: &Body,
+        noise_tau_s: f64,
+        filter: Option<LabFilter>,
+    ) -> Result<Self, SpectrumError> {
+        /// Prepared lines a thread keeps.
+        const KEPT: usize = 4;
+        thread_local! {
+            static PREPARED: RefCell<Vec<(String, DebiasedLines)>> = const { RefCell::new(Vec::new()) };
+        }
+        // Debug spells every f64 in its shortest form that reads back to it.
+        let key = format!("{n}|{rate_hz:?}|{first}|{count}|{body:?}|{noise_tau_s:?}|{filter:?}");
+        let kept = PREPARED.with(|p| {
+            p.borrow()
+                .iter()
+                .find(|(k, _)| *k == key)
+                .map(|(_, d)| d.clone())
+        });
+        if let Some(lines) = kept {
+            return Ok(lines);
+        }
+        let lines = Self::new(n, rate_hz, first, count, body, noise_tau_s, filter)?;
+        PREPARED.with(|p| {
+            let mut p = p.borrow_mut();
+            if p.len() == KEPT {
+                p.remove(0);
+            }
+            p.push((key, lines.clone()));
+        });
+        Ok(lines)
     }
 
     fn with_resolution(
@@ -406,6 +446,31 @@ mod tests {
 
     fn tau() -> f64 {
         NOISE_TAU_S
+    }
+
+    /// Kept lines are the lines: the same Ē to the bit for the same trial
+    /// shape, and other lines for another length or filter.
+    #[test]
+    fn prepared_lines_are_the_new_ones() {
+        let p = ControlParams::center_normal();
+        let lines = |n: usize, filter: Option<LabFilter>| {
+            let kept = DebiasedLines::prepared(n, RATE, (1, 300), &body(), tau(), filter).unwrap();
+            let again = DebiasedLines::prepared(n, RATE, (1, 300), &body(), tau(), filter).unwrap();
+            let fresh = DebiasedLines::new(n, RATE, 1, 300, &body(), tau(), filter).unwrap();
+            let e = fresh.evaluate(&p);
+            assert_eq!(kept.evaluate(&p), e);
+            assert_eq!(again.evaluate(&p), e);
+            e
+        };
+        let filter = LabFilter {
+            lowpass_hz: 10.0,
+            order: 4,
+            source: crate::measures::LabFilterSource::Declared,
+        };
+        let a = lines(6000, None);
+        assert_ne!(lines(5000, None), a);
+        assert_ne!(lines(6000, Some(filter)), a);
+        assert_eq!(lines(6000, None), a);
     }
 
     /// The integral gain real trials give (spec §13: 1.8–7.5 on the BDS files).

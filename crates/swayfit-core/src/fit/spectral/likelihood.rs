@@ -48,11 +48,10 @@ impl LineModel {
                 SampledSpectrum::new(&p.freqs_hz, body, cfg.noise_tau_s, step_s, 2)?
                     .filtered(|f| filter.map_or(1.0, |lf| lf.power_gain(f))),
             ),
-            SpectralLikelihood::Debiased => LineModel::Debiased(DebiasedLines::new(
+            SpectralLikelihood::Debiased => LineModel::Debiased(DebiasedLines::prepared(
                 p.samples,
                 p.samples as f64 / p.duration_s,
-                p.first_line,
-                p.freqs_hz.len(),
+                (p.first_line, p.freqs_hz.len()),
                 body,
                 cfg.noise_tau_s,
                 filter,

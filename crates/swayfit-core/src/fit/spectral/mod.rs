@@ -27,7 +27,7 @@ pub use periodogram::{
     Periodogram, TAPER_SHARE_PER_END, detrend_linear, tapered_periodogram, tukey_window,
 };
 
-use self::search::{WhittleEstimate, whittle_fit, whittle_fit_on};
+use self::search::{WhittleEstimate, whittle_fit, whittle_fit_on, whittle_optimum};
 use super::nelder_mead::StopReason;
 use super::options::Method;
 use super::options::UNIDENTIFIABLE;
@@ -139,7 +139,6 @@ fn trial_fit(
 /// 2ΔL against χ²₁.
 fn ki_comparison(
     likelihood: &WhittleLikelihood,
-    named: &[(&str, &Periodogram)],
     free_fit: &WhittleEstimate,
     opts: &FitOptions,
     cancel: &CancelToken,
@@ -160,13 +159,13 @@ fn ki_comparison(
         },
         ..opts.clone()
     };
-    let fixed = whittle_fit_on(likelihood, named, &held, &|_| {}, cancel);
-    let two_delta = (2.0 * (fixed.neg_log_likelihood - free_fit.neg_log_likelihood)).max(0.0);
+    let (fixed_fit, fixed_neg_log_likelihood) = whittle_optimum(likelihood, &held, cancel);
+    let two_delta = (2.0 * (fixed_neg_log_likelihood - free_fit.neg_log_likelihood)).max(0.0);
     two_delta.is_finite().then(|| KiComparison {
         fixed_ki: opts.start.ki,
         two_delta_log_likelihood: two_delta,
         p_value: statrs::function::erf::erfc((two_delta / 2.0).sqrt()),
-        fixed_fit: fixed.params,
+        fixed_fit,
     })
 }
 
@@ -224,7 +223,7 @@ pub(crate) fn fit_spectral(
     let likelihood = WhittleLikelihood::new(&refs, opts).map_err(spectral_error)?;
     let joint = whittle_fit_on(&likelihood, &named, opts, progress, cancel);
     let per_trial = per_trial_fits(&named, opts, cancel);
-    let ki_comparison = ki_comparison(&likelihood, &named, &joint, opts, cancel);
+    let ki_comparison = ki_comparison(&likelihood, &joint, opts, cancel);
     let reason = if cancel.is_cancelled() {
         StopReason::Cancelled
     } else {
@@ -368,7 +367,7 @@ fn expected_measures(
             duration_s,
             ..SimConfig::default()
         };
-        let Ok(mut engine) = ExpectedEngine::new(&measures.protocol, body, &cfg) else {
+        let Ok(mut engine) = ExpectedEngine::prepared(&measures.protocol, body, &cfg) else {
             return (None, sdf);
         };
         if let Some(f) = lab_filter {

@@ -65,6 +65,31 @@ pub(crate) fn whittle_fit_on(
     estimate_at(w, trials, &searched, profile, opts, end)
 }
 
+/// Where the search of `w` under `opts` ends, K_N profiled there, and L at
+/// it (infinite where it is infeasible): an estimate without its intervals,
+/// spectra and goodness of fit, for a comparison that needs only its
+/// likelihood (spec §13: the fit with K_I held).
+pub(crate) fn whittle_optimum(
+    w: &WhittleLikelihood,
+    opts: &FitOptions,
+    cancel: &CancelToken,
+) -> (ControlParams, f64) {
+    let profile = opts.free.contains(&ParamName::Kn);
+    let searched: Vec<ParamName> = opts
+        .free
+        .iter()
+        .copied()
+        .filter(|p| *p != ParamName::Kn)
+        .collect();
+    let end = search(w, &searched, profile, opts, &|_| {}, cancel);
+    let mut params = params_at(&opts.start, &searched, &end.x);
+    let at = w.evaluate(&params, profile);
+    if let (true, Some(l)) = (profile, at) {
+        params.kn = l.kn;
+    }
+    (params, at.map_or(f64::INFINITY, |l| l.neg_log_likelihood))
+}
+
 /// The search over the log parameters: Fisher scoring for the debiased
 /// likelihood (a handful of iterations), then, unless it converged,
 /// Nelder–Mead from where it stopped, restarted from its result.

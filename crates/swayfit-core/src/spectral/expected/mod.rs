@@ -227,6 +227,46 @@ impl ExpectedEngine {
         Self::with_resolution(protocol, body, cfg, Resolution::default())
     }
 
+    /// As [`ExpectedEngine::new`], from this thread's last prepared engines
+    /// when one was prepared for the same protocol, body and configuration:
+    /// the engine depends on nothing else, and a batch fits trial after trial
+    /// of one length and protocol, each of which would otherwise pay the
+    /// preparation (its weights and kernels) again. The same engine, so the
+    /// same numbers to the bit.
+    pub fn prepared(
+        protocol: &Protocol,
+        body: &Body,
+        cfg: &SimConfig,
+    ) -> Result<Self, ExpectedError> {
+        /// Engines a thread keeps (a batch's trial lengths, a session's bodies).
+        const KEPT: usize = 4;
+        thread_local! {
+            static PREPARED: std::cell::RefCell<Vec<(String, ExpectedEngine)>> =
+                const { std::cell::RefCell::new(Vec::new()) };
+        }
+        // Debug spells every f64 in its shortest form that reads back to it:
+        // equal keys are equal inputs.
+        let key = format!("{protocol:?}|{body:?}|{cfg:?}");
+        let kept = PREPARED.with(|p| {
+            p.borrow()
+                .iter()
+                .find(|(k, _)| *k == key)
+                .map(|(_, e)| e.clone())
+        });
+        if let Some(engine) = kept {
+            return Ok(engine);
+        }
+        let engine = Self::new(protocol, body, cfg)?;
+        PREPARED.with(|p| {
+            let mut p = p.borrow_mut();
+            if p.len() == KEPT {
+                p.remove(0);
+            }
+            p.push((key, engine.clone()));
+        });
+        Ok(engine)
+    }
+
     fn with_resolution(
         protocol: &Protocol,
         body: &Body,
@@ -442,6 +482,41 @@ pub fn expected_measures(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A kept engine is the engine: the same measures to the bit, and one
+    /// of another length, body or protocol is not taken for it.
+    #[test]
+    fn a_prepared_engine_is_the_new_one() {
+        let p = ControlParams::center_normal();
+        let at = |duration_s: f64, body: Body, protocol: Protocol| {
+            let cfg = SimConfig {
+                duration_s,
+                ..SimConfig::default()
+            };
+            let kept = ExpectedEngine::prepared(&protocol, &body, &cfg).unwrap();
+            let again = ExpectedEngine::prepared(&protocol, &body, &cfg).unwrap();
+            let fresh = ExpectedEngine::new(&protocol, &body, &cfg).unwrap();
+            let m = fresh.measures(&p).unwrap();
+            assert_eq!(kept.measures(&p).unwrap(), m);
+            assert_eq!(again.measures(&p).unwrap(), m);
+            m
+        };
+        let tall = Body {
+            inertia_kg_m2: 1.2 * Body::default().inertia_kg_m2,
+            ..Body::default()
+        };
+        let runs = [
+            at(60.0, Body::default(), Protocol::full_record()),
+            at(30.0, Body::default(), Protocol::full_record()),
+            at(60.0, tall, Protocol::full_record()),
+            at(60.0, Body::default(), Protocol::prieto1996()),
+            at(60.0, Body::default(), Protocol::full_record()),
+        ];
+        assert_eq!(runs[0], runs[4]);
+        for other in &runs[1..4] {
+            assert_ne!(*other, runs[0]);
+        }
+    }
 
     #[test]
     fn a_lab_low_pass_lowers_the_velocity_measures_not_the_slow_sway() {
