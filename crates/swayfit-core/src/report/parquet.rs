@@ -106,6 +106,7 @@ fn properties(cols: &[super::table::Column]) -> Arc<WriterProperties> {
 
 #[cfg(test)]
 mod tests {
+    use super::super::table::row_without_a_fit;
     use super::*;
     use parquet::file::reader::{FileReader, SerializedFileReader};
     use parquet::record::Field;
@@ -114,29 +115,11 @@ mod tests {
     /// its type, nulls where the CSV is empty, and the units in the footer.
     #[test]
     fn the_parquet_table_reads_back_as_the_csv_values() {
+        let mut second = row_without_a_fit("S02/EO1.txt", None, "queued", None);
+        (second.duration_s, second.rate_hz) = (Some(0.1 + 0.2), None);
         let rows = [
-            ResultRow {
-                file: "S01/EO1.txt",
-                label: Some("=label"),
-                status: "failed",
-                duration_s: Some(60.0),
-                rate_hz: Some(100.0),
-                report: None,
-                recording: None,
-                subject: None,
-                error: Some("cannot read"),
-            },
-            ResultRow {
-                file: "S02/EO1.txt",
-                label: None,
-                status: "queued",
-                duration_s: Some(0.1 + 0.2),
-                rate_hz: None,
-                report: None,
-                recording: None,
-                subject: None,
-                error: None,
-            },
+            row_without_a_fit("S01/EO1.txt", Some("=label"), "failed", Some("cannot read")),
+            second,
         ];
         let bytes = to_parquet(&rows).unwrap();
         let path =

@@ -382,6 +382,27 @@ pub fn to_csv_styled(rows: &[ResultRow<'_>], style: CsvStyle) -> Result<String, 
     Ok(String::from_utf8_lossy(&bytes).into_owned())
 }
 
+/// A row without a fit, 60 s at 100 Hz (the tests' fixture).
+#[cfg(test)]
+pub(crate) fn row_without_a_fit<'a>(
+    file: &'a str,
+    label: Option<&'a str>,
+    status: &'a str,
+    error: Option<&'a str>,
+) -> ResultRow<'a> {
+    ResultRow {
+        file,
+        label,
+        status,
+        duration_s: Some(60.0),
+        rate_hz: Some(100.0),
+        report: None,
+        recording: None,
+        subject: None,
+        error,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -392,17 +413,7 @@ mod tests {
     fn every_column_is_typed_and_carries_its_unit() {
         let cols = columns();
         assert_eq!(cols.len(), header().len());
-        let row = ResultRow {
-            file: "a.txt",
-            label: Some("x"),
-            status: "failed",
-            duration_s: Some(60.0),
-            rate_hz: Some(100.0),
-            report: None,
-            recording: None,
-            subject: None,
-            error: Some("why"),
-        };
+        let row = row_without_a_fit("a.txt", Some("x"), "failed", Some("why"));
         let cells = typed_cells(&row);
         assert_eq!(cells.len(), cols.len());
         for (c, cell) in cols.iter().zip(&cells) {
@@ -445,17 +456,12 @@ mod tests {
 
     #[test]
     fn user_text_cannot_become_a_formula() {
-        let text = to_csv(&[ResultRow {
-            file: "@SUM(A1).csv",
-            label: Some("=HYPERLINK(\"http://x.example\",\"S01\")"),
-            status: "failed",
-            duration_s: Some(60.0),
-            rate_hz: Some(100.0),
-            report: None,
-            recording: None,
-            subject: None,
-            error: Some("-1+1"),
-        }])
+        let text = to_csv(&[row_without_a_fit(
+            "@SUM(A1).csv",
+            Some("=HYPERLINK(\"http://x.example\",\"S01\")"),
+            "failed",
+            Some("-1+1"),
+        )])
         .unwrap();
         let row: Vec<String> = csv::Reader::from_reader(text.as_bytes())
             .records()

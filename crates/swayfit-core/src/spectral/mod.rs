@@ -8,10 +8,13 @@
 //! independent check of these formulas (see the tests and `tests/spectral.rs`).
 
 mod expected;
+mod prepared;
 mod sensitivity;
 mod spectrum;
 mod stability;
 mod transfer;
+
+pub use prepared::{KEPT_PER_THREAD, Kept, kept_or_made};
 
 pub use expected::{
     EXACT_LINES, ExpectedEngine, ExpectedError, MAXD_CROSSING_BAND_HZ, expected_measures,

@@ -201,31 +201,13 @@ impl DebiasedLines {
         noise_tau_s: f64,
         filter: Option<LabFilter>,
     ) -> Result<Self, SpectrumError> {
-        /// Prepared lines a thread keeps.
-        const KEPT: usize = 4;
         thread_local! {
-            static PREPARED: RefCell<Vec<(String, DebiasedLines)>> = const { RefCell::new(Vec::new()) };
+            static PREPARED: crate::spectral::Kept<DebiasedLines> = const { RefCell::new(Vec::new()) };
         }
-        // Debug spells every f64 in its shortest form that reads back to it.
         let key = format!("{n}|{rate_hz:?}|{first}|{count}|{body:?}|{noise_tau_s:?}|{filter:?}");
-        let kept = PREPARED.with(|p| {
-            p.borrow()
-                .iter()
-                .find(|(k, _)| *k == key)
-                .map(|(_, d)| d.clone())
-        });
-        if let Some(lines) = kept {
-            return Ok(lines);
-        }
-        let lines = Self::new(n, rate_hz, first, count, body, noise_tau_s, filter)?;
-        PREPARED.with(|p| {
-            let mut p = p.borrow_mut();
-            if p.len() == KEPT {
-                p.remove(0);
-            }
-            p.push((key, lines.clone()));
-        });
-        Ok(lines)
+        crate::spectral::kept_or_made(&PREPARED, key, || {
+            Self::new(n, rate_hz, first, count, body, noise_tau_s, filter)
+        })
     }
 
     fn with_resolution(

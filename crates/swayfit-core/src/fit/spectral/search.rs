@@ -54,15 +54,21 @@ pub(crate) fn whittle_fit_on(
     progress: &(dyn Fn(Progress) + Sync),
     cancel: &CancelToken,
 ) -> WhittleEstimate {
-    let profile = opts.free.contains(&ParamName::Kn);
-    let searched: Vec<ParamName> = opts
+    let (searched, profile) = searched_and_profiled(opts);
+    let end = search(w, &searched, profile, opts, progress, cancel);
+    estimate_at(w, trials, &searched, profile, opts, end)
+}
+
+/// The free parameters the search moves, and whether K_N is free (then
+/// profiled in closed form, not searched).
+fn searched_and_profiled(opts: &FitOptions) -> (Vec<ParamName>, bool) {
+    let searched = opts
         .free
         .iter()
         .copied()
         .filter(|p| *p != ParamName::Kn)
         .collect();
-    let end = search(w, &searched, profile, opts, progress, cancel);
-    estimate_at(w, trials, &searched, profile, opts, end)
+    (searched, opts.free.contains(&ParamName::Kn))
 }
 
 /// Where the search of `w` under `opts` ends, K_N profiled there, and L at
@@ -74,13 +80,7 @@ pub(crate) fn whittle_optimum(
     opts: &FitOptions,
     cancel: &CancelToken,
 ) -> (ControlParams, f64) {
-    let profile = opts.free.contains(&ParamName::Kn);
-    let searched: Vec<ParamName> = opts
-        .free
-        .iter()
-        .copied()
-        .filter(|p| *p != ParamName::Kn)
-        .collect();
+    let (searched, profile) = searched_and_profiled(opts);
     let end = search(w, &searched, profile, opts, &|_| {}, cancel);
     let mut params = params_at(&opts.start, &searched, &end.x);
     let at = w.evaluate(&params, profile);

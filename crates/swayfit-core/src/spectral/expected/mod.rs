@@ -238,33 +238,12 @@ impl ExpectedEngine {
         body: &Body,
         cfg: &SimConfig,
     ) -> Result<Self, ExpectedError> {
-        /// Engines a thread keeps (a batch's trial lengths, a session's bodies).
-        const KEPT: usize = 4;
         thread_local! {
-            static PREPARED: std::cell::RefCell<Vec<(String, ExpectedEngine)>> =
+            static PREPARED: crate::spectral::Kept<ExpectedEngine> =
                 const { std::cell::RefCell::new(Vec::new()) };
         }
-        // Debug spells every f64 in its shortest form that reads back to it:
-        // equal keys are equal inputs.
         let key = format!("{protocol:?}|{body:?}|{cfg:?}");
-        let kept = PREPARED.with(|p| {
-            p.borrow()
-                .iter()
-                .find(|(k, _)| *k == key)
-                .map(|(_, e)| e.clone())
-        });
-        if let Some(engine) = kept {
-            return Ok(engine);
-        }
-        let engine = Self::new(protocol, body, cfg)?;
-        PREPARED.with(|p| {
-            let mut p = p.borrow_mut();
-            if p.len() == KEPT {
-                p.remove(0);
-            }
-            p.push((key, engine.clone()));
-        });
-        Ok(engine)
+        crate::spectral::kept_or_made(&PREPARED, key, || Self::new(protocol, body, cfg))
     }
 
     fn with_resolution(
