@@ -22,12 +22,18 @@ struct Instance {
     log: PathBuf,
 }
 
-async fn start_instance(db: &str, log: &Path) -> Instance {
+/// The binary with `args`, its stderr appended to `log`: the child and the
+/// first line it printed.
+async fn spawn_logged(args: &[&str], log: &Path) -> (Child, String) {
     let err = std::fs::OpenOptions::new()
         .create(true)
         .append(true)
         .open(log)
         .expect("log file");
+    common::spawn_binary(args, "info", Stdio::from(err)).await
+}
+
+async fn start_instance(db: &str, log: &Path) -> Instance {
     let args = [
         "serve",
         "--addr",
@@ -39,7 +45,7 @@ async fn start_instance(db: &str, log: &Path) -> Instance {
         "--database-url",
         db,
     ];
-    let (child, base) = common::spawn_binary(&args, "info", Stdio::from(err)).await;
+    let (child, base) = spawn_logged(&args, log).await;
     Instance {
         child,
         base,
@@ -50,11 +56,6 @@ async fn start_instance(db: &str, log: &Path) -> Instance {
 /// A `swayfit worker` with one thread and its metrics on a loopback port
 /// (`base` is that port's URL).
 async fn start_worker(db: &str, log: &Path) -> Instance {
-    let err = std::fs::OpenOptions::new()
-        .create(true)
-        .append(true)
-        .open(log)
-        .expect("log file");
     let args = [
         "worker",
         "--workers",
@@ -68,7 +69,7 @@ async fn start_worker(db: &str, log: &Path) -> Instance {
         "--database-url",
         db,
     ];
-    let (child, line) = common::spawn_binary(&args, "info", Stdio::from(err)).await;
+    let (child, line) = spawn_logged(&args, log).await;
     let base = line
         .strip_prefix("metrics on ")
         .unwrap_or_else(|| panic!("the worker printed {line:?}"))
@@ -397,8 +398,7 @@ async fn a_front_without_workers_and_two_workers_run_every_fit_once() {
     let dir = tempfile::tempdir().unwrap();
     let client = reqwest::Client::new();
     let front_log = dir.path().join("front.log");
-    let err = std::fs::File::create(&front_log).unwrap();
-    let (mut front_child, front) = common::spawn_binary(
+    let (mut front_child, front) = spawn_logged(
         &[
             "serve",
             "--addr",
@@ -410,8 +410,7 @@ async fn a_front_without_workers_and_two_workers_run_every_fit_once() {
             "--database-url",
             &db,
         ],
-        "info",
-        Stdio::from(err),
+        &front_log,
     )
     .await;
     let mut w1 = start_worker(&db, &dir.path().join("w1.log")).await;
