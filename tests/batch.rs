@@ -488,30 +488,69 @@ fn a_shard_beyond_the_files_is_empty_and_bad_shards_are_refused() {
     );
 }
 
-/// `--out x.parquet`: the CSV's columns, in order, typed (text as strings,
-/// numbers as doubles equal to the CSV's to the last bit, empty as null),
-/// with the units in the file's metadata.
+/// `--out x.parquet` and `--out x.xlsx`: the CSV's columns, in order,
+/// typed (text as strings, numbers as doubles equal to the CSV's to the
+/// last bit, empty as null or a blank cell), the units in the Parquet
+/// file's metadata and the workbook's `columns` sheet, the people of the
+/// subjects table on the workbook's `subjects` sheet.
 #[test]
-fn the_parquet_table_holds_the_csv_values() {
-    use parquet::file::reader::{FileReader, SerializedFileReader};
-    use parquet::record::Field;
+fn the_parquet_and_xlsx_tables_hold_the_csv_values() {
     let dir = tempfile::tempdir().unwrap();
     let session = dir.path().join("session");
     put(&session.join("S01/EO1.txt"), &real("BDS00001.txt"));
     put(&session.join("S01/EC1.txt"), &real("BDS00004.txt"));
     put(&session.join("broken.txt"), b"time,cop\n0,x\n");
-    let (csv_out, parquet_out) = (dir.path().join("t.csv"), dir.path().join("t.parquet"));
-    for out in [&csv_out, &parquet_out] {
+    let subjects = dir.path().join("subjects.csv");
+    std::fs::write(
+        &subjects,
+        "file,subject,age,sex,height_m,mass_kg,vision,surface,trial\n\
+         S01/EO1.txt,S01,33,female,1.575,54.2,open,firm,1\n\
+         S01/EC1.txt,S01,33,female,1.575,54.2,closed,firm,1\n",
+    )
+    .unwrap();
+    let outs = ["t.csv", "t.parquet", "t.xlsx"].map(|n| dir.path().join(n));
+    for out in &outs {
         batch(&[
             "--jobs".as_ref(),
             "2".as_ref(),
+            "--label".as_ref(),
+            "=v2".as_ref(),
+            "--subjects".as_ref(),
+            subjects.as_os_str(),
             "--out".as_ref(),
             out.as_os_str(),
             session.as_os_str(),
         ]);
     }
-    let (header, rows) = read_table(&csv_out);
-    let reader = SerializedFileReader::new(std::fs::File::open(&parquet_out).unwrap()).unwrap();
+    let (header, rows) = read_table(&outs[0]);
+    assert_eq!(rows.len(), 3);
+    parquet_holds(&outs[1], &header, &rows);
+    xlsx_holds(&outs[2], &header, &rows);
+    for typed in &outs[1..] {
+        let (code, stderr) = batch_outcome(&[
+            "--semicolons".as_ref(),
+            "--out".as_ref(),
+            typed.as_os_str(),
+            session.as_os_str(),
+        ]);
+        assert_eq!(code, Some(2), "{stderr}");
+        assert!(stderr.contains("file holds typed numbers"), "{stderr}");
+    }
+}
+
+/// A CSV text cell as the typed table holds it: without the guard that
+/// keeps a spreadsheet from reading it as a formula.
+fn unguarded(cell: &str) -> &str {
+    match cell.strip_prefix('\'') {
+        Some(rest) if rest.starts_with(['=', '+', '-', '@']) => rest,
+        _ => cell,
+    }
+}
+
+fn parquet_holds(path: &Path, header: &csv::StringRecord, rows: &[csv::StringRecord]) {
+    use parquet::file::reader::{FileReader, SerializedFileReader};
+    use parquet::record::Field;
+    let reader = SerializedFileReader::new(std::fs::File::open(path).unwrap()).unwrap();
     let meta = reader.metadata().file_metadata();
     assert_eq!(meta.num_rows() as usize, rows.len());
     let units = meta
@@ -533,7 +572,7 @@ fn the_parquet_table_holds_the_csv_values() {
             assert_eq!(name.as_str(), h);
             match field {
                 Field::Null => assert_eq!(cell, "", "{h}"),
-                Field::Str(s) => assert_eq!(s, cell, "{h}"),
+                Field::Str(s) => assert_eq!(s, unguarded(cell), "{h}"),
                 Field::Double(v) => {
                     numbers += 1;
                     assert_eq!(v.to_bits(), cell.parse::<f64>().unwrap().to_bits(), "{h}")
@@ -543,15 +582,67 @@ fn the_parquet_table_holds_the_csv_values() {
         }
     }
     assert!(numbers > 60, "{numbers} numbers compared");
-    let (code, stderr) = batch_outcome(&[
-        "--semicolons".as_ref(),
-        "--out".as_ref(),
-        parquet_out.as_os_str(),
-        session.as_os_str(),
-    ]);
-    assert_eq!(code, Some(2), "{stderr}");
-    assert!(
-        stderr.contains("a Parquet file holds typed numbers"),
-        "{stderr}"
+}
+
+fn xlsx_holds(path: &Path, header: &csv::StringRecord, rows: &[csv::StringRecord]) {
+    use calamine::{Data, Reader, Xlsx, open_workbook};
+    let mut book: Xlsx<_> = open_workbook(path).unwrap();
+    assert_eq!(book.sheet_names(), ["trials", "subjects", "columns"]);
+    let trials = book.worksheet_range("trials").unwrap();
+    let mut sheet = trials.rows();
+    let head: Vec<String> = sheet
+        .next()
+        .unwrap()
+        .iter()
+        .map(|d| d.to_string())
+        .collect();
+    assert_eq!(head, header.iter().collect::<Vec<_>>());
+    let mut numbers = 0;
+    let mut count = 0;
+    for (csv_row, read) in rows.iter().zip(sheet) {
+        count += 1;
+        for (i, (h, cell)) in header.iter().zip(csv_row.iter()).enumerate() {
+            match read.get(i).unwrap_or(&Data::Empty) {
+                Data::Empty => assert_eq!(cell, "", "{h}"),
+                Data::String(s) => assert_eq!(s, unguarded(cell), "{h}"),
+                Data::Float(v) => {
+                    numbers += 1;
+                    assert_eq!(v.to_bits(), cell.parse::<f64>().unwrap().to_bits(), "{h}")
+                }
+                other => panic!("{h}: {other:?}"),
+            }
+        }
+    }
+    assert_eq!(count, rows.len());
+    assert!(numbers > 60, "{numbers} numbers compared");
+    let people = book.worksheet_range("subjects").unwrap();
+    let people: Vec<Vec<String>> = people
+        .rows()
+        .map(|r| r.iter().map(|d| d.to_string()).collect())
+        .collect();
+    assert_eq!(
+        people,
+        [
+            [
+                "subject",
+                "age_years",
+                "sex",
+                "height_m",
+                "mass_kg",
+                "trials",
+                "fitted"
+            ],
+            ["S01", "33", "female", "1.575", "54.2", "2", "2"],
+        ]
     );
+    let columns = book.worksheet_range("columns").unwrap();
+    let unit_of = |name: &str| {
+        columns
+            .rows()
+            .find(|r| r[0] == name)
+            .map(|r| r[2].to_string())
+    };
+    assert_eq!(unit_of("kp_nm_per_deg").as_deref(), Some("Nm/deg"));
+    assert_eq!(unit_of("delay_s").as_deref(), Some("s"));
+    assert_eq!(unit_of("file").as_deref(), Some(""));
 }

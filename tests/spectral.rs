@@ -324,7 +324,9 @@ mod whittle {
         let target = Target::from_measures(protocol, &m.measures);
         let filtered = FitOptions {
             method: Some(Method::Measures),
-            lab_filter: Some(swayfit::measures::LabFilter::declared(5.0, 4).unwrap()),
+            lab_filter: Some(
+                swayfit::measures::LabFilter::declared(5.0, 4, Default::default()).unwrap(),
+            ),
             ..FitOptions::default()
         };
         let input = FitInput::Recording {

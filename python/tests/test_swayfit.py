@@ -73,6 +73,12 @@ def test_every_option_reaches_the_fit_by_its_name():
                          "-o", "protocol=matched"))
     assert without_wall_time(py.to_dict()) == without_wall_time(out)
     assert py["method"] == "measures"
+    # A lab's zero-lag filter, declared as such, is the CLI's.
+    zero_lag = swayfit.fit(BDS1, lab_lowpass_hz=10, lab_lowpass_form="zero-lag")
+    assert zero_lag["lab_filter"]["form"] == "zero-lag"
+    out = json.loads(cli("fit", "--recording", str(BDS1), "--lab-lowpass-hz", "10",
+                         "--lab-lowpass-form", "zero-lag"))
+    assert without_wall_time(zero_lag.to_dict()) == without_wall_time(out)
     # Several trials of one condition are fitted jointly.
     joint = swayfit.fit([BDS1, REAL / "BDS00004.txt"])
     assert len(joint["trials"]) == 2

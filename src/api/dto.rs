@@ -20,6 +20,12 @@ pub struct RecordingUpload {
     pub options: Option<String>,
 }
 
+/// The results table as a file (a spreadsheet or Parquet), for the OpenAPI
+/// document; the handler answers its bytes.
+#[derive(Debug, Clone, utoipa::ToSchema)]
+#[schema(value_type = String, format = Binary, example = json!("(the xlsx or Parquet file's bytes)"))]
+pub struct TableFile(pub Vec<u8>);
+
 /// Response of `POST /v1/measures`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
 #[schema(example = json!({"protocol": "full-record", "segments": 1,
@@ -206,8 +212,10 @@ pub struct ListQuery {
     pub page_size: Option<i64>,
     /// `next_page_token` of the previous page.
     pub page_token: Option<String>,
-    /// `json` (default) or `csv`: one row per fit with every parameter, its
-    /// 95 % interval, the fit's quality, RMS and MV (as `Accept: text/csv`).
+    /// `json` (default), or the page as the results table, one row per fit
+    /// with every parameter, its 95 % interval, the fit's quality, RMS, MV,
+    /// the subject and the standing: `csv` (as `Accept: text/csv`),
+    /// `xlsx` (a spreadsheet, as its media type in `Accept`) or `parquet`.
     pub format: Option<String>,
 }
 

@@ -1,7 +1,9 @@
 //! `/v1/fits`: queue, read, list, cancel, delete and follow fits.
 
 use super::auth::Caller;
-use super::dto::{FitList, FitRequest, FitResource, ListQuery, RecordingOptions, RecordingUpload};
+use super::dto::{
+    FitList, FitRequest, FitResource, ListQuery, RecordingOptions, RecordingUpload, TableFile,
+};
 use super::input::ProblemQuery;
 use super::problem::Problem;
 use super::problem::kind;
@@ -10,6 +12,7 @@ use super::{AppState, blocking};
 use crate::jobs::{
     DeleteOutcome, FitRecord, FitStatus, InsertOutcome, NewFit, QueueBounds, QueueScope,
 };
+use crate::report::TableFormat;
 use crate::request::FitSummary;
 use axum::Json;
 use axum::extract::{Path, State};
@@ -65,7 +68,10 @@ fn location(id: &str) -> HeaderValue {
 /// Queue a fit.
 #[utoipa::path(
     post, path = "/v1/fits", tag = "fits",
-    params(RecordingOptions, ("Idempotency-Key" = Option<String>, Header, description = "Same key and same body give the same fit; same key and another body is 422.")),
+    params(RecordingOptions,
+        ("filename" = Option<String>, Query, description = "A text/csv upload's file name, shown in the report and the table (else its Content-Disposition filename, else `recording`; a name over the limit is refused, naming it)."),
+        ("Content-Disposition" = Option<String>, Header, description = "A text/csv upload's file name as `attachment; filename=\"S01.txt\"` (or `filename*=UTF-8''…`)."),
+        ("Idempotency-Key" = Option<String>, Header, description = "Same key and same body give the same fit; same key and another body is 422.")),
     request_body(description = "Reported measures as JSON, or a recording as text/csv (fit options as query parameters) or multipart/form-data (parts `recording`, repeatable, and `options` JSON with a `recording` object of reading options and the fit options).",
         content((FitRequest = "application/json"), (String = "text/csv"), (RecordingUpload = "multipart/form-data"))),
     responses(
@@ -193,8 +199,10 @@ fn decode_token(t: &str) -> Option<&str> {
     get, path = "/v1/fits", tag = "fits",
     params(ListQuery),
     responses(
-        (status = 200, description = "A page of fits (without results); with `format=csv` or `Accept: text/csv` the same page as a table, one row per fit",
-            content((FitList = "application/json"), (String = "text/csv"))),
+        (status = 200, description = "A page of fits (without results); with `format=csv`, `xlsx` or `parquet` (or that media type in `Accept`) the same page as the results table, one row per fit",
+            content((FitList = "application/json"), (String = "text/csv"),
+                (TableFile = "application/vnd.openxmlformats-officedocument.spreadsheetml.sheet"),
+                (TableFile = "application/vnd.apache.parquet"))),
         (status = 400, description = "Invalid status, page_size or page_token", body = Problem, content_type = "application/problem+json"),
     )
 )]
@@ -204,21 +212,7 @@ pub async fn list_fits(
     headers: axum::http::HeaderMap,
     ProblemQuery(q): ProblemQuery<ListQuery>,
 ) -> Result<Response, Problem> {
-    let csv = match q.format.as_deref() {
-        Some("csv") => true,
-        Some("json") => false,
-        Some(other) => {
-            return Err(Problem::of(
-                kind::INVALID_QUERY,
-                format!("format '{other}': expected json or csv"),
-            )
-            .with_field("format"));
-        }
-        None => headers
-            .get(header::ACCEPT)
-            .and_then(|v| v.to_str().ok())
-            .is_some_and(|a| a.contains("text/csv")),
-    };
+    let table = answer_table(q.format.as_deref(), &headers)?;
     let status = match q.status.as_deref() {
         None => None,
         Some(s) => Some(FitStatus::parse(s).ok_or_else(|| {
@@ -270,9 +264,17 @@ pub async fn list_fits(
     } else {
         None
     };
-    if csv {
-        let text = blocking(move || results_table(&rows)).await?;
-        let mut res = ([(header::CONTENT_TYPE, "text/csv; charset=utf-8")], text).into_response();
+    if let Some(format) = table {
+        let bytes = blocking(move || results_table(&rows, format)).await?;
+        let mut res = ([(header::CONTENT_TYPE, format.media_type())], bytes).into_response();
+        if format != TableFormat::Csv
+            && let Ok(v) = HeaderValue::from_str(&format!(
+                "attachment; filename=\"fits.{}\"",
+                format.as_str()
+            ))
+        {
+            res.headers_mut().insert(header::CONTENT_DISPOSITION, v);
+        }
         if let Some(n) = next.and_then(|t| HeaderValue::from_str(&t).ok()) {
             res.headers_mut().insert("x-next-page-token", n);
         }
@@ -285,14 +287,43 @@ pub async fn list_fits(
     .into_response())
 }
 
-/// The page of fits as the session table (`crate::report::to_csv`).
-fn results_table(rows: &[FitRecord]) -> Result<String, Problem> {
+/// The table a list is answered as (none: JSON), by `format` or else by
+/// the `Accept` header.
+fn answer_table(
+    format: Option<&str>,
+    headers: &axum::http::HeaderMap,
+) -> Result<Option<TableFormat>, Problem> {
+    match format {
+        Some(f) if f.eq_ignore_ascii_case("json") => Ok(None),
+        Some(f) => TableFormat::parse(f).map(Some).ok_or_else(|| {
+            Problem::of(
+                kind::INVALID_QUERY,
+                format!("format '{f}': expected json, csv, xlsx or parquet"),
+            )
+            .with_field("format")
+        }),
+        None => {
+            let accept = headers
+                .get(header::ACCEPT)
+                .and_then(|v| v.to_str().ok())
+                .unwrap_or("");
+            Ok(TableFormat::ALL.into_iter().find(|f| {
+                let media = f.media_type().split(';').next().unwrap_or("");
+                accept.contains(media)
+            }))
+        }
+    }
+}
+
+/// The page of fits as the session table (`crate::report::to_csv`) in `format`.
+fn results_table(rows: &[FitRecord], format: TableFormat) -> Result<Vec<u8>, Problem> {
     struct Parsed {
         file: String,
         label: Option<String>,
         trial: Option<(f64, f64)>,
         report: Option<crate::norms::FitResult>,
         recording: Option<crate::recording::RecordingSummary>,
+        subject: Option<crate::norms::SubjectRow>,
         error: Option<String>,
     }
     // From the summary only: a list never reads the stored recordings.
@@ -311,6 +342,7 @@ fn results_table(rows: &[FitRecord]) -> Result<String, Problem> {
                 } else {
                     summary.trials.join(" + ")
                 },
+                subject: summary.subject_row(),
                 label: summary.label,
                 trial,
                 recording: summary.recording,
@@ -333,11 +365,18 @@ fn results_table(rows: &[FitRecord]) -> Result<String, Problem> {
             rate_hz: p.trial.map(|t| t.1),
             report: p.report.as_ref(),
             recording: p.recording.as_ref(),
-            subject: None,
+            subject: p.subject.as_ref(),
             error: p.error.as_deref(),
         })
         .collect();
-    crate::report::to_csv(&table).map_err(|e| Problem::internal(e.to_string()))
+    let internal = |e: &dyn std::fmt::Display| Problem::internal(e.to_string());
+    match format {
+        TableFormat::Csv => crate::report::to_csv(&table)
+            .map(String::into_bytes)
+            .map_err(|e| internal(&e)),
+        TableFormat::Parquet => crate::report::to_parquet(&table).map_err(|e| internal(&e)),
+        TableFormat::Xlsx => crate::report::to_xlsx(&table).map_err(|e| internal(&e)),
+    }
 }
 
 /// Cancel a fit (idempotent).

@@ -103,6 +103,90 @@ pub fn body_error(status: StatusCode, text: String, limits: &Limits) -> Problem 
     }
 }
 
+/// An upload's name as the core shows it, or the problem of one too long.
+fn shown_name(raw: &str, whence: &str) -> Result<String, Problem> {
+    TrialUpload::shown_name(raw).map_err(|chars| {
+        Problem::of(
+            kind::INVALID_REQUEST,
+            format!(
+                "{whence} has {chars} characters, over the {} a name may have; send a shorter name",
+                crate::request::MAX_UPLOAD_NAME_CHARS
+            ),
+        )
+        .with_field("filename")
+    })
+}
+
+/// The query parameter that names a raw upload (not an option of the fit).
+const FILENAME_PARAMETER: &str = "filename";
+
+/// The name of a raw upload that was given none.
+pub const DEFAULT_UPLOAD_NAME: &str = "recording";
+
+/// The name a raw (`text/csv`, gzip, C3D) upload is shown and stored under:
+/// the `filename` query parameter, else the `filename` of a
+/// `Content-Disposition` header, else `recording`.
+pub fn raw_upload_name(headers: &HeaderMap, query_name: Option<&str>) -> Result<String, Problem> {
+    if let Some(name) = query_name {
+        return shown_name(name, "the filename parameter");
+    }
+    let disposition = headers
+        .get(header::CONTENT_DISPOSITION)
+        .and_then(|v| v.to_str().ok())
+        .and_then(disposition_filename);
+    match disposition {
+        Some(name) => shown_name(&name, "the Content-Disposition filename"),
+        None => Ok(DEFAULT_UPLOAD_NAME.to_string()),
+    }
+}
+
+/// The file name of a `Content-Disposition` value (RFC 6266): `filename*`
+/// (RFC 8187, UTF-8 percent-encoded) before `filename` (quoted or a token).
+fn disposition_filename(value: &str) -> Option<String> {
+    let params: Vec<(String, &str)> = value
+        .split(';')
+        .skip(1)
+        .filter_map(|p| {
+            let (k, v) = p.split_once('=')?;
+            Some((k.trim().to_ascii_lowercase(), v.trim()))
+        })
+        .collect();
+    let extended = params
+        .iter()
+        .find(|(k, _)| k == "filename*")
+        .and_then(|(_, v)| {
+            let (charset, rest) = v.split_once('\'')?;
+            let (_, encoded) = rest.split_once('\'')?;
+            charset
+                .eq_ignore_ascii_case("utf-8")
+                .then(|| percent_decoded(encoded))
+                .flatten()
+        });
+    extended.or_else(|| {
+        let (_, v) = params.iter().find(|(k, _)| k == "filename")?;
+        let unquoted = v
+            .strip_prefix('"')
+            .and_then(|v| v.strip_suffix('"'))
+            .map(|v| v.replace("\\\"", "\"").replace("\\\\", "\\"));
+        Some(unquoted.unwrap_or_else(|| v.to_string())).filter(|n| !n.is_empty())
+    })
+}
+
+/// `%XX`-decoded UTF-8, none when it is not.
+fn percent_decoded(s: &str) -> Option<String> {
+    let mut bytes = Vec::with_capacity(s.len());
+    let mut it = s.bytes();
+    while let Some(b) = it.next() {
+        if b == b'%' {
+            let hex = [it.next()?, it.next()?];
+            bytes.push(u8::from_str_radix(std::str::from_utf8(&hex).ok()?, 16).ok()?);
+        } else {
+            bytes.push(b);
+        }
+    }
+    String::from_utf8(bytes).ok().filter(|n| !n.is_empty())
+}
+
 /// Parses a query string into `T`.
 pub fn query<T: serde::de::DeserializeOwned + Default>(raw: Option<&str>) -> Result<T, Problem> {
     match raw {
@@ -118,13 +202,31 @@ pub fn query<T: serde::de::DeserializeOwned + Default>(raw: Option<&str>) -> Res
 
 /// The reading and fit options of a CSV upload's query string, by the
 /// core's flat spelling (every option by its JSON name; a refusal names it).
-pub fn flat_query(raw_query: &str) -> Result<crate::request::FlatOptions, Problem> {
-    let pairs: Vec<(String, String)> = serde_urlencoded::from_str(raw_query).map_err(|e| {
+/// The `filename` parameter names the upload (see [`raw_upload_name`]).
+pub fn flat_query(
+    raw_query: &str,
+) -> Result<(crate::request::FlatOptions, Option<String>), Problem> {
+    let mut pairs: Vec<(String, String)> = serde_urlencoded::from_str(raw_query).map_err(|e| {
         Problem::of(
             kind::INVALID_QUERY,
             format!("{e}; see /docs for the parameters"),
         )
     })?;
+    let mut names = pairs.iter().filter(|(n, _)| n == FILENAME_PARAMETER);
+    let name = names.next().map(|(_, v)| v.clone());
+    if names.next().is_some() {
+        return Err(Problem::of(
+            kind::INVALID_QUERY,
+            "filename is given twice; name the upload once",
+        )
+        .with_field(FILENAME_PARAMETER));
+    }
+    pairs.retain(|(n, _)| n != FILENAME_PARAMETER);
+    let options = flat_options(&pairs)?;
+    Ok((options, name))
+}
+
+fn flat_options(pairs: &[(String, String)]) -> Result<crate::request::FlatOptions, Problem> {
     crate::request::FlatOptions::parse(pairs.iter().map(|(n, v)| (n.as_str(), v.as_str()))).map_err(
         |e| {
             Problem::of(
@@ -138,8 +240,10 @@ pub fn flat_query(raw_query: &str) -> Result<crate::request::FlatOptions, Proble
 
 /// Only the reading options of a query string: a fit option there has no
 /// meaning (`/v1/measures`) and is refused by name.
-pub fn reading_query(raw_query: Option<&str>) -> Result<crate::request::RecordingOptions, Problem> {
-    let flat = flat_query(raw_query.unwrap_or(""))?;
+pub fn reading_query(
+    raw_query: Option<&str>,
+) -> Result<(crate::request::RecordingOptions, Option<String>), Problem> {
+    let (flat, name) = flat_query(raw_query.unwrap_or(""))?;
     if flat.fit != crate::request::FitOverrides::default() {
         let name = serde_json::to_value(&flat.fit)
             .ok()
@@ -154,7 +258,7 @@ pub fn reading_query(raw_query: Option<&str>) -> Result<crate::request::Recordin
         )
         .with_field(&name));
     }
-    Ok(flat.reading)
+    Ok((flat.reading, name))
 }
 
 /// Query parameters as `T`, rejected as a problem (400 naming the parameter).
@@ -266,15 +370,10 @@ pub async fn multipart(req: Request, state: &AppState) -> Result<Upload, Problem
                     ));
                 }
                 let data = part_bytes(field, limits.max_body_bytes, limits).await?;
-                // A file name is shown and stored: control characters
-                // (a NUL PostgreSQL refuses) become U+FFFD.
-                let label = file
-                    .map(|f| {
-                        f.chars()
-                            .map(|c| if c.is_control() { '\u{FFFD}' } else { c })
-                            .collect()
-                    })
-                    .unwrap_or_else(|| format!("recording {}", up.recordings.len() + 1));
+                let label = match file {
+                    Some(f) => shown_name(&f, "the part's filename")?,
+                    None => format!("recording {}", up.recordings.len() + 1),
+                };
                 up.recordings.push(TrialUpload {
                     name: label,
                     bytes: data,
@@ -344,4 +443,52 @@ pub fn fingerprint(content_type: &str, query: &str, body: &[u8]) -> String {
     h.update([0]);
     h.update(body);
     h.finalize().iter().map(|b| format!("{b:02x}")).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_content_disposition_names_the_upload() {
+        let cases = [
+            ("attachment; filename=\"S01 EO.txt\"", Some("S01 EO.txt")),
+            ("attachment; filename=S01.txt", Some("S01.txt")),
+            ("inline; FILENAME=\"a\\\"b.csv\"", Some("a\"b.csv")),
+            (
+                "attachment; filename=\"x.txt\"; filename*=UTF-8''Pr%C3%BCfung%201.txt",
+                Some("Prüfung 1.txt"),
+            ),
+            (
+                "attachment; filename*=UTF-8''%ZZ; filename=b.txt",
+                Some("b.txt"),
+            ),
+            ("attachment", None),
+            ("attachment; filename=\"\"", None),
+        ];
+        for (value, name) in cases {
+            assert_eq!(disposition_filename(value).as_deref(), name, "{value}");
+        }
+    }
+
+    #[test]
+    fn a_raw_upload_is_named_by_its_query_then_its_header() {
+        let mut headers = HeaderMap::new();
+        assert_eq!(
+            raw_upload_name(&headers, None).unwrap(),
+            DEFAULT_UPLOAD_NAME
+        );
+        headers.insert(
+            header::CONTENT_DISPOSITION,
+            "attachment; filename=\"h.txt\"".parse().unwrap(),
+        );
+        assert_eq!(raw_upload_name(&headers, None).unwrap(), "h.txt");
+        assert_eq!(raw_upload_name(&headers, Some("q.txt")).unwrap(), "q.txt");
+        let long = "x".repeat(crate::request::MAX_UPLOAD_NAME_CHARS + 1);
+        let p = raw_upload_name(&headers, Some(&long)).unwrap_err();
+        assert_eq!(p.status, 422);
+        let (_, name) = flat_query("seed=2&filename=S01%2FEO1.txt").unwrap();
+        assert_eq!(name.as_deref(), Some("S01/EO1.txt"));
+        assert!(flat_query("filename=a&filename=b").is_err());
+    }
 }

@@ -12,7 +12,9 @@ use axum::extract::{Request, State};
 /// Compute the measures of a recording.
 #[utoipa::path(
     post, path = "/v1/measures", tag = "measures",
-    params(RecordingOptions),
+    params(RecordingOptions,
+        ("filename" = Option<String>, Query, description = "A text/csv upload's file name, shown in the answer (else its Content-Disposition filename, else `recording`; a name over the limit is refused, naming it)."),
+        ("Content-Disposition" = Option<String>, Header, description = "A text/csv upload's file name as `attachment; filename=\"S01.txt\"`.")),
     request_body(description = "The recording as text/csv (reading options as query parameters), or multipart/form-data with parts `recording` (repeatable: trials of one condition, averaged) and `options` (RecordingOptions JSON).",
         content((String = "text/csv"), (RecordingUpload = "multipart/form-data"))),
     responses(
@@ -30,11 +32,12 @@ pub async fn post_measures(
     let kind = input::body_kind(req.headers(), "text/csv or multipart/form-data")?;
     let (trials, opts) = match kind {
         BodyKind::Csv => {
-            let opts: RecordingOptions = input::reading_query(req.uri().query())?;
+            let (opts, filename) = input::reading_query(req.uri().query())?;
+            let name = input::raw_upload_name(req.headers(), filename.as_deref())?;
             let body = input::bytes(req, &state).await?;
             (
                 vec![TrialUpload {
-                    name: "recording".to_string(),
+                    name,
                     bytes: body.to_vec(),
                 }],
                 opts,

@@ -103,12 +103,19 @@ async fn csv_submission(
     state: &AppState,
     raw_query: &str,
 ) -> Result<FitSubmission, Problem> {
-    let FlatOptions { reading, fit } = input::flat_query(raw_query)?;
+    let (FlatOptions { reading, fit }, filename) = input::flat_query(raw_query)?;
+    let name = input::raw_upload_name(req.headers(), filename.as_deref())?;
     let body = input::bytes(req, state).await?;
-    let fingerprint = input::fingerprint("csv", raw_query, &body);
+    // The upload's name is part of what was asked (a request without one
+    // keeps the fingerprint earlier releases gave it).
+    let asked = match name == input::DEFAULT_UPLOAD_NAME {
+        true => raw_query.to_string(),
+        false => format!("{raw_query}#{name}"),
+    };
+    let fingerprint = input::fingerprint("csv", &asked, &body);
     let request = crate::request::FitRequest {
         source: FitSource::Recordings(vec![TrialUpload {
-            name: "recording".to_string(),
+            name,
             bytes: body.to_vec(),
         }]),
         reading,
@@ -186,7 +193,8 @@ mod tests {
     use super::*;
 
     /// The document's query parameters of `POST /v1/fits` are the core's
-    /// flat names, in order, before the Idempotency-Key header.
+    /// flat names, in order, before the Idempotency-Key header, and the
+    /// upload's `filename`.
     #[test]
     fn the_document_lists_every_flat_option() {
         let doc: serde_json::Value =
@@ -198,7 +206,10 @@ mod tests {
             .filter(|p| p["in"] == "query")
             .map(|p| p["name"].as_str().unwrap())
             .collect();
-        assert_eq!(names, FlatOptions::names());
+        // Beside them, the upload's name (not an option of the fit).
+        assert_eq!(names.iter().filter(|n| **n == "filename").count(), 1);
+        let options: Vec<&str> = names.into_iter().filter(|n| *n != "filename").collect();
+        assert_eq!(options, FlatOptions::names());
         let band = doc["paths"]["/v1/fits"]["post"]["parameters"]
             .as_array()
             .unwrap()
@@ -214,9 +225,9 @@ mod tests {
         let p = input::flat_query("seed=3&rate=fast").err().unwrap();
         assert_eq!(p.status, 400);
         assert!(p.detail.contains("rate: expected a number"), "{}", p.detail);
-        let o = input::flat_query("free=kp,kn&height_m=1.7&mass_kg=70&column=COPx").unwrap();
+        let (o, _) = input::flat_query("free=kp,kn&height_m=1.7&mass_kg=70&column=COPx").unwrap();
         assert_eq!(o.reading.column.as_deref(), Some("COPx"));
         assert!(o.fit.subject.is_some());
-        assert!(input::flat_query("").unwrap() == FlatOptions::default());
+        assert!(input::flat_query("").unwrap() == (FlatOptions::default(), None));
     }
 }

@@ -13,8 +13,8 @@ use std::path::{Path, PathBuf};
 use swayfit::fit::Method;
 use swayfit::norms::{NormsTable, SubjectRow, read_subjects};
 use swayfit::report::{
-    CsvStyle, ReportInput, ResultRow, SessionTrial, file_name, render, render_session, session,
-    session_files, to_csv_styled, to_parquet,
+    CsvStyle, ReportInput, ResultRow, SessionTrial, TableFormat, file_name, render, render_session,
+    session, session_files, to_csv_styled, to_parquet, to_xlsx,
 };
 use swayfit::request::{BatchRequest, FitOverrides, RecordingOptions, run_batch};
 
@@ -25,9 +25,11 @@ pub struct BatchArgs {
     /// folder (`S01/EO1.txt`), a file named on its own by its name.
     #[arg(required = true)]
     pub inputs: Vec<PathBuf>,
-    /// Where the results table goes: CSV, or Parquet when the name ends
-    /// in `.parquet` (typed columns, each unit in the file's metadata
-    /// `swayfit.units`).
+    /// Where the results table goes: CSV; Parquet when the name ends in
+    /// `.parquet` (typed columns, each unit in the file's metadata
+    /// `swayfit.units`); a spreadsheet when it ends in `.xlsx` (typed
+    /// cells; sheets trials, subjects with a subjects table, and columns
+    /// with each column's unit).
     #[arg(long)]
     pub out: PathBuf,
     /// Write the table with `;` and decimal commas, as spreadsheets set to
@@ -166,30 +168,27 @@ fn report_path(dir: &Path, name: &str) -> PathBuf {
     path
 }
 
-/// Whether `--out` names a Parquet file.
-fn writes_parquet(out: &Path) -> bool {
-    out.extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case("parquet"))
-}
-
 /// The table as `--out` asks for it.
 fn table_bytes(a: &BatchArgs, rows: &[ResultRow<'_>]) -> Result<Vec<u8>> {
-    if writes_parquet(&a.out) {
-        return Ok(to_parquet(rows)?);
-    }
     let style = if a.semicolons {
         CsvStyle::SemicolonDecimalComma
     } else {
         CsvStyle::Comma
     };
-    Ok(to_csv_styled(rows, style)?.into_bytes())
+    Ok(match TableFormat::of_file(&a.out) {
+        TableFormat::Csv => to_csv_styled(rows, style)?.into_bytes(),
+        TableFormat::Parquet => to_parquet(rows)?,
+        TableFormat::Xlsx => to_xlsx(rows)?,
+    })
 }
 
 pub fn run(a: BatchArgs) -> Result<()> {
-    if a.semicolons && writes_parquet(&a.out) {
+    let format = TableFormat::of_file(&a.out);
+    if a.semicolons && format != TableFormat::Csv {
         bail!(
-            "--semicolons with --out {}: a Parquet file holds typed numbers, not spelled ones; leave --semicolons out, or write a .csv",
-            a.out.display()
+            "--semicolons with --out {}: a {} file holds typed numbers, not spelled ones; leave --semicolons out, or write a .csv",
+            a.out.display(),
+            format.as_str()
         );
     }
     if let (Some(shard), Some(_)) = (a.shard, &a.session_dir) {

@@ -131,9 +131,13 @@ pub struct SpectralArgs {
     /// model's measures pass through it too; detected when not given).
     #[arg(long)]
     pub lab_lowpass_hz: Option<f64>,
-    /// Butterworth order of --lab-lowpass-hz (twice it for a forward–backward filter).
+    /// Butterworth order of --lab-lowpass-hz, of one pass.
     #[arg(long, default_value_t = swayfit::measures::DEFAULT_LAB_FILTER_ORDER, requires = "lab_lowpass_hz")]
     pub lab_lowpass_order: u32,
+    /// How the lab ran it: causal (one pass, the default) or zero-lag
+    /// (forward–backward, filtfilt: the same order, the power gain squared).
+    #[arg(long, value_name = "FORM", requires = "lab_lowpass_hz")]
+    pub lab_lowpass_form: Option<swayfit::measures::LabFilterForm>,
 }
 
 impl SpectralArgs {
@@ -144,6 +148,7 @@ impl SpectralArgs {
             band_hz: self.band_hz,
             lab_lowpass_hz: self.lab_lowpass_hz,
             lab_lowpass_order: self.lab_lowpass_hz.map(|_| self.lab_lowpass_order),
+            lab_lowpass_form: self.lab_lowpass_form,
             ..FitOverrides::default()
         }
     }

@@ -208,6 +208,8 @@ mod tests {
             "10",
             "--lab-lowpass-order",
             "2",
+            "--lab-lowpass-form",
+            "zero-lag",
             "--allow-unidentifiable",
             "--height",
             "1.7",

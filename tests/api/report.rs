@@ -67,6 +67,9 @@ async fn a_finished_fit_has_a_report_and_a_row_in_the_table() {
     assert_eq!(&row[col("file")], "BDS00001.txt");
     assert_eq!(&row[col("status")], "succeeded");
     assert_eq!(&row[col("duration_s")], "60");
+    // The person as the upload's options said it.
+    let person = ["age_years", "sex", "vision", "surface"].map(|c| &row[col(c)]);
+    assert_eq!(person, ["33", "female", "open", "firm"]);
     let (kp, lo, hi): (f64, f64, f64) = (
         row[col("kp_nm_per_deg")].parse().unwrap(),
         row[col("kp_lo_nm_per_deg")].parse().unwrap(),
@@ -90,6 +93,102 @@ async fn a_finished_fit_has_a_report_and_a_row_in_the_table() {
     );
     let (s, p) = app.get_json("/v1/fits?format=xml").await;
     assert_eq!((s, p["field"].as_str()), (400, Some("format")));
+}
+
+/// A raw upload is named by its `filename` parameter or its
+/// `Content-Disposition`, and the table comes as a spreadsheet too.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn raw_uploads_keep_their_names_and_the_table_is_a_spreadsheet() {
+    use calamine::{Data, Reader, Xlsx};
+    let app = TestApp::spawn(2).await;
+    let post = |query: &'static str, disposition: Option<&'static str>, seed: u64| {
+        let mut req = app
+            .client
+            .post(app.url(&format!("/v1/fits?free=kp,kn&age=70&sex=male{query}")))
+            .header("content-type", "text/csv")
+            .body(simulated_csv(30.0, seed));
+        if let Some(d) = disposition {
+            req = req.header("content-disposition", d);
+        }
+        req.send()
+    };
+    let mut ids = Vec::new();
+    for (query, disposition, seed) in [
+        ("&filename=S07%2FEO1.txt", None, 31),
+        (
+            "",
+            Some("attachment; filename*=UTF-8''Pr%C3%BCfung%202.csv"),
+            32,
+        ),
+        ("", None, 33),
+    ] {
+        let r = post(query, disposition, seed).await.unwrap();
+        assert_eq!(r.status(), 202);
+        let v: serde_json::Value = r.json().await.unwrap();
+        ids.push(v["id"].as_str().unwrap().to_string());
+    }
+    for id in &ids {
+        let done = app.wait_finished(id, Duration::from_secs(120)).await;
+        assert_eq!(done["status"], "succeeded", "{done}");
+    }
+    let r = app
+        .client
+        .get(app.url("/v1/fits?format=xlsx"))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 200);
+    assert_eq!(
+        r.headers()["content-type"],
+        "application/vnd.openxmlformats-officedocument.spreadsheetml.sheet"
+    );
+    assert!(
+        r.headers()["content-disposition"]
+            .to_str()
+            .unwrap()
+            .contains("fits.xlsx")
+    );
+    let bytes = r.bytes().await.unwrap();
+    let mut book: Xlsx<_> = Xlsx::new(std::io::Cursor::new(bytes.to_vec())).unwrap();
+    let trials = book.worksheet_range("trials").unwrap();
+    let mut rows = trials.rows();
+    let head: Vec<String> = rows.next().unwrap().iter().map(|d| d.to_string()).collect();
+    let col = |name: &str| head.iter().position(|h| h == name).unwrap();
+    let mut files: Vec<String> = Vec::new();
+    for row in rows {
+        files.push(row[col("file")].to_string());
+        assert_eq!(row[col("age_years")], Data::Float(70.0));
+        assert_eq!(row[col("sex")], Data::String("male".into()));
+        assert!(matches!(row[col("kp_nm_per_deg")], Data::Float(kp) if kp > 5.0));
+    }
+    files.sort();
+    assert_eq!(files, ["Prüfung 2.csv", "S07/EO1.txt", "recording"]);
+    // The same page by its media type in Accept, and a name too long refused.
+    let r = app
+        .client
+        .get(app.url("/v1/fits"))
+        .header(
+            "accept",
+            "application/vnd.openxmlformats-officedocument.spreadsheetml.sheet",
+        )
+        .send()
+        .await
+        .unwrap();
+    let again = r.bytes().await.unwrap().to_vec();
+    let mut again: Xlsx<_> = Xlsx::new(std::io::Cursor::new(again)).unwrap();
+    assert_eq!(again.worksheet_range("trials").unwrap(), trials);
+    let long = "x".repeat(300);
+    let r = app
+        .client
+        .post(app.url(&format!("/v1/fits?filename={long}")))
+        .header("content-type", "text/csv")
+        .body(simulated_csv(30.0, 34))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 422);
+    let p: serde_json::Value = r.json().await.unwrap();
+    assert_eq!(p["field"], "filename", "{p}");
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

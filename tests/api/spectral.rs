@@ -173,6 +173,25 @@ async fn spectral_options_are_validated() {
     assert_eq!(status, 202, "{v}");
     assert_eq!(v["request"]["lab_filter"]["lowpass_hz"], 10.0);
     assert_eq!(v["request"]["lab_filter"]["order"], 4);
+    assert_eq!(v["request"]["lab_filter"]["form"], "causal");
+    let (status, _, v) = post_csv(
+        &app,
+        "/v1/fits?lab_lowpass_hz=10&lab_lowpass_form=zero-lag",
+        csv.clone(),
+    )
+    .await;
+    assert_eq!(status, 202, "{v}");
+    assert_eq!(v["request"]["lab_filter"]["form"], "zero-lag");
+    let (status, _, v) = post_csv(&app, "/v1/fits?lab_lowpass_form=zero-lag", csv.clone()).await;
+    assert_eq!(status, 422, "{v}");
+    assert_eq!(v["field"], "options.lab_lowpass_form");
+    let (status, _, v) = post_csv(
+        &app,
+        "/v1/fits?lab_lowpass_hz=10&lab_lowpass_form=filtfilt",
+        csv.clone(),
+    )
+    .await;
+    assert_eq!(status, 400, "{v}");
     let (status, _, v) = post_csv(&app, "/v1/fits?band_hz=5,1", csv.clone()).await;
     assert_eq!(status, 422, "{v}");
     assert_eq!(v["field"], "options.band_hz");

@@ -50,19 +50,72 @@ pub const MAX_LAB_LOWPASS_HZ: f64 = 10_000.0;
 /// measures set beside the recording's pass through the same filter.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
-#[cfg_attr(feature = "openapi", schema(example = json!({"lowpass_hz": 10.0, "order": 8, "source": "detected"})))]
+#[cfg_attr(feature = "openapi", schema(example = json!({"lowpass_hz": 10.0, "order": 4, "form": "zero-lag", "source": "detected"})))]
 #[serde(deny_unknown_fields)]
 pub struct LabFilter {
     /// −3 dB cut-off, Hz.
     pub lowpass_hz: f64,
-    /// Butterworth order (1–8; 4 is the common choice; a zero-phase
-    /// forward–backward run of order N is order 2N here).
+    /// Butterworth order of one pass (1–8; 4 is the common choice).
     pub order: u32,
+    /// One causal pass, or a zero-lag forward–backward pass (MATLAB's and
+    /// SciPy's `filtfilt`): the same order, its power gain squared.
+    #[serde(default)]
+    pub form: LabFilterForm,
     /// How it became known: declared by the user, detected from the
     /// recording's periodogram above the fitted band, or found on most files
     /// of the same session and applied to this one.
     #[serde(default)]
     pub source: LabFilterSource,
+}
+
+/// How a lab's Butterworth was run over the recording.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[cfg_attr(feature = "openapi", schema(example = json!("zero-lag")))]
+#[serde(rename_all = "kebab-case")]
+pub enum LabFilterForm {
+    /// One forward pass: |H|² = 1/(1 + (f/f_c)^{2N}), half power at f_c.
+    #[default]
+    Causal,
+    /// Forward and backward (zero phase): |H|² = 1/(1 + (f/f_c)^{2N})²,
+    /// a quarter of the power at f_c.
+    ZeroLag,
+}
+
+impl LabFilterForm {
+    /// Both forms, as the detector tries them.
+    pub const ALL: [LabFilterForm; 2] = [LabFilterForm::Causal, LabFilterForm::ZeroLag];
+
+    /// The name (`causal`, `zero-lag`).
+    pub fn as_str(self) -> &'static str {
+        match self {
+            LabFilterForm::Causal => "causal",
+            LabFilterForm::ZeroLag => "zero-lag",
+        }
+    }
+
+    /// Passes of the filter over the record.
+    pub fn passes(self) -> i32 {
+        match self {
+            LabFilterForm::Causal => 1,
+            LabFilterForm::ZeroLag => 2,
+        }
+    }
+}
+
+impl std::str::FromStr for LabFilterForm {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, String> {
+        LabFilterForm::ALL
+            .into_iter()
+            .find(|f| f.as_str() == s || (s == "zero_lag" && *f == LabFilterForm::ZeroLag))
+            .ok_or_else(|| {
+                format!(
+                    "'{s}' is not a filter form: causal (one pass) or zero-lag (forward–backward)"
+                )
+            })
+    }
 }
 
 /// Where a [`LabFilter`] came from.
@@ -81,7 +134,7 @@ pub enum LabFilterSource {
 
 impl LabFilter {
     /// A declared filter, checked: 0 < cut-off ≤ 10 kHz, order 1–8.
-    pub fn declared(lowpass_hz: f64, order: u32) -> Result<Self, String> {
+    pub fn declared(lowpass_hz: f64, order: u32, form: LabFilterForm) -> Result<Self, String> {
         if !(lowpass_hz.is_finite() && lowpass_hz > 0.0 && lowpass_hz <= MAX_LAB_LOWPASS_HZ) {
             return Err(format!(
                 "lab low-pass {lowpass_hz} Hz: give the cut-off in Hz, above 0 and at most 10000"
@@ -89,19 +142,32 @@ impl LabFilter {
         }
         if !(1..=MAX_LAB_FILTER_ORDER).contains(&order) {
             return Err(format!(
-                "lab low-pass order {order}: give 1 to {MAX_LAB_FILTER_ORDER} (4 when unsure; twice the order for a forward–backward filter)"
+                "lab low-pass order {order}: give 1 to {MAX_LAB_FILTER_ORDER}, the order of one pass (4 when unsure; a forward–backward filter is form zero-lag, not twice the order)"
             ));
         }
         Ok(LabFilter {
             lowpass_hz,
             order,
+            form,
             source: LabFilterSource::Declared,
         })
     }
 
-    /// |H(f)|² = 1/(1 + (f/f_c)^{2N}), the Butterworth power gain.
+    /// |H(f)|² = 1/(1 + (f/f_c)^{2N}), the Butterworth power gain, squared
+    /// for a zero-lag (forward–backward) run.
     pub fn power_gain(&self, freq_hz: f64) -> f64 {
-        1.0 / (1.0 + (freq_hz / self.lowpass_hz).powi(2 * self.order as i32))
+        let one_pass = 1.0 / (1.0 + (freq_hz / self.lowpass_hz).powi(2 * self.order as i32));
+        one_pass.powi(self.form.passes())
+    }
+
+    /// As a report says it: "10.0 Hz, order 4, zero-lag".
+    pub fn describe(&self) -> String {
+        format!(
+            "{:.1} Hz, order {}, {}",
+            self.lowpass_hz,
+            self.order,
+            self.form.as_str()
+        )
     }
 }
 
@@ -111,15 +177,38 @@ mod tests {
 
     #[test]
     fn lab_filter_gain_is_half_at_the_cutoff_and_falls_by_its_order() {
-        let f = LabFilter::declared(10.0, 4).unwrap();
+        let causal = LabFilterForm::Causal;
+        let f = LabFilter::declared(10.0, 4, causal).unwrap();
         assert!((f.power_gain(10.0) - 0.5).abs() < 1e-12);
         assert!((f.power_gain(0.0) - 1.0).abs() < 1e-12);
         // 8 orders of f² an octave above: 1/(1 + 2^8).
         assert!((f.power_gain(20.0) - 1.0 / 257.0).abs() < 1e-12);
-        assert!(LabFilter::declared(0.0, 4).is_err());
-        assert!(LabFilter::declared(10.0, 0).is_err());
-        assert!(LabFilter::declared(10.0, 9).is_err());
-        assert!(LabFilter::declared(f64::NAN, 2).is_err());
+        assert!(LabFilter::declared(0.0, 4, causal).is_err());
+        assert!(LabFilter::declared(10.0, 0, causal).is_err());
+        assert!(LabFilter::declared(10.0, 9, causal).is_err());
+        assert!(LabFilter::declared(f64::NAN, 2, causal).is_err());
+    }
+
+    /// A forward–backward run squares the gain: a quarter of the power at
+    /// the cut-off, not the half that a causal filter of twice the order
+    /// passes, and less than it below the cut-off.
+    #[test]
+    fn a_zero_lag_filter_squares_the_gain_of_one_pass() {
+        let zero_lag = LabFilter::declared(10.0, 4, LabFilterForm::ZeroLag).unwrap();
+        let doubled = LabFilter::declared(10.0, 8, LabFilterForm::Causal).unwrap();
+        assert!((zero_lag.power_gain(10.0) - 0.25).abs() < 1e-12);
+        assert!((doubled.power_gain(10.0) - 0.5).abs() < 1e-12);
+        assert!((zero_lag.power_gain(20.0) - (1.0f64 / 257.0).powi(2)).abs() < 1e-15);
+        assert!(zero_lag.power_gain(8.0) < doubled.power_gain(8.0));
+        assert_eq!(zero_lag.describe(), "10.0 Hz, order 4, zero-lag");
+        for form in LabFilterForm::ALL {
+            assert_eq!(form.as_str().parse::<LabFilterForm>(), Ok(form));
+        }
+        assert!("filtfilt".parse::<LabFilterForm>().is_err());
+        let old: LabFilter =
+            serde_json::from_str(r#"{"lowpass_hz": 10.0, "order": 8, "source": "detected"}"#)
+                .unwrap();
+        assert_eq!(old.form, LabFilterForm::Causal);
     }
 
     #[test]

@@ -16,8 +16,8 @@ mod time_domain;
 pub(crate) use diffusion::LineWeights;
 pub use diffusion::{SdfLines, sdf_direct, sdf_fast};
 pub use filter::{
-    DEFAULT_LAB_FILTER_ORDER, LabFilter, LabFilterSource, MAX_LAB_FILTER_ORDER, MAX_LAB_LOWPASS_HZ,
-    lowpass_first_order, lowpass_power_gain,
+    DEFAULT_LAB_FILTER_ORDER, LabFilter, LabFilterForm, LabFilterSource, MAX_LAB_FILTER_ORDER,
+    MAX_LAB_LOWPASS_HZ, lowpass_first_order, lowpass_power_gain,
 };
 pub use names::{MeasureName, SwayMeasures};
 pub(crate) use pipeline::SegmentRule;

@@ -137,13 +137,26 @@ impl SessionLabFilter {
         }
         found.sort_by(|a, b| a.lowpass_hz.total_cmp(&b.lowpass_hz));
         let lowpass_hz = found[found.len() / 2].lowpass_hz;
-        let order = (1..=crate::measures::MAX_LAB_FILTER_ORDER)
-            .max_by_key(|o| (found.iter().filter(|f| f.order == *o).count(), *o))
-            .unwrap_or(crate::measures::DEFAULT_LAB_FILTER_ORDER);
+        // The commonest form and order (ties: zero-lag, the higher order).
+        let (form, order) = crate::measures::LabFilterForm::ALL
+            .into_iter()
+            .flat_map(|form| (1..=crate::measures::MAX_LAB_FILTER_ORDER).map(move |o| (form, o)))
+            .max_by_key(|(form, o)| {
+                let n = found
+                    .iter()
+                    .filter(|f| f.order == *o && f.form == *form)
+                    .count();
+                (n, *form == crate::measures::LabFilterForm::ZeroLag, *o)
+            })
+            .unwrap_or((
+                crate::measures::LabFilterForm::Causal,
+                crate::measures::DEFAULT_LAB_FILTER_ORDER,
+            ));
         Some(SessionLabFilter {
             filter: LabFilter {
                 lowpass_hz,
                 order,
+                form,
                 source: LabFilterSource::Session,
             },
             found_on: found.len(),
@@ -161,8 +174,10 @@ impl SessionLabFilter {
     /// What the batch says of it.
     pub fn summary(&self, refitted: usize) -> String {
         format!(
-            "a lab low-pass near {:.1} Hz (order {}) was detected on {} of the {} fitted files: applied to the {refitted} where it was not found (their notes say so); declare lab_lowpass_hz if the lab's filter is known",
-            self.filter.lowpass_hz, self.filter.order, self.found_on, self.fitted
+            "a lab low-pass near {} was detected on {} of the {} fitted files: applied to the {refitted} where it was not found (their notes say so); declare lab_lowpass_hz if the lab's filter is known",
+            self.filter.describe(),
+            self.found_on,
+            self.fitted
         )
     }
 }
@@ -274,6 +289,7 @@ mod session_filter_tests {
         report.lab_filter = filter.map(|(lowpass_hz, order, source)| LabFilter {
             lowpass_hz,
             order,
+            form: Default::default(),
             source,
         });
         FileOutcome {

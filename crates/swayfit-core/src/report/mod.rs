@@ -14,6 +14,8 @@ mod page;
 mod parquet;
 mod session;
 mod table;
+#[cfg(feature = "xlsx")]
+mod xlsx;
 
 pub use batch::{
     FileOutcome, SessionFile, SessionFilesError, SessionLabFilter, file_name, in_parallel,
@@ -28,5 +30,8 @@ pub use session::{
     Condition, ConditionValue, Contrast, Session, SessionTrial, render_session, session,
 };
 pub use table::{
-    Cell, Column, ColumnKind, CsvStyle, ResultRow, columns, to_csv, to_csv_styled, typed_cells,
+    Cell, Column, ColumnKind, CsvStyle, ResultRow, TableFormat, columns, to_csv, to_csv_styled,
+    typed_cells,
 };
+#[cfg(feature = "xlsx")]
+pub use xlsx::{MAX_SHEET_ROWS, to_xlsx};

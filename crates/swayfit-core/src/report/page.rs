@@ -150,7 +150,7 @@ fn header(input: ReportInput<'_>) -> Markup {
             }
             dt { "Body" } dd { (format!("{:.1} kg, centre of mass {:.2} m above the ankle", r.body.mass_kg, r.body.com_height_m)) }
             @if let Some(f) = r.lab_filter {
-                dt { "Lab low-pass" } dd { (format!("{:.1} Hz, order {} ({})", f.lowpass_hz, f.order, match f.source {
+                dt { "Lab low-pass" } dd { (format!("{} ({})", f.describe(), match f.source {
                     LabFilterSource::Declared => "declared",
                     LabFilterSource::Detected => "detected from the periodogram above the band",
                     LabFilterSource::Session => "detected on most files of this session, applied here",

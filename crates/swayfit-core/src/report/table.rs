@@ -66,6 +66,8 @@ pub fn header() -> Vec<String> {
             "mv_mm_s",
             "drift_mm_s",
             "lab_lowpass_hz",
+            "lab_lowpass_order",
+            "lab_lowpass_form",
             "lab_lowpass_source",
         ]
         .map(String::from),
@@ -112,7 +114,7 @@ pub struct Column {
 }
 
 /// The columns of text; every other column is a number.
-const TEXT_COLUMNS: [&str; 18] = [
+const TEXT_COLUMNS: [&str; 19] = [
     "file",
     "label",
     "subject",
@@ -125,6 +127,7 @@ const TEXT_COLUMNS: [&str; 18] = [
     "method",
     "engine",
     "quality",
+    "lab_lowpass_form",
     "lab_lowpass_source",
     "axis",
     "plate_axes",
@@ -317,6 +320,8 @@ pub fn typed_cells(row: &ResultRow<'_>) -> Vec<Cell> {
     ));
     let filter = r.and_then(|r| r.lab_filter);
     c.push(number(filter.map(|f| f.lowpass_hz)));
+    c.push(number(filter.map(|f| f64::from(f.order))));
+    c.push(Cell::text(filter.map_or("", |f| f.form.as_str())));
     c.push(spelled(
         filter.and_then(|f| serde_json::to_value(f.source).ok()),
     ));
@@ -343,6 +348,57 @@ fn recording_cells(recording: Option<&RecordingSummary>) -> Vec<Cell> {
         p(|m| m.range_ml_mm),
         p(|m| m.mean_frequency_hz),
     ]
+}
+
+/// The forms the results table is written in: CSV, Parquet or a
+/// spreadsheet (`.xlsx`), the last two typed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TableFormat {
+    Csv,
+    Parquet,
+    Xlsx,
+}
+
+impl TableFormat {
+    /// Every format, by its name.
+    pub const ALL: [TableFormat; 3] = [TableFormat::Csv, TableFormat::Parquet, TableFormat::Xlsx];
+
+    /// The name (`csv`, `parquet`, `xlsx`): a `format=` value and the
+    /// file's extension.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            TableFormat::Csv => "csv",
+            TableFormat::Parquet => "parquet",
+            TableFormat::Xlsx => "xlsx",
+        }
+    }
+
+    /// The format named `name` (case-insensitive).
+    pub fn parse(name: &str) -> Option<TableFormat> {
+        Self::ALL
+            .into_iter()
+            .find(|f| f.as_str().eq_ignore_ascii_case(name))
+    }
+
+    /// The format a file's name asks for by its extension: `.parquet`,
+    /// `.xlsx`, and CSV for any other.
+    pub fn of_file(name: &std::path::Path) -> TableFormat {
+        name.extension()
+            .and_then(|e| e.to_str())
+            .and_then(TableFormat::parse)
+            .unwrap_or(TableFormat::Csv)
+    }
+
+    /// The media type an answer in this format carries.
+    pub fn media_type(self) -> &'static str {
+        match self {
+            TableFormat::Csv => "text/csv; charset=utf-8",
+            TableFormat::Parquet => "application/vnd.apache.parquet",
+            TableFormat::Xlsx => {
+                "application/vnd.openxmlformats-officedocument.spreadsheetml.sheet"
+            }
+        }
+    }
 }
 
 /// How the table is spelled: `,` and decimal points, or the `;` and
@@ -452,6 +508,27 @@ mod tests {
         assert_eq!(unit("delay_lo_s"), Some("s"));
         assert_eq!(unit("kp_over_mgh"), None);
         assert_eq!(unit("file"), None);
+    }
+
+    #[test]
+    fn a_table_format_is_named_by_its_extension() {
+        use std::path::Path;
+        assert_eq!(TableFormat::of_file(Path::new("r.XLSX")), TableFormat::Xlsx);
+        assert_eq!(
+            TableFormat::of_file(Path::new("r.parquet")),
+            TableFormat::Parquet
+        );
+        for csv in ["r.csv", "r.txt", "r", "xlsx"] {
+            assert_eq!(
+                TableFormat::of_file(Path::new(csv)),
+                TableFormat::Csv,
+                "{csv}"
+            );
+        }
+        for f in TableFormat::ALL {
+            assert_eq!(TableFormat::parse(f.as_str()), Some(f));
+        }
+        assert_eq!(TableFormat::parse("json"), None);
     }
 
     #[test]

@@ -142,6 +142,10 @@ pub struct FitSummary {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub warnings: Option<Vec<String>>,
     pub subject: Option<Subject>,
+    /// Who stood and how, as the request said it for the norms (age, sex,
+    /// vision, surface); none when it said nothing.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub person: Option<ReferenceQuery>,
 }
 
 impl FitRequest {
@@ -180,10 +184,12 @@ impl FitRequest {
             fit: CheckedFit::new(target, trials, options)?,
             reference,
         };
+        let person = Some(self.reading.reference()).filter(|q| !q.is_empty());
         let summary = FitSummary {
             recording,
             warnings: left_out,
             subject: o.subject,
+            person,
             ..FitSummary::of(&plan, o.label.as_deref())
         };
         Ok(PlannedFit { plan, summary })
@@ -311,7 +317,29 @@ impl FitSummary {
             recording: None,
             warnings: None,
             subject: None,
+            person: None,
         }
+    }
+
+    /// The subject's columns of the results table as the request gave
+    /// them: the person (age, sex, vision, surface) and the body (height,
+    /// mass); none when it gave neither.
+    pub fn subject_row(&self) -> Option<crate::norms::SubjectRow> {
+        if self.person.is_none() && self.subject.is_none() {
+            return None;
+        }
+        let person = self.person.unwrap_or_default();
+        Some(crate::norms::SubjectRow {
+            file: self.trials.join(" + "),
+            subject: None,
+            age: person.age,
+            sex: person.sex,
+            height_m: self.subject.map(|s| s.height_m),
+            mass_kg: self.subject.map(|s| s.mass_kg),
+            vision: person.vision,
+            surface: person.surface,
+            trial: None,
+        })
     }
 }
 

@@ -379,7 +379,7 @@ mod tests {
         let raw = "column=COPx&units=cm&time_units=ms&rate=100&fill_gaps=true&protocol=matched&segment_s=20\
             &lowpass_hz=5&detrend=mean&moment_units=Nmm&axis=ml&axes=y-ap&plate_origin_z_mm=-40&plate=2&plate_spacing_mm=200&columns=time,fx&board_size_mm=433,238&board_tare_s=3&board_offsets=1,2,3,4&board_gains=1,1,1,1&start_s=1&end_s=50&split_on=trial&split_threshold=2.5&split_baseline_s=2&age=33&sex=female&vision=closed&surface=foam&free=kp,kn&measures=RMS,MV&seed=3&duration_s=100&replicates=2&objective=relative\
             &profile_kn=false&max_evaluations=50&method=measures&engine=simulation&likelihood=whittle\
-            &band_hz=0.1,4&lab_lowpass_hz=10&lab_lowpass_order=2&allow_unidentifiable=true&label=x\
+            &band_hz=0.1,4&lab_lowpass_hz=10&lab_lowpass_order=2&lab_lowpass_form=zero-lag&allow_unidentifiable=true&label=x\
             &height_m=1.7&mass_kg=70";
         let o = parse(raw).unwrap();
         assert_eq!(

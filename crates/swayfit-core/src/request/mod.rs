@@ -30,4 +30,4 @@ pub use options::{
     DEFAULT_FIT_PROTOCOL, DEFAULT_MEASURES_PROTOCOL, FitOverrides, RecordingOptions, Subject,
 };
 pub use stored::stored_trials;
-pub use trials::{TrialUpload, TrialsRead, read_trials};
+pub use trials::{MAX_UPLOAD_NAME_CHARS, TrialUpload, TrialsRead, read_trials};

@@ -7,8 +7,8 @@ use super::error::{PlanError, invalid_option};
 use super::limits::{FitLimits, MAX_LABEL_CHARS};
 use crate::fit::{Engine, FitOptions, Method, Objective, SpectralLikelihood};
 use crate::measures::{
-    DEFAULT_LAB_FILTER_ORDER, Detrend, LabFilter, MeasureError, MeasureName, Protocol,
-    ProtocolInput, ProtocolKind,
+    DEFAULT_LAB_FILTER_ORDER, Detrend, LabFilter, LabFilterForm, MeasureError, MeasureName,
+    Protocol, ProtocolInput, ProtocolKind,
 };
 use crate::model::{Body, ControlParams, ParamName, ParamOverrides};
 use crate::norms::{ReferenceQuery, Sex, Surface, Vision};
@@ -286,9 +286,11 @@ pub struct FitOverrides {
     /// The low-pass the lab's software ran over the recording, Hz (the
     /// model's measures pass through it too; detected when not given).
     pub lab_lowpass_hz: Option<f64>,
-    /// Butterworth order of `lab_lowpass_hz` (default 4; twice it for a
-    /// forward–backward filter).
+    /// Butterworth order of `lab_lowpass_hz`, of one pass (default 4).
     pub lab_lowpass_order: Option<u32>,
+    /// How the lab ran it: `causal` (one pass, the default) or `zero-lag`
+    /// (forward–backward, `filtfilt`: the same order, the gain squared).
+    pub lab_lowpass_form: Option<LabFilterForm>,
     /// Let the spectral fit free kpas or bpas (and ki with `whittle`),
     /// which spontaneous sway does not determine (default false: refused with 422).
     pub allow_unidentifiable: Option<bool>,
@@ -419,17 +421,28 @@ impl FitOverrides {
 
     /// The lab's declared filter (the order alone is no filter).
     fn lab_filter(&self) -> Result<Option<LabFilter>, PlanError> {
-        match (self.lab_lowpass_hz, self.lab_lowpass_order) {
-            (Some(hz), order) => LabFilter::declared(hz, order.unwrap_or(DEFAULT_LAB_FILTER_ORDER))
-                .map(Some)
-                .map_err(|e| invalid_option("lab_lowpass_hz", format!("options.{e}"))),
-            (None, Some(_)) => Err(invalid_option(
-                "lab_lowpass_order",
-                "options.lab_lowpass_order: give lab_lowpass_hz too (the order alone is no filter)"
-                    .into(),
-            )),
-            (None, None) => Ok(None),
-        }
+        let Some(hz) = self.lab_lowpass_hz else {
+            let alone = [
+                ("lab_lowpass_order", self.lab_lowpass_order.is_some()),
+                ("lab_lowpass_form", self.lab_lowpass_form.is_some()),
+            ];
+            return match alone.iter().find(|(_, given)| *given) {
+                Some((name, _)) => Err(invalid_option(
+                    name,
+                    format!(
+                        "options.{name}: give lab_lowpass_hz too (an order or a form alone is no filter)"
+                    ),
+                )),
+                None => Ok(None),
+            };
+        };
+        LabFilter::declared(
+            hz,
+            self.lab_lowpass_order.unwrap_or(DEFAULT_LAB_FILTER_ORDER),
+            self.lab_lowpass_form.unwrap_or_default(),
+        )
+        .map(Some)
+        .map_err(|e| invalid_option("lab_lowpass_hz", format!("options.{e}")))
     }
 
     /// A label both stores keep as given: printable, at most

@@ -14,6 +14,27 @@ pub struct TrialUpload {
     pub bytes: Vec<u8>,
 }
 
+/// The most characters an upload's name may have: it is shown and stored.
+pub const MAX_UPLOAD_NAME_CHARS: usize = 255;
+
+impl TrialUpload {
+    /// An upload's name as a client gave it (a file name, a `filename`
+    /// parameter), fit to show and store: control characters (a NUL
+    /// PostgreSQL refuses) become U+FFFD, surrounding blanks go; a name over
+    /// [`MAX_UPLOAD_NAME_CHARS`] is refused (`Err` says its length).
+    pub fn shown_name(raw: &str) -> Result<String, usize> {
+        let name: String = raw
+            .trim()
+            .chars()
+            .map(|c| if c.is_control() { '\u{FFFD}' } else { c })
+            .collect();
+        match name.chars().count() {
+            n if n > MAX_UPLOAD_NAME_CHARS => Err(n),
+            _ => Ok(name),
+        }
+    }
+}
+
 /// The trials of a request as read: a file split into several gives
 /// each its own name (`file#2`).
 #[derive(Debug, Clone, PartialEq)]
@@ -87,4 +108,23 @@ pub fn read_trials(
         recordings: recs,
         summary,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_uploads_name_is_shown_without_control_characters_and_within_its_limit() {
+        assert_eq!(
+            TrialUpload::shown_name(" S01\0EO.txt\n").unwrap(),
+            "S01\u{FFFD}EO.txt"
+        );
+        let long = "é".repeat(MAX_UPLOAD_NAME_CHARS);
+        assert_eq!(TrialUpload::shown_name(&long).unwrap(), long);
+        assert_eq!(
+            TrialUpload::shown_name(&format!("{long}x")),
+            Err(MAX_UPLOAD_NAME_CHARS + 1)
+        );
+    }
 }

@@ -447,6 +447,7 @@ mod tests {
         let filter = LabFilter {
             lowpass_hz: 10.0,
             order: 4,
+            form: Default::default(),
             source: crate::measures::LabFilterSource::Declared,
         };
         let a = lines(6000, None);
@@ -666,7 +667,7 @@ mod tests {
             ..p
         });
         assert!(a.iter().zip(&b).all(|(a, b)| (b / a - 9.0).abs() < 1e-12));
-        let filter = LabFilter::declared(2.0, 4).unwrap();
+        let filter = LabFilter::declared(2.0, 4, Default::default()).unwrap();
         let filtered =
             DebiasedLines::new(6000, RATE, 1, 300, &body(), tau(), Some(filter)).unwrap();
         let f = filtered.evaluate(&p);

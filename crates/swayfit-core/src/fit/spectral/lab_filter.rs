@@ -2,11 +2,12 @@
 //! fitted band the recording's periodogram I is compared with the fitted
 //! model's unfiltered S; where the ratio I/S, smoothed over quarter octaves
 //! and scaled to its level in the band's top octave, falls through one half,
-//! a filter of that cut-off is taken to have been applied, its order read
-//! from how fast the ratio falls beyond.
+//! a filter of that cut-off is taken to have been applied, its order and
+//! form (one causal pass, or a zero-lag forward–backward run) read from how
+//! fast and how sharply the ratio falls.
 
 use super::periodogram::tapered_periodogram;
-use crate::measures::{LabFilter, LabFilterSource, MAX_LAB_FILTER_ORDER};
+use crate::measures::{LabFilter, LabFilterForm, LabFilterSource, MAX_LAB_FILTER_ORDER};
 use crate::model::{Body, ControlParams, SimConfig};
 use crate::spectral::SampledSpectrum;
 
@@ -90,18 +91,24 @@ pub fn detect_lab_filter(
     if used.len() < MIN_BINS || used[lowest].1 >= CLEAR_FALL {
         return None;
     }
-    let (cutoff_hz, order) = fit_butterworth(used, band_top_hz, nyquist)?;
+    let (cutoff_hz, order, form) = fit_butterworth(used, band_top_hz, nyquist)?;
     Some(LabFilter {
         lowpass_hz: cutoff_hz,
         order,
+        form,
         source: LabFilterSource::Detected,
     })
 }
 
-/// The cut-off and order that best explain ln g = a + b ln f − ln(1 + (f/f_c)^{2N})
-/// over the bins (a, b absorb the model's slow misfit above the band), or
-/// None when a filter explains them no better than the power law alone.
-fn fit_butterworth(bins: &[(f64, f64)], lo_hz: f64, nyquist: f64) -> Option<(f64, u32)> {
+/// The cut-off, order and form that best explain
+/// ln g = a + b ln f − P ln(1 + (f/f_c)^{2N}) over the bins (P = 1 causal,
+/// 2 zero-lag; a, b absorb the model's slow misfit above the band), or None
+/// when a filter explains them no better than the power law alone.
+fn fit_butterworth(
+    bins: &[(f64, f64)],
+    lo_hz: f64,
+    nyquist: f64,
+) -> Option<(f64, u32, LabFilterForm)> {
     let xs: Vec<f64> = bins.iter().map(|(f, _)| f.ln()).collect();
     let ys: Vec<f64> = bins.iter().map(|(_, g)| g.ln()).collect();
     // Residual sum of squares of y − offset on [1, x].
@@ -118,20 +125,23 @@ fn fit_butterworth(bins: &[(f64, f64)], lo_hz: f64, nyquist: f64) -> Option<(f64
             .sum()
     };
     let plain = line_rss(&|_| 0.0);
-    let mut best: Option<(f64, f64, u32)> = None;
+    let mut best: Option<(f64, f64, u32, LabFilterForm)> = None;
     let mut fc = lo_hz;
     while fc < nyquist {
-        for order in 1..=MAX_LAB_FILTER_ORDER {
-            let n2 = 2.0 * order as f64;
-            let rss = line_rss(&|i| -(1.0 + (n2 * (xs[i] - fc.ln())).exp()).ln());
-            if best.is_none_or(|(r, _, _)| rss < r) {
-                best = Some((rss, fc, order));
+        for (form, order) in LabFilterForm::ALL
+            .into_iter()
+            .flat_map(|form| (1..=MAX_LAB_FILTER_ORDER).map(move |o| (form, o)))
+        {
+            let (n2, passes) = (2.0 * order as f64, f64::from(form.passes()));
+            let rss = line_rss(&|i| -passes * (1.0 + (n2 * (xs[i] - fc.ln())).exp()).ln());
+            if best.is_none_or(|(r, ..)| rss < r) {
+                best = Some((rss, fc, order, form));
             }
         }
         fc *= 2f64.powf(1.0 / 32.0);
     }
-    let (rss, fc, order) = best?;
-    (rss * FILTER_GAIN_IN_FIT < plain).then_some((fc, order))
+    let (rss, fc, order, form) = best?;
+    (rss * FILTER_GAIN_IN_FIT < plain).then_some((fc, order, form))
 }
 
 #[cfg(test)]
@@ -150,15 +160,16 @@ mod tests {
             .cop_ap_mm
     }
 
-    /// A 4th-order Butterworth at `fc` run over `x` in the frequency domain.
-    fn filtered(x: &[f64], fc: f64) -> Vec<f64> {
+    /// A 4th-order Butterworth of `form` at `fc` run over `x` in the
+    /// frequency domain.
+    fn filtered(x: &[f64], fc: f64, form: LabFilterForm) -> Vec<f64> {
         let n = x.len();
         let mut planner = realfft::RealFftPlanner::<f64>::new();
         let (fwd, inv) = (planner.plan_fft_forward(n), planner.plan_fft_inverse(n));
         let mut input = x.to_vec();
         let mut spec = fwd.make_output_vec();
         let _ = fwd.process(&mut input, &mut spec);
-        let filter = LabFilter::declared(fc, 4).unwrap();
+        let filter = LabFilter::declared(fc, 4, form).unwrap();
         for (k, c) in spec.iter_mut().enumerate() {
             *c *= filter.power_gain(k as f64 * 100.0 / n as f64).sqrt() / n as f64;
         }
@@ -173,14 +184,21 @@ mod tests {
         let p = ControlParams::center_normal();
         let none = detect_lab_filter(&[&x], 100.0, &p, &Body::default(), 5.0);
         assert!(none.is_none(), "{none:?}");
-        let y = filtered(&x, 10.0);
-        let found = detect_lab_filter(&[&y], 100.0, &p, &Body::default(), 5.0).unwrap();
-        assert!(
-            (found.lowpass_hz / 10.0 - 1.0).abs() < 0.15,
-            "{}",
-            found.lowpass_hz
-        );
-        assert!((3..=5).contains(&found.order), "order {}", found.order);
-        assert_eq!(found.source, LabFilterSource::Detected);
+        for form in LabFilterForm::ALL {
+            let y = filtered(&x, 10.0, form);
+            let found = detect_lab_filter(&[&y], 100.0, &p, &Body::default(), 5.0).unwrap();
+            assert!(
+                (found.lowpass_hz / 10.0 - 1.0).abs() < 0.15,
+                "{form:?}: {}",
+                found.lowpass_hz
+            );
+            assert!(
+                (3..=5).contains(&found.order),
+                "{form:?}: order {}",
+                found.order
+            );
+            assert_eq!(found.form, form);
+            assert_eq!(found.source, LabFilterSource::Detected);
+        }
     }
 }

@@ -77,7 +77,7 @@ pub(crate) fn validate_spectral(
         ));
     }
     if let Some(f) = opts.lab_filter {
-        LabFilter::declared(f.lowpass_hz, f.order).map_err(|e| opt("lab_lowpass_hz", e))?;
+        LabFilter::declared(f.lowpass_hz, f.order, f.form).map_err(|e| opt("lab_lowpass_hz", e))?;
     }
     if trials.is_empty() {
         return Err(opt("recording", "give at least one recorded trial".into()));
@@ -438,23 +438,29 @@ fn lab_filter_note(f: Option<LabFilter>, velocity_gap: Option<f64>) -> String {
         Some(LabFilter {
             lowpass_hz,
             order,
+            form,
             source: LabFilterSource::Declared,
         }) => format!(
-            "The model's measures passed through the declared lab low-pass ({lowpass_hz:.3} Hz, order {order}), like the recording."
+            "The model's measures passed through the declared lab low-pass ({lowpass_hz:.3} Hz, order {order}, {}), like the recording.",
+            form.as_str()
         ),
         Some(LabFilter {
             lowpass_hz,
             order,
+            form,
             source: LabFilterSource::Detected,
         }) => format!(
-            "A lab low-pass near {lowpass_hz:.1} Hz (order about {order}) was detected: above the fitted band the recording's power falls below the model's from there. The model's measures passed through it; declare lab_lowpass_hz (CLI --lab-lowpass-hz) if the lab's filter is known."
+            "A lab low-pass near {lowpass_hz:.1} Hz (order about {order}, {}) was detected: above the fitted band the recording's power falls below the model's from there. The model's measures passed through it; declare lab_lowpass_hz (CLI --lab-lowpass-hz, with --lab-lowpass-form zero-lag for a forward–backward filter) if the lab's filter is known.",
+            form.as_str()
         ),
         Some(LabFilter {
             lowpass_hz,
             order,
+            form,
             source: LabFilterSource::Session,
         }) => format!(
-            "A lab low-pass near {lowpass_hz:.1} Hz (order about {order}), detected on most files of this session, was applied here, where this file's own periodogram did not show it clearly (one lab, one filter). Declare lab_lowpass_hz (CLI --lab-lowpass-hz) if the lab's filter is known."
+            "A lab low-pass near {lowpass_hz:.1} Hz (order about {order}, {}), detected on most files of this session, was applied here, where this file's own periodogram did not show it clearly (one lab, one filter). Declare lab_lowpass_hz (CLI --lab-lowpass-hz) if the lab's filter is known.",
+            form.as_str()
         ),
         None => match velocity_gap {
             Some(gap) if gap.abs() > VELOCITY_GAP_NOTE.ln() => format!(
@@ -580,6 +586,7 @@ mod tests {
         let session = LabFilter {
             lowpass_hz: 10.0,
             order: 8,
+            form: Default::default(),
             source: LabFilterSource::Session,
         };
         assert!(lab_filter_note(Some(session), gap).contains("most files of this session"));
