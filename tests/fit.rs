@@ -205,7 +205,7 @@ fn zscore_needs_sds_and_reports_z() {
     assert!(!r.kn_profiled, "profiling is for logratio only");
     for res in &r.residuals {
         let (s, sd) = (
-            res.simulated.unwrap(),
+            res.expected.unwrap(),
             target.measures[&res.measure].sd.unwrap(),
         );
         assert!((res.z.unwrap() - (s - res.target) / sd).abs() < 1e-12);
@@ -234,7 +234,7 @@ fn a_falling_start_returns_a_report() {
     assert_eq!(r.stop_reason, StopReason::InfeasibleStart);
     assert!(!r.converged);
     assert!(r.objective.is_infinite());
-    assert!(r.residuals.iter().all(|x| x.simulated.is_none()));
+    assert!(r.residuals.iter().all(|x| x.expected.is_none()));
 }
 
 #[test]

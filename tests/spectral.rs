@@ -575,7 +575,12 @@ mod whittle {
                 a.target,
                 b.target
             );
-            assert!(a.z.is_some(), "{}: every residual has a z", a.measure);
+            assert_eq!(a.measure, b.measure);
+            assert!(
+                a.z.is_some() || a.left_out,
+                "{}: every compared residual has a z",
+                a.measure
+            );
         }
         let rms = |r: &FitReport| {
             r.residuals

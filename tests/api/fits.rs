@@ -32,6 +32,9 @@ async fn fits_from_reported_measures_and_from_a_csv_upload_succeed() {
         let result = &done["result"];
         assert!(result["params"]["kp"].as_f64().unwrap() > 11.0);
         for res in result["residuals"].as_array().unwrap() {
+            if res["left_out"] == true {
+                continue; // ≤ 0 in the recording: shown, not compared.
+            }
             let ratio = res["ratio"].as_f64().unwrap();
             assert!((0.7..1.4).contains(&ratio), "{res}");
         }

@@ -228,7 +228,8 @@ async fn a_drifting_recording_is_compared_as_fitted_and_said() {
     let notes = r["notes"].to_string();
     assert!(notes.contains("drifts"), "{notes}");
     for x in r["residuals"].as_array().unwrap() {
-        assert!(x["raw"].is_number() && x["z"].is_number(), "{x}");
+        assert!(x["raw"].is_number(), "{x}");
+        assert!(x["z"].is_number() || x["left_out"] == true, "{x}");
         assert!(x["sampling_sd"].as_f64().unwrap() > 0.0, "{x}");
     }
     let rms = |r: &serde_json::Value, key: &str| {

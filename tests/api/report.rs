@@ -54,6 +54,17 @@ async fn a_finished_fit_has_a_report_and_a_row_in_the_table() {
         "no external assets"
     );
     assert!(html.contains("@page"), "print CSS");
+    // Like with like: the repeat spread as a 95 % band beside the 95 %
+    // interval; residuals a true model's 60-s trial biases said so; the
+    // spectrum drawn to the Nyquist frequency.
+    assert!(html.contains("repeat band (95 %)") && html.contains("×/÷ "));
+    assert!(
+        html.contains("P50, DL: not interpretable at this length"),
+        "the length-biased residuals are named"
+    );
+    assert!(
+        html.contains("periodogram beyond the band") && html.contains("Nyquist frequency (50 Hz)")
+    );
 
     // The session table: one row per fit, the parameters with their intervals.
     let text = app.get_typed("/v1/fits?format=csv", None, "text/csv").await;

@@ -180,8 +180,12 @@ fn compare_with_the_record(r: &mut FitReport, trials: &[Trial], seed: u64) {
     }
     let mut model = SwayMeasures::zero();
     for row in &r.residuals {
-        model.set(row.measure, row.simulated.unwrap_or(0.0));
+        model.set(row.measure, row.expected.unwrap_or(0.0));
     }
+    let shortest_s = trials
+        .iter()
+        .map(|t| t.cop_mm.len() as f64 / t.rate_hz)
+        .fold(f64::INFINITY, f64::min);
     let c = Comparison::of_trials(trials, &r.protocol, &r.params, &r.body, &model, seed);
     r.removed_lines = removed_lines(trials, c.model_line_var_mm2);
     if r.protocol.removal() == Detrend::Line {
@@ -193,9 +197,10 @@ fn compare_with_the_record(r: &mut FitReport, trials: &[Trial], seed: u64) {
             .sampling_sd
             .map(|m| m.get(row.measure))
             .filter(|sd| sd.is_finite() && *sd > 0.0);
-        if row.z.is_none() {
+        row.length_biased = super::residual::length_biased(row.measure, shortest_s);
+        if row.z.is_none() && !row.left_out {
             row.z = row
-                .simulated
+                .expected
                 .zip(row.sampling_sd)
                 .map(|(s, sd)| (s - row.target) / sd);
         }

@@ -10,6 +10,7 @@ mod measures;
 mod nelder_mead;
 mod options;
 mod report;
+mod residual;
 mod spectral;
 mod target;
 mod verdict;
@@ -23,10 +24,11 @@ pub use options::{
     SpectralLikelihood, Trial, UNIDENTIFIABLE, parse_band_hz,
 };
 pub use report::{
-    Confidence, Correlation, FitReport, FittedLines, GoodnessOfFit, Interval, KiComparison,
-    ModelSdf, ParamStats, RepeatSpread, Residual, SDF_MAX_LAG_S, SpectralEstimate, TrialFit,
+    BeyondBand, Confidence, Correlation, FitReport, FittedLines, GoodnessOfFit, Interval,
+    KiComparison, ModelSdf, ParamStats, RepeatSpread, SDF_MAX_LAG_S, SpectralEstimate, TrialFit,
     TrialSpectrum, UNBOUNDED_SPAN, Uncertainty,
 };
+pub use residual::{LENGTH_BIASED_BELOW_S, Residual, length_biased};
 pub use spectral::{
     ADEQUACY_BANDS_HZ, BAND_LEVEL, BandAdequacy, CONFIDENCE_LEVEL, DebiasedLines, EXACT_BELOW_HZ,
     KERNEL_REACH_HZ, Likelihood, LineModel, MAX_EXACT_LINES, MIN_BAND_LINES, MIN_BAND_TEST_LINES,

@@ -3,47 +3,12 @@
 use super::measures::objective::Objective;
 use super::nelder_mead::StopReason;
 use super::options::{Engine, Method, SpectralLikelihood};
-use super::target::Target;
+use super::residual::Residual;
 use super::verdict::Verdict;
-use crate::measures::{LabFilter, MeasureName, Protocol, SwayMeasures};
+use crate::measures::{LabFilter, Protocol};
 use crate::model::{Body, ControlParams, ParamName};
 use serde::Serialize;
 use std::collections::BTreeMap;
-
-/// How well one measure is explained.
-#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
-#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
-#[cfg_attr(feature = "openapi", schema(example = json!({"measure": "MV", "unit": "mm/s", "target": 5.57, "simulated": 5.61,
-    "ratio": 1.007, "ln_ratio": 0.0072, "z": null, "weight": 1.0, "share": 0.05})))]
-pub struct Residual {
-    pub measure: MeasureName,
-    /// Unit of `target` and `simulated` (not read back: the measure names it).
-    #[serde(skip_deserializing)]
-    pub unit: &'static str,
-    pub target: f64,
-    /// Simulated value at the estimate (absent if the final simulation fell).
-    pub simulated: Option<f64>,
-    /// simulated / target.
-    pub ratio: Option<f64>,
-    /// ln(simulated / target).
-    pub ln_ratio: Option<f64>,
-    /// (simulated − target) / sd: the SD given with the target, else (for a
-    /// recording) `sampling_sd`.
-    pub z: Option<f64>,
-    /// Weight used.
-    pub weight: f64,
-    /// This measure's share of the objective (0–1).
-    pub share: Option<f64>,
-    /// The recording's measure with only its mean removed (the target is the
-    /// line-removed record's, as the fit saw it), same unit.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub raw: Option<f64>,
-    /// How much the recording's measure scatters from trial to trial if the
-    /// fitted model is right (its trials' mean), same unit: simulated trials
-    /// of the same length and protocol at the estimate.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub sampling_sd: Option<f64>,
-}
 
 /// Spread of one parameter over replicate fits.
 #[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
@@ -92,8 +57,8 @@ pub struct Uncertainty {
     "iterations": 160, "evaluations": 290, "converged": true, "stop_reason": "tolerance", "wall_time_s": 1.2,
     "seed": 1, "duration_s": 800.0,
     "protocol": {"name": "matched", "segment_s": 60.0, "lowpass_hz": null, "sdf_short_s": [0.0, 0.5], "sdf_long_s": [2.0, 10.0]},
-    "residuals": [{"measure": "MV", "unit": "mm/s", "target": 5.57, "simulated": 5.61, "ratio": 1.007,
-        "ln_ratio": 0.0072, "z": null, "weight": 1.0, "share": 0.05}],
+    "residuals": [{"measure": "MV", "unit": "mm/s", "target": 5.57, "expected": 5.61, "simulated": 5.61, "ratio": 1.007,
+        "ln_ratio": 0.0072, "z": null, "weight": 1.0, "share": 0.05, "length_biased": false, "left_out": false}],
     "uncertainty": null, "band_hz": null, "confidence": null, "correlation": null, "goodness_of_fit": null,
     "spectra": [], "trials": [], "notes": []})))]
 pub struct FitReport {
@@ -393,6 +358,27 @@ pub struct RepeatSpread {
     pub source: String,
 }
 
+impl RepeatSpread {
+    /// The factor of the 95 % repeat band, exp(1.96·s_w): a repeat of this
+    /// trial by the same person in the same condition lies within ×/÷ it of
+    /// the estimate in 95 % of cases — the like of a 95 % interval, which
+    /// 1 SD of ln is not.
+    pub fn band_factor_95(&self, p: ParamName) -> Option<f64> {
+        self.sd_log
+            .get(&p)
+            .filter(|s| s.is_finite() && **s >= 0.0)
+            .map(|s| (REPEAT_BAND_Z * s).exp())
+    }
+
+    /// The 95 % repeat band around `estimate`: [estimate / f, estimate · f].
+    pub fn band_95(&self, p: ParamName, estimate: f64) -> Option<[f64; 2]> {
+        self.band_factor_95(p).map(|f| [estimate / f, estimate * f])
+    }
+}
+
+/// The normal quantile of a two-sided 95 % band.
+const REPEAT_BAND_Z: f64 = 1.96;
+
 /// The note a fit with the default body carries.
 pub(crate) fn default_body_note(body: &Body) -> Option<String> {
     (*body == Body::default()).then(|| {
@@ -507,6 +493,30 @@ pub struct TrialSpectrum {
     pub periodogram_mm2_per_hz: Vec<f64>,
     /// S(f_k) at the estimate, mm²/Hz.
     pub model_mm2_per_hz: Vec<f64>,
+    /// Above the band to the Nyquist frequency: what the fit did not use,
+    /// drawn so that the reader sees how the model continues.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub beyond_band: Option<BeyondBand>,
+}
+
+/// A trial's lines above the fitted band up to the Nyquist frequency,
+/// averaged in log-spaced bins (a few per octave): the tapered periodogram's
+/// mean and the model's spectrum S(f) through the lab's filter (not the
+/// debiased expectation: the fit prepared that for its band only), mean
+/// over the same lines.
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[cfg_attr(feature = "openapi", schema(example = json!({"freqs_hz": [5.4, 6.1], "periodogram_mm2_per_hz": [0.012, 0.008],
+    "model_mm2_per_hz": [0.02, 0.015], "lines": [40, 45]})))]
+pub struct BeyondBand {
+    /// Each bin's mean line frequency, Hz.
+    pub freqs_hz: Vec<f64>,
+    /// Each bin's mean periodogram, mm²/Hz.
+    pub periodogram_mm2_per_hz: Vec<f64>,
+    /// Each bin's mean S(f) at the estimate, mm²/Hz.
+    pub model_mm2_per_hz: Vec<f64>,
+    /// Lines in each bin.
+    pub lines: Vec<usize>,
 }
 
 /// One trial's own spectral fit, beside the joint fit of several trials.
@@ -543,44 +553,27 @@ impl ModelSdf {
     }
 }
 
-/// Per measure: the target beside the model's value at the estimate, and
-/// (when an objective was fitted) each term's share of it.
-pub(crate) fn residual_rows(
-    target: &Target,
-    model: Option<&SwayMeasures>,
-    objective_kind: Option<Objective>,
-    objective: f64,
-) -> Vec<Residual> {
-    target
-        .measures
-        .iter()
-        .map(|(name, t)| {
-            let s = model.map(|m| m.get(*name)).filter(|v| v.is_finite());
-            let term = s
-                .zip(objective_kind)
-                .map(|(s, kind)| t.weight * kind.term(s, t.value, t.sd));
-            Residual {
-                measure: *name,
-                unit: name.unit(),
-                target: t.value,
-                simulated: s,
-                ratio: s.map(|s| s / t.value),
-                ln_ratio: s.filter(|s| *s > 0.0).map(|s| (s / t.value).ln()),
-                z: s.zip(t.sd).map(|(s, sd)| (s - t.value) / sd),
-                weight: t.weight,
-                share: term
-                    .filter(|_| objective > 0.0 && objective.is_finite())
-                    .map(|v| v / objective),
-                raw: None,
-                sampling_sd: None,
-            }
-        })
-        .collect()
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_repeat_band_is_the_like_of_a_95_percent_interval() {
+        let spread = RepeatSpread {
+            sd_log: [(ParamName::Ki, 0.64), (ParamName::Kp, 0.066)]
+                .into_iter()
+                .collect(),
+            source: "t".into(),
+        };
+        // exp(1.96 · 0.64) = 3.506: K_I's "±64 %" SD is a ×/÷ 3.5 band.
+        let f = spread.band_factor_95(ParamName::Ki).unwrap();
+        assert!((f - 3.5056).abs() < 1e-3, "{f}");
+        // exp(1.96 · 0.066) = 1.1381, symmetric on the log scale.
+        let [lo, hi] = spread.band_95(ParamName::Kp, 16.9).unwrap();
+        assert!((hi / 16.9 - 1.1381).abs() < 1e-3, "{hi}");
+        assert!((lo * hi - 16.9 * 16.9).abs() < 1e-9);
+        assert!(spread.band_factor_95(ParamName::Delay).is_none());
+    }
 
     #[test]
     fn an_interval_wider_than_a_thousandfold_has_no_upper_number() {

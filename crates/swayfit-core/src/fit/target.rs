@@ -26,6 +26,10 @@ pub struct Target {
     pub protocol: Protocol,
     /// The measures, by name.
     pub measures: BTreeMap<MeasureName, TargetMeasure>,
+    /// Measures a recording gave as ≤ 0, by name with their value: not
+    /// fitted or compared, shown beside the residuals.
+    #[serde(skip_serializing_if = "BTreeMap::is_empty")]
+    pub left_out: BTreeMap<MeasureName, f64>,
 }
 
 /// Why a target is unusable: each names the offending key.
@@ -59,6 +63,7 @@ impl Target {
                     )
                 })
                 .collect(),
+            left_out: BTreeMap::new(),
         }
     }
 
@@ -74,8 +79,12 @@ impl Target {
                 "not compared with the fitted model (a ratio needs a positive value); the spectral fit does not use it"
             }
         };
+        let left_out = &mut self.left_out;
         self.measures.retain(|k, m| {
             let keep = m.value.is_finite() && m.value > 0.0;
+            if m.value.is_finite() && !keep {
+                left_out.insert(*k, m.value);
+            }
             if !keep {
                 warnings.push(format!(
                     "{k} of the recording is {:.4} {}: {left_out_of}",
@@ -152,6 +161,16 @@ impl Target {
                     "weight {} must be zero or positive",
                     m.weight
                 )));
+            }
+        }
+        for (k, v) in &self.left_out {
+            if !(v.is_finite() && *v <= 0.0) || self.measures.contains_key(k) {
+                return Err(TargetError::Measure {
+                    key: format!("left_out.{k}"),
+                    reason: format!(
+                        "{v} is not a left-out value: only a measure the recording gave as ≤ 0, and not also in measures"
+                    ),
+                });
             }
         }
         if self.measures.values().all(|m| m.weight == 0.0) {
@@ -287,6 +306,9 @@ struct TargetIn {
     protocol: Option<ProtocolIn>,
     #[serde(deserialize_with = "measures_de")]
     measures: BTreeMap<MeasureName, TargetMeasure>,
+    /// A stored fit's measures left out (read back with its plan).
+    #[serde(default)]
+    left_out: BTreeMap<MeasureName, f64>,
 }
 
 impl<'de> Deserialize<'de> for Target {
@@ -299,6 +321,7 @@ impl<'de> Deserialize<'de> for Target {
         };
         Ok(Target {
             protocol,
+            left_out: t.left_out,
             measures: t.measures,
         })
     }
@@ -307,6 +330,28 @@ impl<'de> Deserialize<'de> for Target {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_target_with_its_left_out_measures_round_trips() {
+        let mut recorded = SwayMeasures::zero();
+        for name in MeasureName::ALL {
+            recorded.set(name, 1.0);
+        }
+        recorded.set(MeasureName::DL, -0.3);
+        let (t, _) = Target::for_recording(
+            Protocol::full_record(),
+            &recorded,
+            None,
+            super::super::Method::Spectral,
+        );
+        assert_eq!(t.left_out[&MeasureName::DL], -0.3);
+        let back: Target = serde_json::from_value(serde_json::to_value(&t).unwrap()).unwrap();
+        assert_eq!(back, t);
+        assert!(back.validate().is_ok());
+        let bad =
+            Target::from_json(r#"{"measures": {"MD": 2.3}, "left_out": {"MD": -1}}"#).unwrap_err();
+        assert!(bad.to_string().contains("left_out.MD"), "{bad}");
+    }
 
     #[test]
     fn parses_the_documented_format() {

@@ -84,6 +84,17 @@ fn padded(values: impl Iterator<Item = f64>) -> (f64, f64) {
     (lo - pad, hi + pad)
 }
 
+/// A log axis' tick at three significant digits (its key points come out
+/// of exp as 99.99999…): plain from 0.001 to 10⁴, else as a power of ten.
+fn log_label(v: f64) -> String {
+    let rounded: f64 = format!("{v:.2e}").parse().unwrap_or(v);
+    if (1e-3..1e4).contains(&rounded.abs()) {
+        format!("{rounded}")
+    } else {
+        format!("{rounded:e}")
+    }
+}
+
 /// A positive range for log axes, padded by ×/÷ 1.3.
 fn log_range(values: impl Iterator<Item = f64>) -> (f64, f64) {
     let (lo, hi) = values
@@ -134,26 +145,41 @@ pub fn cop_trace(
     })
 }
 
-/// (b) Periodogram and the fitted model's spectrum, log–log, on the band.
-/// `worst_hz`, when given, is shaded: the band the model misses most.
+/// (b) Periodogram and the fitted model's spectrum, log–log, on the band,
+/// and (when given) beyond it to the Nyquist frequency in log bins, drawn
+/// lighter: the lines the fit did not use. `worst_hz`, when given, is
+/// shaded: the band the model misses most.
 pub fn spectrum(
-    freqs_hz: &[f64],
-    periodogram: &[f64],
-    model: &[f64],
+    band: &SpectrumSeries<'_>,
+    beyond: Option<&SpectrumSeries<'_>>,
     band_hz: [f64; 2],
     worst_hz: Option<[f64; 2]>,
 ) -> Result<String, FigureError> {
-    let (x0, x1) = log_range(freqs_hz.iter().copied().chain(band_hz));
-    let (y0, y1) = log_range(periodogram.iter().chain(model).copied());
-    let pairs = |v: &[f64]| -> Vec<(f64, f64)> {
-        freqs_hz
-            .iter()
-            .zip(v)
-            .filter(|(f, s)| **f > 0.0 && **s > 0.0)
-            .map(|(f, s)| (*f, *s))
-            .collect()
-    };
-    let (data, fitted) = (pairs(periodogram), pairs(model));
+    let all = || std::iter::once(band).chain(beyond);
+    let (x0, x1) = log_range(
+        all()
+            .flat_map(|s| s.freqs_hz.iter().copied())
+            .chain(band_hz),
+    );
+    // The data and the fitted band set the scale: a lab filter's model falls
+    // decades below the plate's noise floor near the Nyquist frequency, and
+    // is drawn down to the frame, not the frame down to it.
+    let (y0, y1) = log_range(
+        all()
+            .flat_map(|s| s.periodogram.iter())
+            .chain(band.model)
+            .copied(),
+    );
+    let (data, fitted) = (band.pairs(band.periodogram), band.pairs(band.model));
+    let (data_beyond, mut model_beyond) = beyond
+        .map(|b| (b.pairs(b.periodogram), b.pairs(b.model)))
+        .unwrap_or_default();
+    if let Some(below) = model_beyond.iter().position(|(_, s)| *s < y0) {
+        model_beyond.truncate(below + 1);
+        if let Some(last) = model_beyond.last_mut() {
+            last.1 = y0;
+        }
+    }
     svg("spectrum", |root| {
         let mut chart =
             frame(root, 70).build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())?;
@@ -161,6 +187,8 @@ pub fn spectrum(
             .configure_mesh()
             .x_desc("frequency (Hz)")
             .y_desc("PSD (mm²/Hz)")
+            .x_label_formatter(&|v| log_label(*v))
+            .y_label_formatter(&|v| log_label(*v))
             .label_style(FONT)
             .draw()?;
         if let Some([lo, hi]) = worst_hz {
@@ -191,9 +219,51 @@ pub fn spectrum(
             .draw_series(LineSeries::new(fitted, MODEL.stroke_width(2)))?
             .label("fitted model")
             .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], MODEL.stroke_width(2)));
-        legend(&mut chart, SeriesLabelPosition::UpperRight)?;
+        if !data_beyond.is_empty() {
+            chart
+                .draw_series(
+                    data_beyond
+                        .iter()
+                        .map(|p| Circle::new(*p, 3, DATA.mix(0.6).stroke_width(1))),
+                )?
+                .label("periodogram beyond the band (bin means)")
+                .legend(|(x, y)| Circle::new((x + 10, y), 3, DATA.stroke_width(1)));
+            chart
+                .draw_series(DashedLineSeries::new(
+                    model_beyond,
+                    6,
+                    4,
+                    MODEL.mix(0.8).stroke_width(2),
+                ))?
+                .label("model beyond the band, S(f)")
+                .legend(|(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], MODEL.mix(0.5).stroke_width(2))
+                });
+        }
+        legend(&mut chart, SeriesLabelPosition::LowerLeft)?;
         Ok(())
     })
+}
+
+/// One series of the spectrum figure: line (or bin) frequencies with the
+/// periodogram and the model on them, mm²/Hz.
+#[derive(Debug, Clone, Copy)]
+pub struct SpectrumSeries<'a> {
+    pub freqs_hz: &'a [f64],
+    pub periodogram: &'a [f64],
+    pub model: &'a [f64],
+}
+
+impl SpectrumSeries<'_> {
+    /// The positive points of `values` on the frequencies (log axes).
+    fn pairs(&self, values: &[f64]) -> Vec<(f64, f64)> {
+        self.freqs_hz
+            .iter()
+            .zip(values)
+            .filter(|(f, s)| **f > 0.0 && **s > 0.0)
+            .map(|(f, s)| (*f, *s))
+            .collect()
+    }
 }
 
 /// A straight line through the SDF: intercept (mm²) and slope (mm²/s).
@@ -400,6 +470,14 @@ pub fn targets_vs_fitted(rows: &[(String, f64, f64)]) -> Result<String, FigureEr
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn log_ticks_read_as_round_numbers() {
+        assert_eq!(log_label(99.999_999_999), "100");
+        assert_eq!(log_label(0.099_999_999_8), "0.1");
+        assert_eq!(log_label(1.000_000_2e-6), "1e-6");
+        assert_eq!(log_label(2.5e5), "2.5e5");
+    }
 
     #[test]
     fn a_trace_has_axes_labels_and_a_path() {

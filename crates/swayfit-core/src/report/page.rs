@@ -41,6 +41,7 @@ figure { margin: 1em 0; break-inside: avoid; }
 figure svg { width: 100%; height: auto; }
 figcaption { font-size: 0.9em; color: #444; }
 .flag { color: #b03a1a; font-weight: 600; }
+.muted { color: #666; font-style: italic; }
 .verdict-good { color: #1a7a2e; } .verdict-fair { color: #a06a00; } .verdict-poor { color: #b03a1a; }
 @page { size: A4; margin: 15mm; }
 @media print { body { margin: 0; max-width: none; font-size: 10pt; } a { color: inherit; } }
@@ -236,12 +237,18 @@ fn residual_table(r: &FitReport) -> Markup {
                         td { (x.measure.as_str()) }
                         td { (number(x.target)) }
                         @if raw { td { @if let Some(v) = x.raw { (number(v)) } } }
-                        td { @if let Some(v) = x.simulated { (number(v)) } @else { "–" } }
-                        td { @if let Some(v) = x.ratio { (format!("{v:.3}")) } }
-                        td { @if let Some(z) = x.z {
-                            (format!("{z:+.1}"))
-                            @if z.abs() > 3.0 { " " span.flag { "beyond 3" } }
-                        } }
+                        td { @if let Some(v) = x.expected { (number(v)) } @else { "–" } }
+                        @if x.left_out {
+                            td colspan="2" { span.muted { "left out: the recording gives it ≤ 0, no ratio" } }
+                        } @else if x.length_biased {
+                            td colspan="2" { span.muted { "not interpretable at this length" } }
+                        } @else {
+                            td { @if let Some(v) = x.ratio { (format!("{v:.3}")) } }
+                            td { @if let Some(z) = x.z {
+                                (format!("{z:+.1}"))
+                                @if z.abs() > 3.0 { " " span.flag { "beyond 3" } }
+                            } }
+                        }
                         td { (x.measure.unit()) }
                     }
                 }
@@ -253,8 +260,26 @@ fn residual_table(r: &FitReport) -> Markup {
             @if r.lab_filter.is_some() { " and lab low-pass" }
             ". z is the difference over the SD given with the target or, for a recording, over how much one such trial's measure scatters under the fitted model (simulated trials of the same length); |z| ≤ 2 is what chance gives."
             @if raw { " The raw column keeps the drift the fit leaves out, for comparison with other tools." }
+            @let biased = length_biased_names(r);
+            @if !biased.is_empty() {
+                " " (biased) ": not interpretable at this length — even a true model's trial of this length lies far from its expectation on these (or comes out ≤ 0 often), so their difference says nothing of the fit (docs/methods.md, the length Monte Carlo)."
+            }
+            @if r.residuals.iter().any(|x| x.left_out) {
+                " A measure the recording gives as ≤ 0 is left out: shown, not compared."
+            }
         }
     }
+}
+
+/// The measures whose residuals a true model's trials of this length bias,
+/// joined for a sentence ("DL, TC"); empty when none.
+fn length_biased_names(r: &FitReport) -> String {
+    r.residuals
+        .iter()
+        .filter(|x| x.length_biased && !x.left_out)
+        .map(|x| x.measure.as_str())
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 /// The 2-D panel of the recording(s), as balance labs tabulate it.
@@ -309,7 +334,7 @@ fn parameter_table(r: &FitReport) -> Markup {
         table #parameters {
             thead { tr {
                 th { "parameter" } th { "estimate" } th { "95 % interval (within-trial)" }
-                @if r.repeat_spread.is_some() { th { "repeat spread" } }
+                @if r.repeat_spread.is_some() { th { "repeat band (95 %)" } }
                 th { "unit" } th { "" }
             } }
             tbody {
@@ -320,7 +345,9 @@ fn parameter_table(r: &FitReport) -> Markup {
                         td { (format!("{:.4}", r.params.get(p))) }
                         td { @if let Some(text) = interval(r, p) { (text) } @else if free { "–" } @else { "fixed" } }
                         @if let Some(spread) = &r.repeat_spread {
-                            td { @if let Some(sd) = spread.sd_log.get(&p) { (format!("±{:.0} %", 100.0 * sd)) } }
+                            td { @if let (Some(f), Some([lo, hi])) = (spread.band_factor_95(p), spread.band_95(p, r.params.get(p))) {
+                                (format!("×/÷ {f:.2} ({lo:.4} – {hi:.4})"))
+                            } }
                         }
                         td { (p.unit()) }
                         td { @if poorly(p) { span.flag { "poorly determined" } } }
@@ -330,7 +357,7 @@ fn parameter_table(r: &FitReport) -> Markup {
         }
         p { (format!("K_P/(m g h) = {:.3}, K_D/(m g h) = {:.3} s (gains normalised to the body).", r.kp_over_mgh, r.kd_over_mgh)) }
         @if let Some(spread) = &r.repeat_spread {
-            p.hint { "The 95 % intervals say what this recording determines; repeated trials of one person in one condition vary by the repeat spread (SD of the log estimates: " (spread.source) ")." }
+            p.hint { "The 95 % interval says what this recording determines; a repeated trial of this person in this condition falls within the repeat band in 95 % of cases (×/÷ exp(1.96·s_w), s_w the within-subject SD of the log estimates: " (spread.source) "). Compare another trial with the band, not with the interval." }
         }
         @if let Some(c) = r.ki_comparison {
             p { (format!("K_I free against K_I held at {:.2}: 2ΔL = {:.1}, χ²₁ p = {:.2e} ({}).", c.fixed_ki, c.two_delta_log_likelihood, c.p_value,
@@ -444,9 +471,31 @@ fn figure_list(input: ReportInput<'_>) -> Result<Vec<(&'static str, String, Stri
                 b.describe()
             )
         });
-        out.push(("figure-spectrum", format!("Tapered periodogram of {}{} and {model}; the fit used the band between the vertical lines ({}–{} Hz).{worst_text}", s.trial,
+        let beyond = s.beyond_band.as_ref().map(|b| figures::SpectrumSeries {
+            freqs_hz: &b.freqs_hz,
+            periodogram: &b.periodogram_mm2_per_hz,
+            model: &b.model_mm2_per_hz,
+        });
+        let beyond_text = match (&s.beyond_band, input.trials.first()) {
+            (Some(_), Some(t)) => format!(
+                " Above the band, to the Nyquist frequency ({} Hz), the lines the fit did not use, averaged in quarter-octave bins, and the model's spectrum S(f) (dashed){}: where the model continues, not what it was fitted to.",
+                t.rate_hz / 2.0,
+                if r.lab_filter.is_some() {
+                    " through the lab's low-pass"
+                } else {
+                    ""
+                }
+            ),
+            _ => String::new(),
+        };
+        out.push(("figure-spectrum", format!("Tapered periodogram of {}{} and {model}; the fit used the band between the vertical lines ({}–{} Hz).{beyond_text}{worst_text}", s.trial,
             if r.lab_filter.is_some() { " (through the lab's low-pass on both sides)" } else { "" }, band[0], band[1]),
-            figures::spectrum(&s.freqs_hz, &s.periodogram_mm2_per_hz, &s.model_mm2_per_hz, band, worst.map(|b| [b.from_hz, b.to_hz]))?));
+            figures::spectrum(
+                &figures::SpectrumSeries { freqs_hz: &s.freqs_hz, periodogram: &s.periodogram_mm2_per_hz, model: &s.model_mm2_per_hz },
+                beyond.as_ref(),
+                band,
+                worst.map(|b| [b.from_hz, b.to_hz]),
+            )?));
     }
     if let Some(caption) = diffusion_caption(r, input.trials.first()) {
         out.push((
@@ -458,15 +507,22 @@ fn figure_list(input: ReportInput<'_>) -> Result<Vec<(&'static str, String, Stri
     let residuals: Vec<(String, f64)> = r
         .residuals
         .iter()
+        .filter(|x| !x.length_biased)
         .filter_map(|x| Some((x.measure.as_str().to_string(), x.ln_ratio?)))
         .collect();
+    let biased = length_biased_names(r);
     if !residuals.is_empty() {
         let model = if r.method == Method::Spectral {
             "the fitted model's expected measures (no simulation) for this recording as the fit saw it: its length, protocol, removed line and lab low-pass, on both sides"
         } else {
             "the model's"
         };
-        out.push(("figure-residuals", format!("Each measure's ln(model / target), {model}: 0 is a perfect match; red bars are more than 25 % off (see z in the table for what chance gives)."),
+        let without = if biased.is_empty() {
+            String::new()
+        } else {
+            format!(" {biased} are not drawn: not interpretable at this length.")
+        };
+        out.push(("figure-residuals", format!("Each measure's ln(model / target), {model}: 0 is a perfect match; red bars are more than 25 % off (see z in the table for what chance gives).{without}"),
             figures::residual_bars(&residuals)?));
     }
     if let Some(n) = input
@@ -493,7 +549,8 @@ fn figure_list(input: ReportInput<'_>) -> Result<Vec<(&'static str, String, Stri
         let rows: Vec<(String, f64, f64)> = r
             .residuals
             .iter()
-            .filter_map(|x| Some((x.measure.as_str().to_string(), x.target, x.simulated?)))
+            .filter(|x| !x.left_out)
+            .filter_map(|x| Some((x.measure.as_str().to_string(), x.target, x.expected?)))
             .collect();
         out.push(("figure-targets", "Target measures against the fitted model's, each in its own unit; points on the diagonal are matched.".into(),
             figures::targets_vs_fitted(&rows)?));

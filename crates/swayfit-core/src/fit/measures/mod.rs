@@ -6,9 +6,8 @@ pub(super) mod objective;
 
 use super::options::{CancelToken, FitError, FitOptions, Progress, check_determined};
 use super::options::{Engine, Method};
-use super::report::{
-    FitCore, FitReport, ParamStats, Uncertainty, default_body_note, residual_rows,
-};
+use super::report::{FitCore, FitReport, ParamStats, Uncertainty, default_body_note};
+use super::residual::residual_rows;
 use super::target::Target;
 use super::verdict::{honest_verdict, measures_quality, params_at_bound};
 use crate::measures::{SwayMeasures, compute_measures};

@@ -177,6 +177,7 @@ mod tests {
             freqs_hz: freqs,
             periodogram_mm2_per_hz: data,
             model_mm2_per_hz: model,
+            beyond_band: None,
         }
     }
 

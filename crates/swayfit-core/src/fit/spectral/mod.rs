@@ -3,6 +3,7 @@
 //! the report's comparison with the fitted model's expected measures.
 
 mod adequacy;
+mod beyond;
 mod debiased;
 mod fisher;
 mod lab_filter;
@@ -34,8 +35,8 @@ use super::options::UNIDENTIFIABLE;
 use super::options::{CancelToken, FitError, FitOptions, Progress, SpectralLikelihood, Trial};
 use super::report::{
     FitCore, FitReport, FittedLines, KiComparison, ModelSdf, TrialFit, default_body_note,
-    residual_rows,
 };
+use super::residual::residual_rows;
 use super::target::Target;
 use super::verdict::{Verdict, honest_verdict, params_at_bound};
 use crate::measures::{
@@ -257,13 +258,18 @@ pub(crate) fn fit_spectral(
         / periodograms.len().max(1) as f64;
     let bands = band_adequacy(&joint.spectra, taper_inflation);
     let quality = band_verdict(quality, &bands, &mut notes);
+    let mut spectra = joint.spectra;
+    for (s, t) in spectra.iter_mut().zip(trials) {
+        s.beyond_band =
+            beyond::beyond_band(t, opts.band_hz[1], &joint.params, &opts.body, lab_filter);
+    }
     Ok(FitReport {
         band_hz: Some(opts.band_hz),
         confidence: joint.confidence,
         correlation: joint.correlation,
         goodness_of_fit: Some(joint.goodness_of_fit),
         band_adequacy: bands,
-        spectra: joint.spectra,
+        spectra,
         trials: per_trial,
         likelihood: Some(opts.likelihood),
         lines: fitted_lines(&periodograms, opts),

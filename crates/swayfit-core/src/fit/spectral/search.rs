@@ -195,6 +195,7 @@ fn estimate_at(
             freqs_hz: p.freqs_hz.clone(),
             periodogram_mm2_per_hz: p.power_mm2_per_hz.clone(),
             model_mm2_per_hz: s.clone(),
+            beyond_band: None,
         })
         .collect();
     let all_i: Vec<f64> = trials
