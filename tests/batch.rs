@@ -106,6 +106,7 @@ fn a_subjects_table_names_each_file_and_gives_session_pages() {
     )
     .unwrap();
     let (out, sessions) = (dir.path().join("table.csv"), dir.path().join("sessions"));
+    let reports = dir.path().join("reports");
     batch(&[
         "--jobs".as_ref(),
         "2".as_ref(),
@@ -113,6 +114,8 @@ fn a_subjects_table_names_each_file_and_gives_session_pages() {
         subjects.as_os_str(),
         "--session-dir".as_ref(),
         sessions.as_os_str(),
+        "--report-dir".as_ref(),
+        reports.as_os_str(),
         "--out".as_ref(),
         out.as_os_str(),
         session.as_os_str(),
@@ -160,6 +163,26 @@ fn a_subjects_table_names_each_file_and_gives_session_pages() {
     let kp_mgh: f64 = old[col("kp_over_mgh")].parse().unwrap();
     assert!((1.0..4.0).contains(&kp_mgh), "{kp_mgh}");
 
+    // Each report says what the values mean, and the condition's caveats
+    // where the subjects table gives eyes closed or foam.
+    let report = |name: &str| std::fs::read_to_string(reports.join(name)).unwrap();
+    for (name, closed, foam) in [
+        ("S01/EO1.txt.html", false, false),
+        ("S01/EC1.txt.html", true, false),
+        ("S01/foam/EO1.txt.html", false, true),
+    ] {
+        let html = report(name);
+        assert!(
+            html.contains("Stiffness: the corrective ankle torque"),
+            "{name}"
+        );
+        assert_eq!(
+            html.contains("Eyes closed: vision no longer"),
+            closed,
+            "{name}"
+        );
+        assert_eq!(html.contains("Foam surface: the compliant"), foam, "{name}");
+    }
     let s01 = std::fs::read_to_string(sessions.join("S01.html")).unwrap();
     for text in [
         "Session of subject S01",

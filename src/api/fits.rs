@@ -584,6 +584,7 @@ pub async fn fit_report(
             created_at: Some(&rec.created_at),
             subject: summary.subject.map(|s| (s.height_m, s.mass_kg)),
             recording: summary.recording.as_ref(),
+            person: summary.person.as_ref(),
         })
         .map_err(|e| Problem::internal(e.to_string()))
     })

@@ -145,6 +145,7 @@ fn write_report(
             .and_then(|r| r.height_m.zip(r.mass_kg))
             .or(subject.height_m.zip(subject.mass_kg)),
         recording: o.recording.as_ref(),
+        person: o.person.as_ref(),
     })?;
     let path = report_path(dir, &o.file);
     if let Some(parent) = path.parent() {

@@ -295,6 +295,7 @@ pub(super) fn run_fit_command(a: FitArgs) -> Result<()> {
             created_at: None,
             subject: a.subject.height_m.zip(a.subject.mass_kg),
             recording: planned.summary.recording.as_ref(),
+            person: planned.summary.person.as_ref(),
         })?;
         std::fs::write(path, html).with_context(|| format!("cannot write {}", path.display()))?;
         eprintln!("report written to {}", path.display());

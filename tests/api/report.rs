@@ -59,6 +59,15 @@ async fn a_finished_fit_has_a_report_and_a_row_in_the_table() {
     // spectrum drawn to the Nyquist frequency.
     assert!(html.contains("repeat band (95 %)") && html.contains("×/÷ "));
     assert!(
+        html.contains("Stiffness: the corrective ankle torque")
+            && html.contains("Time delay of the feedback loop"),
+        "each estimated parameter in plain words"
+    );
+    assert!(
+        !html.contains("Eyes closed: vision"),
+        "eyes open, firm: no caveat"
+    );
+    assert!(
         html.contains("P50, DL: not interpretable at this length"),
         "the length-biased residuals are named"
     );

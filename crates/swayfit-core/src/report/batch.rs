@@ -6,8 +6,8 @@
 use super::ResultRow;
 use crate::fit::{FitReport, Trial};
 use crate::measures::{LabFilter, LabFilterSource};
-use crate::norms::FitResult;
 use crate::norms::SubjectRow;
+use crate::norms::{FitResult, ReferenceQuery};
 use crate::recording::RecordingSummary;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
@@ -189,6 +189,8 @@ pub struct FileOutcome {
     pub subject: Option<SubjectRow>,
     pub trial: Option<Trial>,
     pub recording: Option<RecordingSummary>,
+    /// Who stood and how, as the options and the subjects table said it.
+    pub person: Option<ReferenceQuery>,
     pub report: Option<FitResult>,
     pub error: Option<String>,
 }
@@ -297,6 +299,7 @@ mod session_filter_tests {
             subject: None,
             trial: None,
             recording: None,
+            person: None,
             report: Some(FitResult {
                 report,
                 norms: None,

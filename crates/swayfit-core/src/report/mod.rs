@@ -14,6 +14,7 @@ mod page;
 mod parquet;
 mod session;
 mod table;
+mod words;
 #[cfg(feature = "xlsx")]
 mod xlsx;
 
@@ -33,5 +34,6 @@ pub use table::{
     Cell, Column, ColumnKind, CsvStyle, ResultRow, TableFormat, columns, to_csv, to_csv_styled,
     typed_cells,
 };
+pub use words::{condition_caveats, parameter_meaning};
 #[cfg(feature = "xlsx")]
 pub use xlsx::{MAX_SHEET_ROWS, to_xlsx};

@@ -2,10 +2,11 @@
 //! every string it inserts; the SVG figures are inserted as they are).
 
 use super::figures::{self, FigureError, NormMark, SdfLine};
+use super::words::{condition_caveats, parameter_meaning};
 use crate::fit::{FitReport, Method, SDF_MAX_LAG_S, SpectralLikelihood, Trial, Verdict};
 use crate::measures::{Detrend, LabFilterSource, LineWeights, Protocol, sdf_fast};
 use crate::model::{ANALYSIS_RATE_HZ, ParamName};
-use crate::norms::{FitResult, Standing};
+use crate::norms::{FitResult, ReferenceQuery, Standing};
 use crate::recording::Axis;
 use crate::recording::RecordingSummary;
 use maud::{DOCTYPE, Markup, PreEscaped, html};
@@ -25,6 +26,9 @@ pub struct ReportInput<'a> {
     pub subject: Option<(f64, f64)>,
     /// What was read from the recording(s): axis, column, units, 2-D panel.
     pub recording: Option<&'a RecordingSummary>,
+    /// Who stood and how (age, sex, vision, surface), when it was said: the
+    /// condition's caveats.
+    pub person: Option<&'a ReferenceQuery>,
 }
 
 /// A4 page, figures kept whole, tables readable in print.
@@ -42,6 +46,9 @@ figure svg { width: 100%; height: auto; }
 figcaption { font-size: 0.9em; color: #444; }
 .flag { color: #b03a1a; font-weight: 600; }
 .muted { color: #666; font-style: italic; }
+dl.words { display: grid; grid-template-columns: max-content auto; gap: 0.2em 1em; font-size: 0.92em; }
+dl.words dt { font-weight: 600; }
+p.caveat { border-left: 3px solid #a06a00; padding-left: 0.6em; }
 .verdict-good { color: #1a7a2e; } .verdict-fair { color: #a06a00; } .verdict-poor { color: #b03a1a; }
 @page { size: A4; margin: 15mm; }
 @media print { body { margin: 0; max-width: none; font-size: 10pt; } a { color: inherit; } }
@@ -65,6 +72,7 @@ pub fn render(input: ReportInput<'_>) -> Result<String, FigureError> {
                 (header(input))
                 h2 { "Parameters" }
                 (parameter_table(r))
+                (plain_words(r, input.person))
                 (quality(r))
                 @if let Some(p) = input.recording.and_then(|rec| rec.planar) {
                     h2 { "Clinical 2-D measures" }
@@ -362,6 +370,21 @@ fn parameter_table(r: &FitReport) -> Markup {
         @if let Some(c) = r.ki_comparison {
             p { (format!("K_I free against K_I held at {:.2}: 2ΔL = {:.1}, χ²₁ p = {:.2e} ({}).", c.fixed_ki, c.two_delta_log_likelihood, c.p_value,
                 if c.p_value < 0.05 { "the recording rejects the held value" } else { "the recording does not distinguish them" })) }
+        }
+    }
+}
+
+/// What each estimated parameter's value means, and the condition's
+/// caveats, in plain words.
+fn plain_words(r: &FitReport, person: Option<&ReferenceQuery>) -> Markup {
+    html! {
+        dl.words {
+            @for p in ParamName::ALL.iter().filter(|p| r.free.contains(p)) {
+                dt { (p.as_str()) } dd { (parameter_meaning(*p)) }
+            }
+        }
+        @for caveat in condition_caveats(person) {
+            p.caveat { (caveat) }
         }
     }
 }

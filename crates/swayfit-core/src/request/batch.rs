@@ -265,15 +265,17 @@ pub fn fit_session_file(
         Ok((
             plan.trials().first().cloned(),
             planned.summary.recording,
+            planned.summary.person,
             result,
         ))
     };
     match fitted() {
-        Ok((trial, recording, result)) => FileOutcome {
+        Ok((trial, recording, person, result)) => FileOutcome {
             file: file.name.clone(),
             subject,
             trial,
             recording,
+            person,
             report: Some(result),
             error: None,
         },
@@ -282,6 +284,7 @@ pub fn fit_session_file(
             subject,
             trial: None,
             recording: None,
+            person: None,
             report: None,
             error: Some(e),
         },
