@@ -142,6 +142,23 @@ async fn a_multipart_fit_of_two_trials() {
         .await;
     assert_eq!(done["status"], "succeeded", "{done}");
     assert_eq!(done["result"]["protocol"]["segment_s"], 30.0);
+    // The report shows every trial: the joint estimate beside each trial's
+    // own fit, and the second trial's trace and spectrum.
+    let html = app
+        .get_typed(
+            &format!("/v1/fits/{}/report", v["id"].as_str().unwrap()),
+            None,
+            "text/html",
+        )
+        .await;
+    assert!(html.contains("<h2>Each trial</h2>") && html.contains("joint (2 trials)"));
+    assert!(
+        html.contains("<td>t1.csv") && html.contains("<td>t2.csv"),
+        "a row per trial"
+    );
+    for id in ["figure-cop-2", "figure-spectrum-2"] {
+        assert!(html.contains(&format!("id=\"{id}\"")), "{id} missing");
+    }
     // A bad trial is named in the problem.
     let form = reqwest::multipart::Form::new()
         .part(

@@ -367,7 +367,7 @@ impl RepeatSpread {
         self.sd_log
             .get(&p)
             .filter(|s| s.is_finite() && **s >= 0.0)
-            .map(|s| (REPEAT_BAND_Z * s).exp())
+            .map(|s| (Z_95 * s).exp())
     }
 
     /// The 95 % repeat band around `estimate`: [estimate / f, estimate · f].
@@ -375,9 +375,6 @@ impl RepeatSpread {
         self.band_factor_95(p).map(|f| [estimate / f, estimate * f])
     }
 }
-
-/// The normal quantile of a two-sided 95 % band.
-const REPEAT_BAND_Z: f64 = 1.96;
 
 /// The note a fit with the default body carries.
 pub(crate) fn default_body_note(body: &Body) -> Option<String> {

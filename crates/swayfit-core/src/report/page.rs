@@ -3,9 +3,11 @@
 
 use super::figures::{self, FigureError, NormMark, SdfLine};
 use super::words::{condition_caveats, parameter_meaning};
-use crate::fit::{FitReport, Method, SDF_MAX_LAG_S, SpectralLikelihood, Trial, Verdict};
+use crate::fit::{
+    Confidence, FitReport, Method, SDF_MAX_LAG_S, SpectralLikelihood, Trial, TrialSpectrum, Verdict,
+};
 use crate::measures::{Detrend, LabFilterSource, LineWeights, Protocol, sdf_fast};
-use crate::model::{ANALYSIS_RATE_HZ, ParamName};
+use crate::model::{ANALYSIS_RATE_HZ, ControlParams, ParamName};
 use crate::norms::{FitResult, ReferenceQuery, Standing};
 use crate::recording::Axis;
 use crate::recording::RecordingSummary;
@@ -62,6 +64,7 @@ const ML_NOTE: &str = "This fit is of the medio-lateral sway. The model is the s
 pub fn render(input: ReportInput<'_>) -> Result<String, FigureError> {
     let r = &input.report.report;
     let figures = figure_list(input)?;
+    let each_trial = trial_figures(input)?;
     let title = input.label.unwrap_or("Postural control fit");
     let page = html! {
         (DOCTYPE)
@@ -89,6 +92,16 @@ pub fn render(input: ReportInput<'_>) -> Result<String, FigureError> {
                     figure id=(id) {
                         (PreEscaped(svg))
                         figcaption { (caption) }
+                    }
+                }
+                @if !r.trials.is_empty() {
+                    h2 { "Each trial" }
+                    (trial_table(r))
+                    @for (id, caption, svg) in &each_trial {
+                        figure id=(id) {
+                            (PreEscaped(svg))
+                            figcaption { (caption) }
+                        }
                     }
                 }
                 @if !r.notes.is_empty() || r.axis == Some(Axis::Ml) {
@@ -374,6 +387,96 @@ fn parameter_table(r: &FitReport) -> Markup {
     }
 }
 
+/// The parameters the trial table shows: the physiology a trial determines.
+const TRIAL_TABLE_PARAMS: [ParamName; 4] = [
+    ParamName::Kp,
+    ParamName::Kd,
+    ParamName::Delay,
+    ParamName::Kn,
+];
+
+/// The joint estimate beside each trial's own fit (spec §11: several trials
+/// of one condition share the parameters): estimates with their 95 %
+/// intervals and each fit's verdict.
+fn trial_table(r: &FitReport) -> Markup {
+    let cell = |p: ControlParams, c: Option<&Confidence>, name: ParamName| {
+        let interval = c.and_then(|c| c.params.get(&name)).map(|i| i.text());
+        html! {
+            td { (format!("{:.3}", p.get(name))) @if let Some(i) = interval { br; small { (i) } } }
+        }
+    };
+    html! {
+        table #trials {
+            thead { tr {
+                th { "fit" }
+                @for p in TRIAL_TABLE_PARAMS { th { (p.as_str()) " (" (p.unit()) ")" } }
+                th { "quality" }
+            } }
+            tbody {
+                tr {
+                    td { strong { (format!("joint ({} trials)", r.trials.len())) } }
+                    @for p in TRIAL_TABLE_PARAMS { (cell(r.params, r.confidence.as_ref(), p)) }
+                    td { span class=(verdict_class(r.quality)) { (verdict_word(r.quality)) } }
+                }
+                @for t in &r.trials {
+                    tr {
+                        td { (t.trial) @if !t.converged { " " span.flag { "not converged" } } }
+                        @for p in TRIAL_TABLE_PARAMS { (cell(t.params, t.confidence.as_ref(), p)) }
+                        td { span class=(verdict_class(t.goodness_of_fit.verdict)) { (verdict_word(t.goodness_of_fit.verdict)) } }
+                    }
+                }
+            }
+        }
+        p.hint { "The joint estimate is one set of parameters for all the trials; each trial's own fit, with its within-trial interval, says how far one trial alone would place them. Trials that differ by more than the repeat band above are more than one person's trial-to-trial variation." }
+    }
+}
+
+/// Each trial after the first: its COP trace and its periodogram against
+/// the joint model (the first trial's are under Figures).
+fn trial_figures(input: ReportInput<'_>) -> Result<Vec<(String, String, String)>, FigureError> {
+    let r = &input.report.report;
+    let mut out = Vec::new();
+    if r.trials.is_empty() {
+        return Ok(out);
+    }
+    for (i, t) in input.trials.iter().enumerate().skip(1) {
+        out.push((
+            format!("figure-cop-{}", i + 1),
+            format!("COP trace of {} ({}).", t.name, t.axis.words()),
+            figures::cop_trace(&t.name, t.axis, &t.cop_mm, t.rate_hz)?,
+        ));
+        if let (Some(s), Some(band)) = (r.spectra.get(i), r.band_hz) {
+            out.push((
+                format!("figure-spectrum-{}", i + 1),
+                format!(
+                    "Tapered periodogram of {} and the joint model on it; the fit used {}–{} Hz (above it, to the Nyquist frequency, the lines in quarter-octave bins and the model's S(f) dashed).",
+                    s.trial, band[0], band[1]
+                ),
+                figures::spectrum(&in_band(s), beyond_band(s).as_ref(), band, None)?,
+            ));
+        }
+    }
+    Ok(out)
+}
+
+/// A trial's spectrum on the fitted band, for the figure.
+fn in_band(s: &TrialSpectrum) -> figures::SpectrumSeries<'_> {
+    figures::SpectrumSeries {
+        freqs_hz: &s.freqs_hz,
+        periodogram: &s.periodogram_mm2_per_hz,
+        model: &s.model_mm2_per_hz,
+    }
+}
+
+/// A trial's bins above the fitted band, for the figure.
+fn beyond_band(s: &TrialSpectrum) -> Option<figures::SpectrumSeries<'_>> {
+    s.beyond_band.as_ref().map(|b| figures::SpectrumSeries {
+        freqs_hz: &b.freqs_hz,
+        periodogram: &b.periodogram_mm2_per_hz,
+        model: &b.model_mm2_per_hz,
+    })
+}
+
 /// What each estimated parameter's value means, and the condition's
 /// caveats, in plain words.
 fn plain_words(r: &FitReport, person: Option<&ReferenceQuery>) -> Markup {
@@ -494,11 +597,6 @@ fn figure_list(input: ReportInput<'_>) -> Result<Vec<(&'static str, String, Stri
                 b.describe()
             )
         });
-        let beyond = s.beyond_band.as_ref().map(|b| figures::SpectrumSeries {
-            freqs_hz: &b.freqs_hz,
-            periodogram: &b.periodogram_mm2_per_hz,
-            model: &b.model_mm2_per_hz,
-        });
         let beyond_text = match (&s.beyond_band, input.trials.first()) {
             (Some(_), Some(t)) => format!(
                 " Above the band, to the Nyquist frequency ({} Hz), the lines the fit did not use, averaged in quarter-octave bins, and the model's spectrum S(f) (dashed){}: where the model continues, not what it was fitted to.",
@@ -514,8 +612,8 @@ fn figure_list(input: ReportInput<'_>) -> Result<Vec<(&'static str, String, Stri
         out.push(("figure-spectrum", format!("Tapered periodogram of {}{} and {model}; the fit used the band between the vertical lines ({}–{} Hz).{beyond_text}{worst_text}", s.trial,
             if r.lab_filter.is_some() { " (through the lab's low-pass on both sides)" } else { "" }, band[0], band[1]),
             figures::spectrum(
-                &figures::SpectrumSeries { freqs_hz: &s.freqs_hz, periodogram: &s.periodogram_mm2_per_hz, model: &s.model_mm2_per_hz },
-                beyond.as_ref(),
+                &in_band(s),
+                beyond_band(s).as_ref(),
                 band,
                 worst.map(|b| [b.from_hz, b.to_hz]),
             )?));
