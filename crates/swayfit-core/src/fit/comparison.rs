@@ -33,6 +33,15 @@ const SPREAD_MIN_STANDING: usize = 12;
 /// first minute ~8 % at centre-normal).
 const SPREAD_SETTLE_S: f64 = 20.0;
 
+/// The shortest trial's length, s: what one simulated trial of the
+/// comparison lasts, and the length a residual's bias is judged at.
+pub(crate) fn shortest_trial_s(trials: &[Trial]) -> f64 {
+    trials
+        .iter()
+        .map(|t| t.cop_mm.len() as f64 / t.rate_hz)
+        .fold(f64::INFINITY, f64::min)
+}
+
 /// The least-squares line removed from one trial before it was compared.
 #[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
@@ -254,10 +263,7 @@ impl Comparison {
         if trials.is_empty() {
             return Comparison::default();
         }
-        let duration_s = trials
-            .iter()
-            .map(|t| t.cop_mm.len() as f64 / t.rate_hz)
-            .fold(f64::INFINITY, f64::min);
+        let duration_s = shortest_trial_s(trials);
         let sampled = sampling_cv(p, body, protocol, duration_s, seed);
         let sampling_sd = sampled.as_ref().map(|s| {
             let mut sd = SwayMeasures::zero();

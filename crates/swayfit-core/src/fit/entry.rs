@@ -1,7 +1,7 @@
 //! The one entry point of a fit: what it is given, its checks, and the
 //! choice between the spectral and the measures method.
 
-use super::comparison::{Comparison, drift_note, removed_lines};
+use super::comparison::{Comparison, drift_note, removed_lines, shortest_trial_s};
 use super::measures::fit_checked;
 use super::options::{
     CancelToken, Engine, FitError, FitOptions, Method, Progress, SpectralLikelihood, Trial,
@@ -182,10 +182,7 @@ fn compare_with_the_record(r: &mut FitReport, trials: &[Trial], seed: u64) {
     for row in &r.residuals {
         model.set(row.measure, row.expected.unwrap_or(0.0));
     }
-    let shortest_s = trials
-        .iter()
-        .map(|t| t.cop_mm.len() as f64 / t.rate_hz)
-        .fold(f64::INFINITY, f64::min);
+    let shortest_s = shortest_trial_s(trials);
     let c = Comparison::of_trials(trials, &r.protocol, &r.params, &r.body, &model, seed);
     r.removed_lines = removed_lines(trials, c.model_line_var_mm2);
     if r.protocol.removal() == Detrend::Line {
