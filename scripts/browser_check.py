@@ -7,7 +7,9 @@
    report places them against their group (percentiles and the band figure).
 3. A bad file: the problem is shown beside it; its remove button takes it
    out, and a cm file without units fits once the units field says cm.
-4. Swagger UI at /docs loads the document and lists every operation.
+4. Two visits compared (POST /v1/comparisons, format=html): the page shows
+   each condition's table and its figure of changes with labelled axes.
+5. Swagger UI at /docs loads the document and lists every operation.
 
 With --api-key TOKEN (a service run with --api-key-file), instead: without
 the key the page says the key is needed; with it the fit runs and the
@@ -184,6 +186,42 @@ def main():
         page.wait_for_function("document.getElementById('status').textContent.includes('height and mass')", timeout=10_000)
         print("  a height without a mass: " + page.inner_text("#status"))
 
+        print("two visits compared: the comparison's page")
+        first_id = url.split("/")[3]
+        body = open(recording, "rb").read().decode("utf-8", "replace")
+        second_id = page.evaluate(
+            """async (body) => {
+                 const r = await fetch('/v1/fits?vision=open&surface=firm&height_m=1.75&mass_kg=72',
+                   {method: 'POST', headers: {'content-type': 'text/csv'}, body});
+                 const id = (await r.json()).id;
+                 for (let i = 0; i < 600; i++) {
+                   const f = await (await fetch('/v1/fits/' + id)).json();
+                   if (f.status === 'succeeded') return id;
+                   if (f.status === 'failed') throw new Error(JSON.stringify(f));
+                   await new Promise(ok => setTimeout(ok, 100));
+                 }
+                 throw new Error('the second fit did not finish');
+               }""",
+            body,
+        )
+        html = page.evaluate(
+            """async ([a, b]) => (await fetch('/v1/comparisons?format=html', {method: 'POST',
+                 headers: {'content-type': 'application/json'},
+                 body: JSON.stringify({first: [a], second: [b], first_label: 'visit 1', second_label: 'visit 2'})})).text()""",
+            [first_id, second_id],
+        )
+        compared = browser.new_page(viewport={"width": 1000, "height": 1400})
+        compared.set_content(html)
+        assert compared.locator("section.condition").count() == 1, "one condition compared"
+        assert "eyes open, firm" in compared.locator("section.condition h2").inner_text()
+        rows = compared.locator("table.changes tbody tr").count()
+        assert rows >= 6, f"{rows} changes in the table"
+        texts = compared.locator("figure svg text").all_text_contents()
+        for t in ("quantity", "second visit / first", "K_P/mgh"):
+            assert any(t in x for x in texts), f"comparison figure: no '{t}' in {texts[:12]}"
+        assert compared.locator("figure svg circle").count() >= rows, "no changes drawn"
+        print(f"  {rows} changes, one condition, figure drawn")
+
         print("Swagger UI lists every operation of the document")
         doc = page.evaluate("fetch('/openapi.json').then(r => r.json())")
         operations = sum(len([m for m in ops if m in ("get", "post", "put", "delete", "patch")])
@@ -194,7 +232,7 @@ def main():
         assert shown == operations, f"Swagger UI shows {shown} operations, the document has {operations}"
         print(f"  {shown} operations")
         browser.close()
-    print("browser: 5 passed, 0 failed")
+    print("browser: 6 passed, 0 failed")
 
 
 if __name__ == "__main__":

@@ -15,11 +15,14 @@ use swayfit_core::fit::{CancelToken, FitError, Target};
 use swayfit_core::measures::{MeasureError, Protocol, ProtocolKind};
 use swayfit_core::model::{Body, ModelError, ParamOverrides, SimConfig, simulate};
 use swayfit_core::recording::{Recording, RecordingError, RecordingLimits, read_recording_bytes};
-use swayfit_core::report::{ColumnKind, columns, measures_document, to_csv};
+use swayfit_core::report::{
+    ColumnKind, columns, comparison_csv, measures_document, render_comparison, to_csv,
+};
 use swayfit_core::request::error::{Refusal, refusal};
 use swayfit_core::request::{
-    BatchError, BatchRequest, FitLimits, FitOverrides, FitRequest, FitSource, FlatOptions,
-    MeasuresRequest, PlanError, RecordingOptions, Shard, TrialUpload, run_batch,
+    BatchError, BatchRequest, CompareError, CompareRequest, FitLimits, FitOverrides, FitRequest,
+    FitSource, FlatOptions, MeasuresRequest, PlanError, RecordingOptions, Shard, TrialUpload,
+    run_batch, run_compare,
 };
 use swayfit_core::spectral::{ExpectedError, expected_measures};
 
@@ -100,7 +103,8 @@ through_the_table!(
     FitError,
     ModelError,
     ExpectedError,
-    BatchError
+    BatchError,
+    CompareError
 );
 
 /// Options' objects that are not the JSON `FitOverrides` reads.
@@ -423,6 +427,49 @@ fn batch(
     })
 }
 
+/// `swayfit compare`: two visits' folders or files, each fitted as a batch
+/// under the same options and compared; (JSON, CSV, the page, warnings).
+#[pyfunction]
+#[pyo3(signature = (first, second, options, objects=None, subjects=None, first_label=None, second_label=None, jobs=1))]
+#[allow(clippy::too_many_arguments)] // the keyword arguments of `swayfit.compare`
+fn compare(
+    py: Python<'_>,
+    first: Vec<PathBuf>,
+    second: Vec<PathBuf>,
+    options: Vec<(String, String)>,
+    objects: Option<String>,
+    subjects: Option<PathBuf>,
+    first_label: Option<String>,
+    second_label: Option<String>,
+    jobs: usize,
+) -> PyResult<(String, String, String, Vec<String>)> {
+    detached(py, || {
+        let (reading, overrides) = self::options(&options, objects.as_deref())?;
+        let request = CompareRequest {
+            first,
+            first_label,
+            second,
+            second_label,
+            subjects,
+            reading,
+            overrides,
+            jobs,
+        };
+        let warnings = Mutex::new(Vec::new());
+        let warn = |w: &str| {
+            if let Ok(mut all) = warnings.lock() {
+                all.push(w.to_string());
+            }
+        };
+        let c = run_compare(&request, &warn, &|_| {})?;
+        let internal = |e: String| Problem::of(refusal::INTERNAL, e);
+        let json = serde_json::to_string(&c).map_err(|e| internal(e.to_string()))?;
+        let csv = comparison_csv(&c).map_err(|e| internal(e.to_string()))?;
+        let page = render_comparison(&c, None).map_err(|e| internal(e.to_string()))?;
+        Ok((json, csv, page, warnings.into_inner().unwrap_or_default()))
+    })
+}
+
 /// The batch table's columns: (name, "text" or "number", unit or None), so
 /// that its DataFrame is typed as the command line's Parquet file is.
 #[pyfunction]
@@ -451,6 +498,7 @@ fn _swayfit(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add_function(wrap_pyfunction!(read, m)?)?;
     m.add_function(wrap_pyfunction!(table_columns, m)?)?;
+    m.add_function(wrap_pyfunction!(compare, m)?)?;
     m.add_function(wrap_pyfunction!(measures, m)?)?;
     m.add_function(wrap_pyfunction!(fit, m)?)?;
     m.add_function(wrap_pyfunction!(fit_measures, m)?)?;

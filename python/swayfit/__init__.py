@@ -44,6 +44,7 @@ __all__ = [
     "expected",
     "simulate",
     "batch",
+    "compare",
     "option_names",
     "table_columns",
     "__version__",
@@ -397,6 +398,50 @@ def batch(
     except ImportError:
         return _columns(text)
     return _typed_frame(pd, text)
+
+
+Paths = Union[str, "os.PathLike[str]", Sequence[Union[str, "os.PathLike[str]"]]]
+
+
+def compare(
+    first: Paths,
+    second: Paths,
+    *,
+    subjects: Optional[Union[str, "os.PathLike[str]"]] = None,
+    first_label: Optional[str] = None,
+    second_label: Optional[str] = None,
+    jobs: Optional[int] = None,
+    page: Optional[Union[str, "os.PathLike[str]"]] = None,
+    table: Optional[Union[str, "os.PathLike[str]"]] = None,
+    **options: Any,
+) -> Dict[str, Any]:
+    """Two visits of one person, as ``swayfit compare``: each visit's
+    folders or files fitted alike, then per condition (from ``subjects``)
+    and quantity the change (second / first) with its 95 % interval and
+    whether it exceeds the minimal detectable change. Returns the JSON the
+    command line writes (``changes``, ``notes``, ``first``, ``second``);
+    ``page`` writes the HTML page and ``table`` the CSV (one row per change)
+    to those paths. ``pandas.DataFrame(result["changes"])`` is the table."""
+    def paths(p):
+        return [os.fspath(x) for x in ([p] if isinstance(p, (str, os.PathLike)) else p)]
+
+    pairs, objects = _options(options)
+    text, csv_text, html, warns = _swayfit.compare(
+        paths(first),
+        paths(second),
+        pairs,
+        objects,
+        None if subjects is None else os.fspath(subjects),
+        first_label,
+        second_label,
+        int(jobs or os.cpu_count() or 1),
+    )
+    _warn(warns)
+    for path, content in ((page, html), (table, csv_text)):
+        if path is not None:
+            with open(path, "w", encoding="utf-8", newline="") as f:
+                f.write(content)
+    return _loads(text)
 
 
 def table_columns() -> List[Tuple[str, str, Optional[str]]]:

@@ -55,4 +55,15 @@ def batch(
     shard: Optional[str] = ...,
 ) -> Tuple[str, List[str]]: ...
 
+def compare(
+    first: Sequence[str],
+    second: Sequence[str],
+    options: Pairs,
+    objects: Optional[str] = ...,
+    subjects: Optional[str] = ...,
+    first_label: Optional[str] = ...,
+    second_label: Optional[str] = ...,
+    jobs: int = ...,
+) -> Tuple[str, str, str, List[str]]: ...
+
 def table_columns() -> List[Tuple[str, str, Optional[str]]]: ...

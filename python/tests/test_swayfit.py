@@ -149,6 +149,31 @@ def test_a_batch_is_the_command_lines_table(tmp_path):
                     assert cell == value, (name, cell, value)
 
 
+def test_compare_agrees_with_the_command_line(tmp_path):
+    first, second = tmp_path / "march", tmp_path / "september"
+    for visit, names in ((first, ["BDS00001.txt", "BDS00004.txt"]), (second, ["BDS00001.txt"])):
+        visit.mkdir()
+        for name in names:
+            shutil.copy(REAL / name, visit / name)
+    subjects = REAL / "BDSinfo_subset.tsv"
+    out = tmp_path / "cli.json"
+    subprocess.run([cli_path(), "compare", "--first", str(first), "--second", str(second),
+                    "--subjects", str(subjects), "--out", str(out)], check=True, capture_output=True)
+    page, table = tmp_path / "c.html", tmp_path / "c.csv"
+    c = swayfit.compare(first, second, subjects=subjects, jobs=2, page=page, table=table)
+    with open(out) as f:
+        assert json.load(f) == c
+    # The same trial in both visits: every ratio is 1, inside the MDC.
+    assert c["changes"] and all(abs(ch["ratio"] - 1) < 1e-12 for ch in c["changes"])
+    assert all(ch["vision"] == "open" and ch["exceeds_mdc"] is False for ch in c["changes"])
+    assert any("eyes closed, firm: only in march" in n for n in c["notes"])
+    assert "<svg" in page.read_text()
+    assert len(table.read_text().splitlines()) == len(c["changes"]) + 1
+    with pytest.raises(swayfit.SwayfitError) as e:
+        swayfit.compare(tmp_path / "none", second)
+    assert e.value.field == "first"
+
+
 def test_a_batch_without_pandas_is_a_dict_of_columns(tmp_path):
     from swayfit import _columns
     text = "file,kp_nm_per_deg,error\na.txt,17.5,\nb.txt,,bad\n"

@@ -8,6 +8,7 @@
 
 mod auth;
 mod budget;
+mod comparisons;
 mod dto;
 mod expected;
 mod fits;
@@ -74,6 +75,7 @@ pub(crate) fn routes() -> OpenApiRouter<AppState> {
         .routes(routes!(fits::cancel_fit))
         .routes(routes!(fits::fit_report))
         .routes(routes!(fits::fit_events))
+        .routes(routes!(comparisons::post_comparison))
         .routes(routes!(simulations::post_simulation))
         .routes(routes!(expected::post_expected))
         .routes(routes!(expected::post_sensitivity))

@@ -91,12 +91,23 @@ pub(super) use swayfit::report::FileOutcome as Outcome;
 
 /// The flags' options, every file's before the subjects table's row.
 fn base_options(a: &BatchArgs) -> Result<(RecordingOptions, FitOverrides)> {
-    a.options.over(
-        a.recording.options(None, None, None),
+    session_options(a.method, &a.spectral, &a.subject, &a.recording, &a.options)
+}
+
+/// A session's options from its flags (`batch`, `compare`).
+pub(super) fn session_options(
+    method: Option<Method>,
+    spectral: &super::SpectralArgs,
+    subject: &super::SubjectArgs,
+    recording: &RecordingArgs,
+    options: &super::OptionArgs,
+) -> Result<(RecordingOptions, FitOverrides)> {
+    options.over(
+        recording.options(None, None, None),
         FitOverrides {
-            method: a.method,
-            subject: a.subject.subject(),
-            ..a.spectral.overrides()
+            method,
+            subject: subject.subject(),
+            ..spectral.overrides()
         },
     )
 }

@@ -2,6 +2,7 @@
 //! prints; errors go to stderr with a non-zero exit code.
 
 mod batch;
+mod compare;
 mod fit;
 mod model;
 mod norms;
@@ -63,6 +64,10 @@ pub enum Command {
     /// Fit every recording of a folder (or the files given), each on its
     /// own: one CSV row per file, optional HTML reports.
     Batch(Box<batch::BatchArgs>),
+    /// Two visits of one person (two folders or lists of files): per
+    /// condition and parameter the change, its 95 % interval and whether
+    /// it exceeds the minimal detectable change; JSON, CSV or a page.
+    Compare(Box<compare::CompareArgs>),
     /// The reference table: build it from the public BDS database, or check
     /// its P5–P95 ranges by leaving one subject out.
     #[command(subcommand)]
@@ -156,6 +161,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Expected(a) => run_expected(a),
         Command::Sensitivity(a) => run_sensitivity(a),
         Command::Batch(a) => batch::run(*a),
+        Command::Compare(a) => compare::run(*a),
         Command::Norms(c) => norms::run(c),
         Command::Repeatability(a) => norms::run_repeatability(a),
         Command::Serve(a) => run_serve(a),

@@ -8,6 +8,7 @@ mod day_files;
 
 mod access;
 mod bounded;
+mod comparisons;
 mod expected;
 mod fits;
 mod honest;

@@ -26,7 +26,7 @@ pub use options::{
 pub use report::{
     BeyondBand, Confidence, Correlation, FitReport, FittedLines, GoodnessOfFit, Interval,
     KiComparison, ModelSdf, ParamStats, RepeatSpread, SDF_MAX_LAG_S, SpectralEstimate, TrialFit,
-    TrialSpectrum, UNBOUNDED_SPAN, Uncertainty,
+    TrialSpectrum, UNBOUNDED_SPAN, Uncertainty, Z_95,
 };
 pub use residual::{LENGTH_BIASED_BELOW_S, Residual, length_biased};
 pub use spectral::{

@@ -410,7 +410,7 @@ pub struct Interval {
 }
 
 /// The standard normal's 97.5 % point: the 95 % intervals' z.
-pub(crate) const Z_95: f64 = 1.959_963_985;
+pub const Z_95: f64 = 1.959_963_985;
 
 /// An interval spanning more than this factor either way of its estimate
 /// has no upper end worth a number: K_I on a short trial can reach

@@ -130,10 +130,23 @@ impl Quantity {
 
     /// A model parameter (from fits), not a measure of the trace.
     pub fn is_parameter(self) -> bool {
-        !matches!(
-            self,
-            Quantity::EllipseArea95Mm2 | Quantity::MeanVelocityMmS | Quantity::MeanFrequencyHz
-        )
+        self.parameter().is_some()
+    }
+
+    /// The parameter this quantity is (scaled by the body for the gains);
+    /// none for a measure of the trace.
+    pub fn parameter(self) -> Option<crate::model::ParamName> {
+        use crate::model::ParamName;
+        match self {
+            Quantity::KpOverMgh => Some(ParamName::Kp),
+            Quantity::KdOverMghS => Some(ParamName::Kd),
+            Quantity::DelayS => Some(ParamName::Delay),
+            Quantity::Ki => Some(ParamName::Ki),
+            Quantity::Kn => Some(ParamName::Kn),
+            Quantity::EllipseArea95Mm2 | Quantity::MeanVelocityMmS | Quantity::MeanFrequencyHz => {
+                None
+            }
+        }
     }
 }
 
@@ -406,8 +419,13 @@ impl NormsTable {
     }
 }
 
+mod change;
 mod result;
 mod standing;
+pub use change::{
+    Change, MAX_VISIT_TRIALS, TrialEstimates, VisitComparison, VisitMean, VisitTrials,
+    compare_visits, condition_words,
+};
 pub use result::FitResult;
 pub use standing::{Placeable, REFERENCE_TRIAL_S, ReferenceQuery, Standing, StandingEntry};
 

@@ -489,3 +489,71 @@ mod tests {
         assert!(s.contains("t.csv"));
     }
 }
+
+/// One quantity's change between two visits.
+#[derive(Debug, Clone)]
+pub struct ChangeMark {
+    pub name: String,
+    pub ratio: f64,
+    /// The ratio's 95 % interval.
+    pub interval: Option<(f64, f64)>,
+    /// The minimal detectable change, as a ratio (its band is 1/mdc – mdc).
+    pub mdc_ratio: Option<f64>,
+}
+
+/// (g) Each quantity's change between visits (second / first, log axis)
+/// with its 95 % interval, inside the band of the minimal detectable change.
+pub fn changes(marks: &[ChangeMark]) -> Result<String, FigureError> {
+    let (y0, y1) = log_range(marks.iter().flat_map(|m| {
+        let (lo, hi) = m.interval.unwrap_or((m.ratio, m.ratio));
+        let mdc = m.mdc_ratio.unwrap_or(1.0);
+        [m.ratio, lo, hi, mdc, 1.0 / mdc]
+    }));
+    let n = marks.len().max(1) as i32;
+    let labels: Vec<String> = marks.iter().map(|m| m.name.clone()).collect();
+    let at = |i: usize| SegmentValue::CenterOf(i as i32);
+    svg("changes", |root| {
+        let mut chart = frame(root, 70).build_cartesian_2d(
+            (0..n).into_segmented(),
+            // Room above the highest mark for the legend.
+            (y0.min(0.8)..y1.max(1.25) * 3.0).log_scale(),
+        )?;
+        chart
+            .configure_mesh()
+            .x_labels(n as usize + 1)
+            .x_label_formatter(&|v| segment_label(&labels, v))
+            .y_label_formatter(&|v| log_label(*v))
+            .x_desc("quantity")
+            .y_desc("second visit / first")
+            .label_style(FONT)
+            .disable_x_mesh()
+            .draw()?;
+        let grey = RGBColor(190, 190, 190);
+        chart
+            .draw_series(marks.iter().enumerate().filter_map(|(i, m)| {
+                m.mdc_ratio.map(|f| {
+                    PathElement::new(vec![(at(i), 1.0 / f), (at(i), f)], grey.stroke_width(18))
+                })
+            }))?
+            .label("minimal detectable change (95 %)")
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], grey.stroke_width(10))
+            });
+        chart
+            .draw_series(marks.iter().enumerate().filter_map(|(i, m)| {
+                m.interval.map(|(lo, hi)| {
+                    ErrorBar::new_vertical(at(i), lo, m.ratio, hi, DATA.stroke_width(2), 10)
+                })
+            }))?
+            .label("change with its 95 % interval")
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], DATA.stroke_width(2)));
+        chart.draw_series(
+            marks
+                .iter()
+                .enumerate()
+                .map(|(i, m)| Circle::new((at(i), m.ratio), 5, DATA.filled())),
+        )?;
+        legend(&mut chart, SeriesLabelPosition::UpperRight)?;
+        Ok(())
+    })
+}

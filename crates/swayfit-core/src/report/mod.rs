@@ -7,6 +7,7 @@
 //! one subject's conditions side by side.
 
 mod batch;
+mod change;
 mod document;
 mod figures;
 mod page;
@@ -22,6 +23,7 @@ pub use batch::{
     FileOutcome, SessionFile, SessionFilesError, SessionLabFilter, file_name, in_parallel,
     same_file, session_files,
 };
+pub use change::{CHANGE_COLUMNS, comparison_csv, render_comparison};
 pub use document::measures_document;
 pub use figures::FigureError;
 pub use page::{ReportInput, render};

@@ -5,7 +5,7 @@
 //! or not (the repeat study in the norms table, docs/norms.md).
 
 use super::page::head;
-use crate::fit::FitReport;
+use crate::fit::{FitReport, Z_95};
 use crate::measures::PlanarMeasures;
 use crate::norms::{NormsTable, Quantity, Scale, Surface, Vision};
 use maud::{DOCTYPE, Markup, html};
@@ -163,7 +163,7 @@ pub fn session(trials: &[SessionTrial<'_>], table: &NormsTable) -> Session {
                     .filter_map(|&q| {
                         let (scale, w) = spread(table, q);
                         let (m, k) = scaled_mean(&ts, q, scale)?;
-                        let half = w.map(|w| 1.96 * w / (k as f64).sqrt());
+                        let half = w.map(|w| Z_95 * w / (k as f64).sqrt());
                         Some(ConditionValue {
                             quantity: q,
                             trials: k,
@@ -187,7 +187,7 @@ pub fn session(trials: &[SessionTrial<'_>], table: &NormsTable) -> Session {
                 continue;
             };
             let (va, vb) = (scale.from_scale(ma), scale.from_scale(mb));
-            let limit = w.map(|w| 1.96 * w * (1.0 / ka as f64 + 1.0 / kb as f64).sqrt());
+            let limit = w.map(|w| Z_95 * w * (1.0 / ka as f64 + 1.0 / kb as f64).sqrt());
             contrasts.push(Contrast {
                 name: name.to_string(),
                 quantity: q,

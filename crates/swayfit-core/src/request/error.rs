@@ -78,6 +78,30 @@ pub enum BatchError {
     Subjects { path: String, error: SubjectsError },
 }
 
+/// Why two visits cannot be compared.
+#[derive(Debug, thiserror::Error)]
+pub enum CompareError {
+    #[error("{visit} visit: {error}")]
+    Batch {
+        visit: &'static str,
+        error: Box<BatchError>,
+    },
+    #[error(
+        "{visit} visit: {count} trials; a comparison takes at most {max} per visit: give the visit's folder of one person"
+    )]
+    TooManyTrials {
+        visit: &'static str,
+        count: usize,
+        max: usize,
+    },
+    #[error("{visit} visit: no trial was fitted ({reason})")]
+    NothingFitted { visit: &'static str, reason: String },
+    #[error(
+        "the subjects table names more than one person among the visits' files ({names}): a comparison is of one person's visits; compare each person's on their own"
+    )]
+    NotOnePerson { names: String },
+}
+
 /// Why a request is not a fit. Each names what was wrong and what to do.
 #[derive(Debug, thiserror::Error)]
 pub enum PlanError {
@@ -124,6 +148,9 @@ pub enum PlanError {
     /// A session's files or subjects table cannot be used.
     #[error(transparent)]
     Batch(#[from] BatchError),
+    /// Two visits that cannot be compared.
+    #[error(transparent)]
+    Compare(#[from] CompareError),
     /// A part of the request that is not the JSON it must be (`target`,
     /// the options' objects); `field` names it.
     #[error("{field}: {detail}")]
@@ -156,8 +183,13 @@ impl PlanError {
                 ExpectedError::NoSway => NO_SWAY,
                 ExpectedError::Spectrum(_) | ExpectedError::NotFinite { .. } => INVALID_PARAMETERS,
             },
-            PlanError::Batch(BatchError::Files(_)) => NO_FILES,
-            PlanError::Batch(_) => INVALID_SUBJECTS,
+            PlanError::Batch(b) => batch_refusal(b),
+            PlanError::Compare(c) => match c {
+                CompareError::Batch { error, .. } => batch_refusal(error),
+                CompareError::TooManyTrials { .. } => TOO_MANY_TRIALS,
+                CompareError::NothingFitted { .. } => NO_FILES,
+                CompareError::NotOnePerson { .. } => INVALID_SUBJECTS,
+            },
             PlanError::Unreadable {
                 field: "target", ..
             } => INVALID_TARGET,
@@ -190,6 +222,11 @@ impl PlanError {
                 _ => None,
             },
             PlanError::Unreadable { field, .. } => Some((*field).to_string()),
+            PlanError::Compare(
+                CompareError::Batch { visit, .. }
+                | CompareError::TooManyTrials { visit, .. }
+                | CompareError::NothingFitted { visit, .. },
+            ) => Some((*visit).to_string()),
             _ => None,
         }
     }
@@ -216,6 +253,14 @@ impl PlanError {
             },
             _ => None,
         }
+    }
+}
+
+/// A batch's refusal: no files, or a subjects table that cannot be used.
+fn batch_refusal(e: &BatchError) -> Refusal {
+    match e {
+        BatchError::Files(_) => refusal::NO_FILES,
+        _ => refusal::INVALID_SUBJECTS,
     }
 }
 

@@ -11,6 +11,7 @@
 //! reads a request, and a result is placed against the norms here.
 
 mod batch;
+mod compare;
 pub mod error;
 mod fit;
 mod flat;
@@ -21,7 +22,8 @@ mod stored;
 mod trials;
 
 pub use batch::{BatchRequest, MAX_SHARDS, Shard, ShardError, fit_session_file, run_batch};
-pub use error::{BatchError, PlanError};
+pub use compare::{CompareRequest, VisitFit, compare_fits, run_compare};
+pub use error::{BatchError, CompareError, PlanError};
 pub use fit::{FitPlan, FitRequest, FitSource, FitSummary, PlanReference, PlannedFit};
 pub use flat::{FlatOptionError, FlatOptions, split_flat_option};
 pub use limits::{FitLimits, MAX_LABEL_CHARS};
