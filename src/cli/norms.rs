@@ -243,7 +243,8 @@ fn print_calibration(input: &BuildInput) {
         "| quantity | from | held-out subject means inside P5–P95 | held-out single trials inside P5–P95 |"
     );
     println!("|---|---|---|---|");
-    for c in leave_one_subject_out(input) {
+    let coverage = leave_one_subject_out(input);
+    for c in &coverage {
         let Some(q) = c.quantity else { continue };
         let from = if q.is_parameter() {
             "swayfit fits"
@@ -259,6 +260,34 @@ fn print_calibration(input: &BuildInput) {
             100.0 * c.trials_share(),
             c.trials_inside,
             c.trials
+        );
+    }
+    let shifted: Vec<_> = coverage
+        .iter()
+        .filter_map(|c| Some((c.quantity?, &c.shifted)))
+        .filter(|(_, s)| s.means > 0)
+        .collect();
+    if shifted.is_empty() {
+        return;
+    }
+    println!();
+    println!(
+        "People of a sex their group has no entry for (the other sex's, shifted by the sex difference):"
+    );
+    println!();
+    println!(
+        "| quantity | subject means inside P5–P95: shifted | pooled sexes | single trials: shifted | pooled sexes |"
+    );
+    println!("|---|---|---|---|---|");
+    let share = |k: usize, n: usize| format!("{:.1} % ({k}/{n})", 100.0 * k as f64 / n as f64);
+    for (q, s) in shifted {
+        println!(
+            "| {} | {} | {} | {} | {} |",
+            q.label(),
+            share(s.means_inside, s.means),
+            share(s.pooled_means_inside, s.means),
+            share(s.trials_inside, s.trials),
+            share(s.pooled_trials_inside, s.trials)
         );
     }
 }

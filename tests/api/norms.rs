@@ -53,7 +53,7 @@ async fn measures_and_fits_are_placed_in_the_subjects_group() {
     // A fit with the body: the gains are placed normalised by it.
     let (status, _, fit) = post_csv(
         &app,
-        "/v1/fits?age=33&vision=open&surface=firm&height_m=1.575&mass_kg=54.2",
+        "/v1/fits?age=33&sex=female&vision=open&surface=firm&height_m=1.575&mass_kg=54.2",
         bds,
     )
     .await;
@@ -72,6 +72,16 @@ async fn measures_and_fits_are_placed_in_the_subjects_group() {
     assert_eq!(kp["value"], done["result"]["kp_over_mgh"]);
     assert!(kp["basis"].as_str().unwrap().contains("young adults"));
     assert!(kp["n_subjects"].as_u64().unwrap() >= 10);
+    // The parameters have no sex-specific rows anywhere: pooled, and said.
+    assert_eq!(
+        kp["group"],
+        "young adults (18–59 y), eyes open, firm surface"
+    );
+    let notes = n["notes"].to_string();
+    assert!(
+        notes.contains("kp_over_mgh, kd_over_mgh_s, delay_s: no sex difference can be estimated"),
+        "{notes}"
+    );
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -88,20 +98,23 @@ async fn an_older_subject_gets_the_panel_and_a_note_for_the_parameters() {
         .wait_finished(fit["id"].as_str().unwrap(), Duration::from_secs(60))
         .await;
     let n = &done["result"]["norms"];
-    // The label names the rows the values come from: never "men" over
-    // rows that pool both sexes.
+    // Too few older men for a group of their own: the older women's rows,
+    // shifted by the sex difference of the groups that have both, and said.
     assert_eq!(
         n["group"],
-        "older adults (60 y and over), eyes closed, firm surface"
+        "older adults (60 y and over), men, eyes closed, firm surface"
     );
     let entries = n["entries"].as_array().unwrap();
     assert_eq!(entries.len(), 3, "{n}");
-    // Too few older men for a group of their own: both sexes pooled, and said.
     assert_eq!(
         entries[0]["group"],
-        "older adults (60 y and over), eyes closed, firm surface"
+        "older adults (60 y and over), men, eyes closed, firm surface"
     );
     let notes = n["notes"].to_string();
+    assert!(
+        notes.contains("ellipse_area_95_mm2: the reference has no older adults (60 y and over), men, eyes closed, firm surface entry of its own, so it is the women's of that group shifted by the sex difference of the 4 groups that have both sexes"),
+        "{notes}"
+    );
     assert!(notes.contains("no model-parameter reference"), "{notes}");
 }
 

@@ -4,8 +4,8 @@
 
 use super::stats::{self, round5};
 use super::{
-    AgeGroup, Group, NormEntry, NormsTable, Quantity, Repeatability, Scale, Sex, Surface,
-    TableInfo, Vision,
+    AgeGroup, Group, NormEntry, NormsTable, Quantity, Repeatability, Scale, Sex, SexedEntry,
+    Surface, TableInfo, Vision,
 };
 use std::collections::BTreeMap;
 
@@ -230,6 +230,21 @@ pub struct Coverage {
     /// Held-out single trials, placed in the band for one trial.
     pub trials_inside: usize,
     pub trials: usize,
+    /// Held-out people of a sex their group has no entry for, placed
+    /// against the other sex's entry shifted (sex_shift.rs), and how the
+    /// same values fared against both sexes pooled.
+    pub shifted: ShiftedCoverage,
+}
+
+/// The coverage of shifted entries, beside that of the pooled ones they replace.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ShiftedCoverage {
+    pub means: usize,
+    pub means_inside: usize,
+    pub pooled_means_inside: usize,
+    pub trials: usize,
+    pub trials_inside: usize,
+    pub pooled_trials_inside: usize,
 }
 
 impl Coverage {
@@ -309,8 +324,12 @@ fn place_held_out(table: &NormsTable, q: Quantity, held: &[&Observation], cov: &
             surface,
             sex: first.sex,
         };
-        let Some(e) = table.entry(q, group) else {
+        let Some(sexed) = table.sexed_entry(q, group) else {
             continue;
+        };
+        let e = match &sexed {
+            SexedEntry::Table(e) | SexedEntry::Pooled(e) => *e,
+            SexedEntry::Shifted(e, _) => e,
         };
         let scaled: Vec<f64> = trials
             .iter()
@@ -319,21 +338,44 @@ fn place_held_out(table: &NormsTable, q: Quantity, held: &[&Observation], cov: &
         if scaled.is_empty() {
             continue;
         }
-        let inside = |v: f64, k: usize| {
-            e.place(v, k)
-                .is_some_and(|p| (5.0..=95.0).contains(&p.percentile))
-        };
+        let (means_inside, trials_inside) = inside_band(e, &scaled);
         cov.means += 1;
-        if inside(e.scale.from_scale(stats::mean(&scaled)), scaled.len()) {
-            cov.means_inside += 1;
-        }
-        for x in &scaled {
-            cov.trials += 1;
-            if inside(e.scale.from_scale(*x), 1) {
-                cov.trials_inside += 1;
-            }
+        cov.means_inside += means_inside;
+        cov.trials += scaled.len();
+        cov.trials_inside += trials_inside;
+        // The same people against both sexes pooled, as they were placed
+        // before the shift.
+        if let (SexedEntry::Shifted(..), Some(pooled)) =
+            (&sexed, table.entry(q, Group { sex: None, ..group }))
+        {
+            let (pooled_means, pooled_trials) = inside_band(pooled, &scaled);
+            let s = &mut cov.shifted;
+            s.means += 1;
+            s.trials += scaled.len();
+            s.means_inside += means_inside;
+            s.trials_inside += trials_inside;
+            s.pooled_means_inside += pooled_means;
+            s.pooled_trials_inside += pooled_trials;
         }
     }
+}
+
+/// Whether the mean of `scaled` (1 or 0) and how many of its single
+/// values fall inside `e`'s P5–P95 band for that many trials.
+fn inside_band(e: &NormEntry, scaled: &[f64]) -> (usize, usize) {
+    let inside = |v: f64, k: usize| {
+        e.place(v, k)
+            .is_some_and(|p| (5.0..=95.0).contains(&p.percentile))
+    };
+    let mean = usize::from(inside(
+        e.scale.from_scale(stats::mean(scaled)),
+        scaled.len(),
+    ));
+    let singles = scaled
+        .iter()
+        .filter(|x| inside(e.scale.from_scale(**x), 1))
+        .count();
+    (mean, singles)
 }
 
 #[cfg(test)]

@@ -20,7 +20,8 @@ mod stats;
 mod subjects;
 
 pub use build::{
-    BuildInput, Coverage, Observation, build_table, leave_one_subject_out, repeatability,
+    BuildInput, Coverage, Observation, ShiftedCoverage, build_table, leave_one_subject_out,
+    repeatability,
 };
 pub use subjects::{
     COLUMNS as SUBJECT_COLUMNS, SubjectMatch, SubjectRow, SubjectsError, match_subjects,
@@ -421,12 +422,14 @@ impl NormsTable {
 
 mod change;
 mod result;
+mod sex_shift;
 mod standing;
 pub use change::{
     Change, MAX_VISIT_TRIALS, TrialEstimates, VisitComparison, VisitMean, VisitTrials,
     compare_visits, condition_words,
 };
 pub use result::FitResult;
+pub use sex_shift::{SexShift, SexedEntry};
 pub use standing::{Placeable, REFERENCE_TRIAL_S, ReferenceQuery, Standing, StandingEntry};
 
 impl NormEntry {
@@ -530,7 +533,7 @@ mod tests {
     }
 
     #[test]
-    fn the_group_label_names_the_rows_each_value_comes_from() {
+    fn an_old_man_is_placed_against_the_shifted_womens_group_and_says_so() {
         let t = NormsTable::bundled();
         let p = panel(200.0);
         let what = Placeable {
@@ -539,24 +542,29 @@ mod tests {
             trials: 1,
             duration_s: Some(60.0),
         };
-        // Old men are too few for their own group: the label must not say "men".
-        let old_man = ReferenceQuery {
+        // Old men are too few for their own group: each entry is the old
+        // women's, shifted by the young groups' sex difference.
+        let old = |sex| ReferenceQuery {
             age: Some(75.0),
-            sex: Some(Sex::Male),
+            sex,
             ..ReferenceQuery::default()
         };
-        let s = t.standing(&old_man, &what).unwrap();
-        assert!(!s.entries.is_empty());
-        for e in &s.entries {
-            assert!(!e.group.contains("men"), "{}", e.group);
+        let man = t.standing(&old(Some(Sex::Male)), &what).unwrap();
+        let pooled = t.standing(&old(None), &what).unwrap();
+        assert_eq!(man.entries.len(), 3);
+        for e in &man.entries {
+            assert!(e.group.contains("men"), "{}", e.group);
+            let shifted = man.notes.iter().any(|n| {
+                n.starts_with(e.quantity.as_str()) && n.contains("women's of that group shifted")
+            });
+            assert!(shifted, "{:?}", man.notes);
+            let other = pooled.get(e.quantity).unwrap();
+            assert!(e.percentile != other.percentile);
         }
-        assert!(!s.group.contains("men"), "{}", s.group);
         assert!(
-            s.notes
-                .iter()
-                .any(|n| n.contains("placed in a wider group than asked")),
+            !man.notes.iter().any(|n| n.contains("wider group")),
             "{:?}",
-            s.notes
+            man.notes
         );
     }
 

@@ -1,7 +1,10 @@
 //! A result placed in its reference group: percentile and z-score per
 //! quantity, with the group, its size and the table named.
 
-use super::{AgeGroup, Group, MAX_AGE, NormsTable, Quantity, Sex, Surface, Vision};
+use super::{
+    AgeGroup, Group, MAX_AGE, NormsTable, Quantity, Scale, Sex, SexShift, SexedEntry, Surface,
+    Vision,
+};
 use crate::fit::{FitReport, Method};
 use crate::measures::PlanarMeasures;
 use crate::recording::Axis;
@@ -191,7 +194,7 @@ impl NormsTable {
         }
         let entries: Vec<StandingEntry> = values
             .into_iter()
-            .filter_map(|(q, v)| self.place(q, v, group, what.trials))
+            .filter_map(|(q, v)| self.place(q, v, group, what.trials, &mut notes))
             .collect();
         let asked = group.describe();
         let pooled: Vec<String> = entries
@@ -203,6 +206,19 @@ impl NormsTable {
             notes.push(format!(
                 "{} placed in a wider group than asked ({asked}): too few of that group in the reference; each entry names its own group",
                 pooled.join(", ")
+            ));
+        }
+        let unshifted: Vec<String> = entries
+            .iter()
+            .filter(|e| {
+                group.sex.is_some() && e.group != asked && self.sex_shift(e.quantity).is_none()
+            })
+            .map(|e| e.quantity.to_string())
+            .collect();
+        if !unshifted.is_empty() {
+            notes.push(format!(
+                "{}: no sex difference can be estimated (no group of the reference has both sexes' entries), so both sexes are pooled",
+                unshifted.join(", ")
             ));
         }
         Some(Standing {
@@ -241,8 +257,24 @@ impl NormsTable {
         values.extend(parameter_values(r));
     }
 
-    fn place(&self, q: Quantity, value: f64, group: Group, trials: usize) -> Option<StandingEntry> {
-        let e = self.entry(q, group)?;
+    /// `value` placed in `group`'s entry for `q` — for a sex the group
+    /// lacks, the other sex's shifted, said in `notes` (sex_shift.rs).
+    fn place(
+        &self,
+        q: Quantity,
+        value: f64,
+        group: Group,
+        trials: usize,
+        notes: &mut Vec<String>,
+    ) -> Option<StandingEntry> {
+        let sexed = self.sexed_entry(q, group)?;
+        let e = match &sexed {
+            SexedEntry::Table(e) | SexedEntry::Pooled(e) => *e,
+            SexedEntry::Shifted(e, _) => e,
+        };
+        if let SexedEntry::Shifted(_, shift) = &sexed {
+            notes.push(shifted_note(q, group, e.scale, shift));
+        }
         let p = e.place(value, trials.max(1))?;
         Some(StandingEntry {
             quantity: q,
@@ -272,6 +304,27 @@ impl NormsTable {
             notes,
         }
     }
+}
+
+/// What a shifted entry is, in words.
+fn shifted_note(q: Quantity, group: Group, scale: Scale, shift: &SexShift) -> String {
+    let (toward, from) = match group.sex {
+        Some(Sex::Female) => (-shift.men_minus_women, "men's"),
+        _ => (shift.men_minus_women, "women's"),
+    };
+    let size = match scale {
+        Scale::Log => format!(
+            "×{:.3} (95 % ×/÷ {:.3})",
+            toward.exp(),
+            (1.96 * shift.se).exp()
+        ),
+        Scale::Linear => format!("{toward:+.4} ± {:.4}", 1.96 * shift.se),
+    };
+    format!(
+        "{q}: the reference has no {} entry of its own, so it is the {from} of that group shifted by the sex difference of the {} groups that have both sexes ({size}), assumed the same here",
+        group.describe(),
+        shift.groups
+    )
 }
 
 impl Standing {
