@@ -383,6 +383,22 @@ fn samples_text(
     Ok(out.into_bytes())
 }
 
+/// The warnings of a batch's threads, collected for Python.
+#[derive(Default)]
+struct Warnings(Mutex<Vec<String>>);
+
+impl Warnings {
+    fn push(&self, w: &str) {
+        if let Ok(mut all) = self.0.lock() {
+            all.push(w.to_string());
+        }
+    }
+
+    fn into_vec(self) -> Vec<String> {
+        self.0.into_inner().unwrap_or_default()
+    }
+}
+
 /// `swayfit batch`: every file of the folders (and sub-folders) and the
 /// files given, each fitted on its own on `jobs` threads; the table as CSV
 /// text (the CLI's columns) and the per-file warnings.
@@ -413,17 +429,13 @@ fn batch(
             jobs,
             shard,
         };
-        let warnings = Mutex::new(Vec::new());
-        let warn = |w: &str| {
-            if let Ok(mut all) = warnings.lock() {
-                all.push(w.to_string());
-            }
-        };
+        let warnings = Warnings::default();
+        let warn = |w: &str| warnings.push(w);
         let files = request.files()?;
         let outcomes = run_batch(&request, &files, &warn, &|_| {})?;
         let table: Vec<_> = outcomes.iter().map(|o| o.row(label.as_deref())).collect();
         let csv = to_csv(&table).map_err(|e| Problem::of(refusal::INTERNAL, e.to_string()))?;
-        Ok((csv, warnings.into_inner().unwrap_or_default()))
+        Ok((csv, warnings.into_vec()))
     })
 }
 
@@ -455,18 +467,14 @@ fn compare(
             overrides,
             jobs,
         };
-        let warnings = Mutex::new(Vec::new());
-        let warn = |w: &str| {
-            if let Ok(mut all) = warnings.lock() {
-                all.push(w.to_string());
-            }
-        };
+        let warnings = Warnings::default();
+        let warn = |w: &str| warnings.push(w);
         let c = run_compare(&request, &warn, &|_| {})?;
         let internal = |e: String| Problem::of(refusal::INTERNAL, e);
         let json = serde_json::to_string(&c).map_err(|e| internal(e.to_string()))?;
         let csv = comparison_csv(&c).map_err(|e| internal(e.to_string()))?;
         let page = render_comparison(&c, None).map_err(|e| internal(e.to_string()))?;
-        Ok((json, csv, page, warnings.into_inner().unwrap_or_default()))
+        Ok((json, csv, page, warnings.into_vec()))
     })
 }
 
