@@ -31,10 +31,11 @@ pub use report::{
 pub use residual::{LENGTH_BIASED_BELOW_S, Residual, length_biased};
 pub use spectral::{
     ADEQUACY_BANDS_HZ, BAND_LEVEL, BandAdequacy, CONFIDENCE_LEVEL, DebiasedLines, EXACT_BELOW_HZ,
-    KERNEL_REACH_HZ, Likelihood, LineModel, MAX_EXACT_LINES, MIN_BAND_LINES, MIN_BAND_TEST_LINES,
-    MIN_EXACT_LINES, POORLY_DETERMINED_SE_LOG, Periodogram, TAPER_SHARE_PER_END, WhittleLikelihood,
-    band_adequacy, band_verdict, detect_lab_filter, detrend_linear, exact_line_count,
-    goodness_of_fit, tapered_periodogram, tukey_window, worst_band,
+    KERNEL_REACH_HZ, KI_NOT_DISTINGUISHED, KI_REJECTED, Likelihood, LineModel, MAX_EXACT_LINES,
+    MIN_BAND_LINES, MIN_BAND_TEST_LINES, MIN_EXACT_LINES, POORLY_DETERMINED_SE_LOG, Periodogram,
+    TAPER_SHARE_PER_END, WhittleLikelihood, band_adequacy, band_verdict, detect_lab_filter,
+    detrend_linear, exact_line_count, goodness_of_fit, tapered_periodogram, tukey_window,
+    worst_band,
 };
 pub use target::{Target, TargetError, TargetMeasure};
 pub use verdict::Verdict;

@@ -382,7 +382,7 @@ fn parameter_table(r: &FitReport) -> Markup {
         }
         @if let Some(c) = r.ki_comparison {
             p { (format!("K_I free against K_I held at {:.2}: 2ΔL = {:.1}, χ²₁ p = {:.2e} ({}).", c.fixed_ki, c.two_delta_log_likelihood, c.p_value,
-                if c.p_value < 0.05 { "the recording rejects the held value" } else { "the recording does not distinguish them" })) }
+                if c.p_value < 0.05 { crate::fit::KI_REJECTED } else { crate::fit::KI_NOT_DISTINGUISHED })) }
         }
     }
 }

@@ -400,14 +400,21 @@ fn whole_trial_unfiltered(protocol: &Protocol, duration_s: f64) -> bool {
         && protocol.segment_s.is_none_or(|s| s >= duration_s - 1e-9)
 }
 
+/// What a rejection of the held K_I means, and only that: the few lowest
+/// lines, where the integral gain shows, do not look like it. The χ²₁ null
+/// is approximate (K_I is bounded below and shows in a handful of lines).
+pub const KI_REJECTED: &str = "the lowest lines do not look like the held value (a rejection says only that, not that the estimate is determined)";
+/// The comparison's verdict when the held value fits as well.
+pub const KI_NOT_DISTINGUISHED: &str = "the recording does not distinguish them";
+
 /// What the comparison with K_I fixed says (spec §13).
 fn ki_note(c: Option<&KiComparison>, e: &WhittleEstimate) -> Option<String> {
     let c = c?;
     let ki = e.params.ki;
     let verdict = if c.p_value < 0.05 {
-        "the recording rejects the fixed value"
+        KI_REJECTED
     } else {
-        "the recording does not distinguish them"
+        KI_NOT_DISTINGUISHED
     };
     let poorly = e
         .confidence
@@ -415,7 +422,7 @@ fn ki_note(c: Option<&KiComparison>, e: &WhittleEstimate) -> Option<String> {
         .and_then(|conf| conf.params.get(&ParamName::Ki))
         .is_some_and(|i| i.poorly_determined);
     Some(format!(
-        "ki estimated at {ki:.2} Nm/(s deg){}; held at {:.2} instead, the likelihood is worse by 2ΔL = {:.1} (χ²₁ p = {}): {verdict}.",
+        "ki estimated at {ki:.2} Nm/(s deg){}; held at {:.2} instead (the start value: the preset's K_I scaled to the body), the likelihood is worse by 2ΔL = {:.1} (χ²₁ p = {}, approximate): {verdict}.",
         if poorly {
             ", poorly determined (the integral gain shows only in the few lowest lines)"
         } else {
