@@ -16,13 +16,13 @@ use swayfit_core::measures::{MeasureError, Protocol, ProtocolKind};
 use swayfit_core::model::{Body, ModelError, ParamOverrides, SimConfig, simulate};
 use swayfit_core::recording::{Recording, RecordingError, RecordingLimits, read_recording_bytes};
 use swayfit_core::report::{
-    ColumnKind, columns, comparison_csv, measures_document, render_comparison, to_csv,
+    ColumnKind, columns, comparison_csv, effects_csv, measures_document, render_comparison, to_csv,
 };
 use swayfit_core::request::error::{Refusal, refusal};
 use swayfit_core::request::{
     BatchError, BatchRequest, CompareError, CompareRequest, FitLimits, FitOverrides, FitRequest,
-    FitSource, FlatOptions, MeasuresRequest, PlanError, RecordingOptions, Shard, TrialUpload,
-    run_batch, run_compare,
+    FitSource, FlatOptions, GroupRequest, MeasuresRequest, PlanError, RecordingOptions, Shard,
+    TrialUpload, run_batch, run_compare, run_group,
 };
 use swayfit_core::spectral::{ExpectedError, expected_measures};
 
@@ -478,6 +478,52 @@ fn compare(
     })
 }
 
+/// `swayfit group`: a study's folders fitted with its subjects table and
+/// the effects asked for estimated; (JSON, CSV, warnings).
+#[pyfunction]
+#[pyo3(signature = (paths, options, subjects, effects, covariates, objects=None, jobs=1))]
+#[allow(clippy::too_many_arguments)] // the keyword arguments of `swayfit.group`
+fn group(
+    py: Python<'_>,
+    paths: Vec<PathBuf>,
+    options: Vec<(String, String)>,
+    subjects: PathBuf,
+    effects: Vec<String>,
+    covariates: Vec<String>,
+    objects: Option<String>,
+    jobs: usize,
+) -> PyResult<(String, String, Vec<String>)> {
+    detached(py, || {
+        let (reading, overrides) = self::options(&options, objects.as_deref())?;
+        let named = |field: &'static str, detail: String| PlanError::Option {
+            field: field.into(),
+            detail,
+        };
+        let request = GroupRequest {
+            inputs: paths,
+            subjects: Some(subjects),
+            effects: effects
+                .iter()
+                .map(|e| e.parse().map_err(|d| named("effect", d)))
+                .collect::<Result<_, _>>()?,
+            covariates: covariates
+                .iter()
+                .map(|c| c.parse().map_err(|d| named("covariate", d)))
+                .collect::<Result<_, _>>()?,
+            reading,
+            overrides,
+            jobs,
+        };
+        let warnings = Warnings::default();
+        let warn = |w: &str| warnings.push(w);
+        let g = run_group(&request, &warn, &|_| {})?;
+        let internal = |e: String| Problem::of(refusal::INTERNAL, e);
+        let json = serde_json::to_string(&g).map_err(|e| internal(e.to_string()))?;
+        let csv = effects_csv(&g).map_err(|e| internal(e.to_string()))?;
+        Ok((json, csv, warnings.into_vec()))
+    })
+}
+
 /// The batch table's columns: (name, "text" or "number", unit or None), so
 /// that its DataFrame is typed as the command line's Parquet file is.
 #[pyfunction]
@@ -507,6 +553,7 @@ fn _swayfit(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(read, m)?)?;
     m.add_function(wrap_pyfunction!(table_columns, m)?)?;
     m.add_function(wrap_pyfunction!(compare, m)?)?;
+    m.add_function(wrap_pyfunction!(group, m)?)?;
     m.add_function(wrap_pyfunction!(measures, m)?)?;
     m.add_function(wrap_pyfunction!(fit, m)?)?;
     m.add_function(wrap_pyfunction!(fit_measures, m)?)?;

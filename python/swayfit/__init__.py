@@ -45,6 +45,7 @@ __all__ = [
     "simulate",
     "batch",
     "compare",
+    "group",
     "option_names",
     "table_columns",
     "__version__",
@@ -441,6 +442,47 @@ def compare(
         if path is not None:
             with open(path, "w", encoding="utf-8", newline="") as f:
                 f.write(content)
+    return _loads(text)
+
+
+def group(
+    paths: Paths,
+    *,
+    subjects: Union[str, "os.PathLike[str]"],
+    effect: Union[str, Sequence[str]] = (),
+    covariate: Union[str, Sequence[str]] = (),
+    jobs: Optional[int] = None,
+    table: Optional[Union[str, "os.PathLike[str]"]] = None,
+    **options: Any,
+) -> Dict[str, Any]:
+    """Group effects, as ``swayfit group``: the study's folders or files
+    fitted with its subjects table, and per quantity (K_P/mgh, K_D/mgh, τ_d,
+    K_N and the 2-D measures) a mixed model with subject as a random effect
+    — ``effect`` among ``vision``, ``surface``, ``sex``; ``covariate``
+    ``age`` — its effects as ratios with 95 % intervals, the between-subject,
+    condition and repeat SDs, and the counts used. Returns the JSON the
+    command line writes; ``table`` writes the CSV (one row per quantity and
+    effect)."""
+    def names(v):
+        return [v] if isinstance(v, str) else list(v)
+
+    def paths_of(p):
+        return [os.fspath(x) for x in ([p] if isinstance(p, (str, os.PathLike)) else p)]
+
+    pairs, objects = _options(options)
+    text, csv_text, warns = _swayfit.group(
+        paths_of(paths),
+        pairs,
+        os.fspath(subjects),
+        names(effect),
+        names(covariate),
+        objects,
+        int(jobs or os.cpu_count() or 1),
+    )
+    _warn(warns)
+    if table is not None:
+        with open(table, "w", encoding="utf-8", newline="") as f:
+            f.write(csv_text)
     return _loads(text)
 
 

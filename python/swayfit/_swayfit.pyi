@@ -66,4 +66,14 @@ def compare(
     jobs: int = ...,
 ) -> Tuple[str, str, str, List[str]]: ...
 
+def group(
+    paths: Sequence[str],
+    options: Pairs,
+    subjects: str,
+    effects: Sequence[str],
+    covariates: Sequence[str],
+    objects: Optional[str] = ...,
+    jobs: int = ...,
+) -> Tuple[str, str, List[str]]: ...
+
 def table_columns() -> List[Tuple[str, str, Optional[str]]]: ...

@@ -174,6 +174,35 @@ def test_compare_agrees_with_the_command_line(tmp_path):
     assert e.value.field == "first"
 
 
+def test_group_agrees_with_the_command_line(tmp_path):
+    study = tmp_path / "study"
+    study.mkdir()
+    rows = ["file,subject,age,sex,height_m,mass_kg,vision,surface,trial"]
+    for s in range(3):
+        for vision, kn in (("open", 700), ("closed", 1400)):
+            name = f"S{s}-{vision}.csv"
+            trace = subprocess.run([cli_path(), "simulate", "--kn", str(kn), "--kp", str(15 + s),
+                                    "--duration-s", "60", "--seed", str(10 * s + kn)],
+                                   check=True, capture_output=True).stdout
+            (study / name).write_bytes(trace)
+            rows.append(f"{name},S{s},40,female,,,{vision},firm,1")
+    subjects = tmp_path / "subjects.csv"
+    subjects.write_text("\n".join(rows) + "\n")
+    out = tmp_path / "cli.json"
+    subprocess.run([cli_path(), "group", str(study), "--subjects", str(subjects), "--effect", "vision",
+                    "--out", str(out)], check=True, capture_output=True)
+    table = tmp_path / "effects.csv"
+    g = swayfit.group(study, subjects=subjects, effect="vision", jobs=2, table=table)
+    with open(out) as f:
+        assert json.load(f) == g
+    kn = next(q for q in g["quantities"] if q["quantity"] == "kn")
+    assert kn["n_subjects"] == 3 and kn["effects"][0]["effect"] == "vision: closed / open"
+    assert len(table.read_text().splitlines()) == 1 + len(g["quantities"])
+    with pytest.raises(swayfit.SwayfitError) as e:
+        swayfit.group(study, subjects=subjects, effect="colour")
+    assert e.value.field == "options.effect"
+
+
 def test_a_batch_without_pandas_is_a_dict_of_columns(tmp_path):
     from swayfit import _columns
     text = "file,kp_nm_per_deg,error\na.txt,17.5,\nb.txt,,bad\n"

@@ -4,6 +4,7 @@
 mod batch;
 mod compare;
 mod fit;
+mod group;
 mod model;
 mod norms;
 mod recording;
@@ -68,6 +69,10 @@ pub enum Command {
     /// condition and parameter the change, its 95 % interval and whether
     /// it exceeds the minimal detectable change; JSON, CSV or a page.
     Compare(Box<compare::CompareArgs>),
+    /// Group effects (vision, surface, sex, age) on every parameter and 2-D
+    /// measure of a study: a mixed model with subject as a random effect,
+    /// effects as ratios with 95 % intervals; JSON or CSV.
+    Group(Box<group::GroupArgs>),
     /// The reference table: build it from the public BDS database, or check
     /// its P5–P95 ranges by leaving one subject out.
     #[command(subcommand)]
@@ -162,6 +167,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Sensitivity(a) => run_sensitivity(a),
         Command::Batch(a) => batch::run(*a),
         Command::Compare(a) => compare::run(*a),
+        Command::Group(a) => group::run(*a),
         Command::Norms(c) => norms::run(c),
         Command::Repeatability(a) => norms::run_repeatability(a),
         Command::Serve(a) => run_serve(a),

@@ -29,6 +29,7 @@ pub use report::{
     TrialSpectrum, UNBOUNDED_SPAN, Uncertainty, Z_95,
 };
 pub use residual::{LENGTH_BIASED_BELOW_S, Residual, length_biased};
+pub(crate) use spectral::spd_inverse;
 pub use spectral::{
     ADEQUACY_BANDS_HZ, BAND_LEVEL, BandAdequacy, CONFIDENCE_LEVEL, DebiasedLines, EXACT_BELOW_HZ,
     KERNEL_REACH_HZ, KI_NOT_DISTINGUISHED, KI_REJECTED, Likelihood, LineModel, MAX_EXACT_LINES,

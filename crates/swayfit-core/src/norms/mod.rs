@@ -421,6 +421,8 @@ impl NormsTable {
 }
 
 mod change;
+mod group;
+mod mixed;
 mod result;
 mod sex_shift;
 mod standing;
@@ -428,6 +430,11 @@ pub use change::{
     Change, MAX_VISIT_TRIALS, TrialEstimates, VisitComparison, VisitMean, VisitTrials,
     compare_visits, condition_words,
 };
+pub use group::{
+    Covariate, Effect, EffectEstimate, GroupEffects, GroupError, GroupTrial, MIN_GROUP_SUBJECTS,
+    QuantityEffects, group_effects,
+};
+pub use mixed::{MixedFit, MixedRow, fit_mixed};
 pub use result::FitResult;
 pub use sex_shift::{SexShift, SexedEntry};
 pub use standing::{Placeable, REFERENCE_TRIAL_S, ReferenceQuery, Standing, StandingEntry};

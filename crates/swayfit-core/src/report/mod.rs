@@ -9,6 +9,7 @@
 mod batch;
 mod change;
 mod document;
+mod effects;
 mod figures;
 mod page;
 #[cfg(feature = "parquet")]
@@ -25,6 +26,7 @@ pub use batch::{
 };
 pub use change::{CHANGE_COLUMNS, comparison_csv, render_comparison};
 pub use document::measures_document;
+pub use effects::{EFFECT_COLUMNS, effects_csv};
 pub use figures::FigureError;
 pub use page::{ReportInput, render};
 #[cfg(feature = "parquet")]

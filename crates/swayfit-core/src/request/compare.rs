@@ -42,7 +42,8 @@ pub struct VisitFit<'a> {
 }
 
 impl VisitFit<'_> {
-    fn estimates(&self) -> Vec<TrialEstimates> {
+    /// The fit's trials as a comparison or a study reads them.
+    pub fn estimates(&self) -> Vec<TrialEstimates> {
         let condition = self.person.map_or((None, None), |p| (p.vision, p.surface));
         TrialEstimates::of_fit(self.name, condition, self.report, self.planar)
     }

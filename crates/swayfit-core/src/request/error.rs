@@ -8,7 +8,7 @@
 use crate::fit::{FitError, TargetError};
 use crate::measures::MeasureError;
 use crate::model::ModelError;
-use crate::norms::SubjectsError;
+use crate::norms::{GroupError, SubjectsError};
 use crate::recording::RecordingError;
 use crate::report::SessionFilesError;
 use crate::spectral::ExpectedError;
@@ -151,6 +151,9 @@ pub enum PlanError {
     /// Two visits that cannot be compared.
     #[error(transparent)]
     Compare(#[from] CompareError),
+    /// A study whose effects cannot be estimated.
+    #[error(transparent)]
+    Group(#[from] GroupError),
     /// A part of the request that is not the JSON it must be (`target`,
     /// the options' objects); `field` names it.
     #[error("{field}: {detail}")]
@@ -190,6 +193,7 @@ impl PlanError {
                 CompareError::NothingFitted { .. } => NO_FILES,
                 CompareError::NotOnePerson { .. } => INVALID_SUBJECTS,
             },
+            PlanError::Group(_) => INVALID_SUBJECTS,
             PlanError::Unreadable {
                 field: "target", ..
             } => INVALID_TARGET,

@@ -13,7 +13,7 @@ use std::collections::BTreeMap;
 
 /// The inverse of a symmetric positive-definite matrix by Cholesky; None if
 /// it is not positive definite (a parameter the data do not inform at all).
-pub(super) fn spd_inverse(a: &[Vec<f64>]) -> Option<Vec<Vec<f64>>> {
+pub(crate) fn spd_inverse(a: &[Vec<f64>]) -> Option<Vec<Vec<f64>>> {
     let n = a.len();
     let mut l = vec![vec![0.0; n]; n];
     for i in 0..n {

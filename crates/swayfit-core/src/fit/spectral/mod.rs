@@ -19,6 +19,7 @@ pub use debiased::{
     DebiasedLines, EXACT_BELOW_HZ, KERNEL_REACH_HZ, MAX_EXACT_LINES, MIN_EXACT_LINES,
     exact_line_count,
 };
+pub(crate) use fisher::spd_inverse;
 pub use lab_filter::detect_lab_filter;
 pub use likelihood::{
     CONFIDENCE_LEVEL, Likelihood, LineModel, MIN_BAND_LINES, POORLY_DETERMINED_SE_LOG,
