@@ -12,6 +12,7 @@ mod comparisons;
 mod dto;
 mod expected;
 mod fits;
+mod groups;
 mod input;
 mod limits;
 mod measures;
@@ -76,6 +77,7 @@ pub(crate) fn routes() -> OpenApiRouter<AppState> {
         .routes(routes!(fits::fit_report))
         .routes(routes!(fits::fit_events))
         .routes(routes!(comparisons::post_comparison))
+        .routes(routes!(groups::post_group))
         .routes(routes!(simulations::post_simulation))
         .routes(routes!(expected::post_expected))
         .routes(routes!(expected::post_sensitivity))

@@ -11,6 +11,7 @@ mod bounded;
 mod comparisons;
 mod expected;
 mod fits;
+mod groups;
 mod honest;
 mod lab;
 mod lab_day;

@@ -16,6 +16,7 @@ use std::collections::BTreeMap;
 /// A factor whose effect is estimated (its first level is the reference).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[cfg_attr(feature = "openapi", schema(example = "vision"))]
 #[serde(rename_all = "lowercase")]
 pub enum Effect {
     /// Eyes closed against open.
@@ -70,6 +71,7 @@ impl std::str::FromStr for Effect {
 /// A covariate whose effect is estimated per step.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[cfg_attr(feature = "openapi", schema(example = "age"))]
 #[serde(rename_all = "lowercase")]
 pub enum Covariate {
     /// Age, per 10 years.
@@ -171,6 +173,9 @@ pub enum GroupError {
     )]
     TooFewSubjects { subjects: usize },
 }
+
+/// Most trials one study request may name (each a stored fit).
+pub const MAX_GROUP_TRIALS: usize = 5000;
 
 /// Fewest subjects a group effect is estimated from.
 pub const MIN_GROUP_SUBJECTS: usize = 3;

@@ -431,8 +431,8 @@ pub use change::{
     compare_visits, condition_words,
 };
 pub use group::{
-    Covariate, Effect, EffectEstimate, GroupEffects, GroupError, GroupTrial, MIN_GROUP_SUBJECTS,
-    QuantityEffects, group_effects,
+    Covariate, Effect, EffectEstimate, GroupEffects, GroupError, GroupTrial, MAX_GROUP_TRIALS,
+    MIN_GROUP_SUBJECTS, QuantityEffects, group_effects,
 };
 pub use mixed::{MixedFit, MixedRow, fit_mixed};
 pub use result::FitResult;
