@@ -2,14 +2,12 @@
 //! effects of vision, surface, sex and age on every parameter and 2-D
 //! measure from a mixed model with subject as a random effect (docs/group.md).
 
-use super::batch::{job_count, progress_bar, say, session_options};
-use super::{RecordingArgs, in_flag_words};
-use anyhow::{Context, Result};
+use super::study::{StudyFitArgs, with_progress, write_answer};
+use anyhow::Result;
 use clap::Args;
 use std::path::PathBuf;
-use swayfit::fit::Method;
 use swayfit::norms::{Covariate, Effect};
-use swayfit::report::{FileOutcome, effects_csv};
+use swayfit::report::effects_csv;
 use swayfit::request::{GroupRequest, run_group};
 
 #[derive(Debug, Args)]
@@ -32,25 +30,12 @@ pub struct GroupArgs {
     /// per quantity and effect), else JSON; without it, JSON on stdout.
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// spectral (default) or measures.
-    #[arg(long)]
-    pub method: Option<Method>,
-    /// Files fitted at once (default: the number of cores).
-    #[arg(long)]
-    pub jobs: Option<usize>,
     #[command(flatten)]
-    pub spectral: super::SpectralArgs,
-    #[command(flatten)]
-    pub subject: super::SubjectArgs,
-    #[command(flatten)]
-    pub recording: RecordingArgs,
-    #[command(flatten)]
-    pub options: super::OptionArgs,
+    pub fit: StudyFitArgs,
 }
 
 pub fn run(a: GroupArgs) -> Result<()> {
-    let (reading, overrides) =
-        session_options(a.method, &a.spectral, &a.subject, &a.recording, &a.options)?;
+    let (reading, overrides, jobs) = a.fit.resolve()?;
     let request = GroupRequest {
         inputs: a.inputs.clone(),
         subjects: Some(a.subjects.clone()),
@@ -58,39 +43,13 @@ pub fn run(a: GroupArgs) -> Result<()> {
         covariates: a.covariates.clone(),
         reading,
         overrides,
-        jobs: job_count(a.jobs),
+        jobs,
     };
-    let bar = progress_bar(0);
-    let warn = |w: &str| say(&bar, &in_flag_words(w));
-    let done = |o: &FileOutcome| {
-        bar.inc_length(1);
-        bar.set_message(o.file.clone());
-        bar.inc(1);
-    };
-    let effects = run_group(&request, &warn, &done).map_err(|e| {
-        bar.finish_and_clear();
-        anyhow::anyhow!(in_flag_words(&e.to_string()))
-    })?;
-    bar.finish_and_clear();
-    let is_csv = a
-        .out
-        .as_ref()
-        .is_some_and(|p| p.extension().is_some_and(|e| e.eq_ignore_ascii_case("csv")));
-    let text = if is_csv {
-        effects_csv(&effects)?
-    } else {
-        serde_json::to_string_pretty(&effects)? + "\n"
-    };
-    match &a.out {
-        Some(p) => {
-            std::fs::write(p, text).with_context(|| format!("cannot write {}", p.display()))?;
-            eprintln!(
-                "effects on {} quantities written to {}",
-                effects.quantities.len(),
-                p.display()
-            );
-        }
-        None => print!("{text}"),
-    }
-    Ok(())
+    let effects = with_progress(|(warn, done)| run_group(&request, warn, done))?;
+    write_answer(
+        a.out.as_deref(),
+        || Ok(serde_json::to_string_pretty(&effects)?),
+        || Ok(effects_csv(&effects)?),
+        &format!("effects on {} quantities", effects.quantities.len()),
+    )
 }

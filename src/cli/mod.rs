@@ -9,6 +9,7 @@ mod model;
 mod norms;
 mod recording;
 mod serve;
+mod study;
 mod worker;
 
 use fit::run_fit_command;
