@@ -93,15 +93,27 @@ async fn cancel_a_running_fit_and_stay_responsive() {
         "cancel took {:?}",
         t.elapsed()
     );
-    // Cancelled inside its first simplex (an hour-long simulation per
-    // evaluation): no estimate, so no result — the start point is not one.
-    assert!(done["result"].is_null(), "{done}");
-    assert_eq!(
-        done["error"]["title"], "cancelled before a first evaluation",
-        "{done}"
-    );
+    // Cancelled before its first evaluation finished: no estimate, so no
+    // result (the start point is not one) and no report. A quick machine
+    // may have finished some evaluations first: then the best point so far
+    // is the result, said to be stopped early, and it has a report.
     let (s, v) = app.get_json(&format!("/v1/fits/{id}/report")).await;
-    assert_eq!(s, 409, "no report without a result: {v}");
+    if done["result"].is_null() {
+        assert_eq!(
+            done["error"]["title"], "cancelled before a first evaluation",
+            "{done}"
+        );
+        assert_eq!(s, 409, "no report without a result: {v}");
+    } else {
+        assert_eq!(done["result"]["stop_reason"], "cancelled", "{done}");
+        assert!(
+            done["result"]["notes"]
+                .to_string()
+                .contains("stopped early"),
+            "{done}"
+        );
+        assert_eq!(s, 200, "a best point has a report");
+    }
     // Idempotent.
     let r = app.post_empty(&format!("/v1/fits/{id}/cancel")).await;
     assert_eq!(r.status(), 200);
