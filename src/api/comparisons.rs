@@ -214,15 +214,7 @@ pub async fn post_comparison(
     body: Bytes,
 ) -> Result<Response, Problem> {
     let answer = answer(q.format.as_deref(), &headers)?;
-    if !matches!(
-        input::body_kind(&headers, "application/json")?,
-        input::BodyKind::Json
-    ) {
-        return Err(Problem::of(
-            kind::UNSUPPORTED_MEDIA_TYPE,
-            "send the comparison request as application/json",
-        ));
-    }
+    input::json_only(&headers, "comparison")?;
     let req: ComparisonRequest = input::json(&body, "the request body")?;
     check(&req)?;
     let first = load(&state, &caller, "first", &req.first).await?;

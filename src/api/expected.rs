@@ -5,7 +5,6 @@
 use super::dto::{ExpectedRequest, ExpectedResponse, SensitivityRequest};
 use super::input;
 use super::problem::Problem;
-use super::problem::kind;
 use super::{AppState, Limits, blocking};
 use crate::measures::{MeasureName, Protocol};
 use crate::model::{Body, ControlParams, PAPER_DURATION_S};
@@ -86,20 +85,10 @@ fn read_point<R: PointRequest + Clone>(
     what: &str,
     limits: &Limits,
 ) -> Result<(R, Point), Problem> {
-    json_only(headers, what)?;
+    input::json_only(headers, what)?;
     let req: R = input::json(body, "the request body")?;
     let pt = req.clone().point(limits)?;
     Ok((req, pt))
-}
-
-fn json_only(headers: &HeaderMap, what: &str) -> Result<(), Problem> {
-    match input::body_kind(headers, "application/json")? {
-        input::BodyKind::Json => Ok(()),
-        _ => Err(Problem::of(
-            kind::UNSUPPORTED_MEDIA_TYPE,
-            format!("send the {what} request as application/json"),
-        )),
-    }
 }
 
 /// Expected measures of a parameter set.

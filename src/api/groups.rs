@@ -197,15 +197,7 @@ pub async fn post_group(
     body: Bytes,
 ) -> Result<Response, Problem> {
     let csv = wants_csv(q.format.as_deref(), &headers)?;
-    if !matches!(
-        input::body_kind(&headers, "application/json")?,
-        input::BodyKind::Json
-    ) {
-        return Err(Problem::of(
-            kind::UNSUPPORTED_MEDIA_TYPE,
-            "send the study as application/json",
-        ));
-    }
+    input::json_only(&headers, "study")?;
     let req: GroupRequest = input::json(&body, "the request body")?;
     check(&req)?;
     let fits = load(&state, &caller, &req).await?;

@@ -445,6 +445,17 @@ pub fn fingerprint(content_type: &str, query: &str, body: &[u8]) -> String {
     h.finalize().iter().map(|b| format!("{b:02x}")).collect()
 }
 
+/// Refuses a body that is not JSON, naming the request (`what`) and its type.
+pub fn json_only(headers: &axum::http::HeaderMap, what: &str) -> Result<(), Problem> {
+    match body_kind(headers, "application/json")? {
+        BodyKind::Json => Ok(()),
+        _ => Err(Problem::of(
+            kind::UNSUPPORTED_MEDIA_TYPE,
+            format!("send the {what} request as application/json"),
+        )),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
