@@ -15,7 +15,13 @@ With --api-key TOKEN (a service run with --api-key-file), instead: without
 the key the page says the key is needed; with it the fit runs and the
 report (fetched with the key) appears with its figures.
 
+With --person-page PAGE (a page `swayfit batch --session-dir` wrote, with
+--report-dir), instead: the subject, one section per condition with its
+trials linked to reports that open, the figures with labelled axes and
+drawn data, the quotients, and each condition on one printed A4 page.
+
 usage: browser_check.py BASE_URL RECORDING [--screenshot PNG | --api-key TOKEN]
+       browser_check.py --person-page PAGE [--conditions N] [--screenshot PNG]
 """
 
 import sys
@@ -101,7 +107,81 @@ def keyed(base, recording, token):
     print("browser with keys: 2 passed, 0 failed")
 
 
+# A4 less the pages' 15-mm margins, in CSS px (96 per inch).
+A4_PRINTABLE_PX = (round((210 - 30) / 25.4 * 96), round((297 - 30) / 25.4 * 96))
+# Each figure of a person's condition and the axis titles it must show.
+PERSON_FIGURES = [
+    ["time (s)", "AP COP"],
+    ["frequency (Hz)", "PSD"],
+    ["quantity", "relative to the group's median"],
+]
+
+
+def person_page(path, conditions, screenshot):
+    """A person's page from the file system, on screen and as printed."""
+    from pathlib import Path
+    url = Path(path).resolve().as_uri()
+    with sync_playwright() as p:
+        browser, page = launch(p)
+        print("a person's page: the subject, the conditions, the quotients")
+        page.goto(url)
+        assert page.locator("h1").inner_text().startswith("Session of subject"), page.locator("h1").inner_text()
+        meta = page.locator("dl.meta").inner_text()
+        for field in ("Age", "Sex", "Height, mass", "Body"):
+            assert field in meta, f"no {field} in {meta}"
+        sections = page.locator("section.condition")
+        assert sections.count() == conditions, f"{sections.count()} condition sections, not {conditions}"
+        columns = page.locator("table#conditions thead th").count()
+        assert columns == conditions + 1, f"{columns} columns side by side"
+        quotients = page.locator("table#quotients tbody tr").count()
+        assert quotients >= 6, f"{quotients} quantities in the quotients"
+        print(f"  {conditions} conditions, {quotients} quotient rows")
+        for i in range(conditions):
+            sec = sections.nth(i)
+            name = sec.locator("h2").inner_text()
+            trials = sec.locator("table.trials tbody tr").count()
+            assert trials >= 1, f"{name}: no trials"
+            figures = sec.locator("figure")
+            assert figures.count() == len(PERSON_FIGURES), f"{name}: {figures.count()} figures"
+            for f, wanted in enumerate(PERSON_FIGURES):
+                svg = figures.nth(f).locator("svg")
+                texts = svg.locator("text").all_text_contents()
+                for t in wanted:
+                    assert any(t in x for x in texts), f"{name} figure {f + 1}: no '{t}' in {texts[:12]}"
+                marks = svg.locator("polyline, circle, rect").count()
+                assert marks >= 8, f"{name} figure {f + 1}: nothing drawn ({marks} marks)"
+            print(f"  {name}: {trials} trial(s), {figures.count()} figures with labelled axes")
+        link = sections.nth(0).locator("table.trials a").first
+        href = link.get_attribute("href")
+        report = browser.new_page()
+        report.goto(url.rsplit("/", 1)[0] + "/" + href)
+        assert report.locator("table#parameters tbody tr").count() > 0, f"the trial's report {href} did not open"
+        print(f"  the first trial's link opens its report ({href})")
+        if screenshot:
+            page.screenshot(path=screenshot, full_page=True)
+            print(f"  screenshot: {screenshot}")
+
+        print("printed: each condition on one A4 page")
+        printed = browser.new_page(viewport={"width": A4_PRINTABLE_PX[0], "height": A4_PRINTABLE_PX[1]})
+        printed.emulate_media(media="print")
+        printed.goto(url)
+        for i in range(conditions):
+            sec = printed.locator("section.condition").nth(i)
+            height = sec.bounding_box()["height"]
+            assert height <= A4_PRINTABLE_PX[1], f"condition {i + 1} is {height:.0f} px, taller than A4's {A4_PRINTABLE_PX[1]}"
+            breaks = sec.evaluate("el => getComputedStyle(el).breakBefore")
+            assert breaks == "page", f"condition {i + 1} does not start a printed page ({breaks})"
+            print(f"  condition {i + 1}: {height:.0f} of {A4_PRINTABLE_PX[1]} px")
+        browser.close()
+    print("person's page: 2 passed, 0 failed")
+
+
 def main():
+    if "--person-page" in sys.argv:
+        conditions = int(sys.argv[sys.argv.index("--conditions") + 1]) if "--conditions" in sys.argv else 3
+        screenshot = sys.argv[sys.argv.index("--screenshot") + 1] if "--screenshot" in sys.argv else None
+        person_page(sys.argv[sys.argv.index("--person-page") + 1], conditions, screenshot)
+        return
     base, recording = sys.argv[1].rstrip("/"), sys.argv[2]
     screenshot = sys.argv[sys.argv.index("--screenshot") + 1] if "--screenshot" in sys.argv else None
     if "--api-key" in sys.argv:

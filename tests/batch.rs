@@ -195,7 +195,22 @@ fn a_subjects_table_names_each_file_and_gives_session_pages() {
         assert!(s01.contains(text), "S01's session page lacks '{text}'");
     }
     // Foam raises the 2-D area far beyond trial-to-trial noise.
-    assert!(s01.contains("exceeds the repeat spread"));
+    assert!(s01.contains("<span class=\"flag\">beyond</span>"));
+    // Who the subject is, each condition a section, each trial linked to
+    // its report, each section with its figures.
+    for text in ["33 y", "female", "1.57 m, 54.2 kg", "Which trials count"] {
+        assert!(s01.contains(text), "S01's page lacks '{text}'");
+    }
+    assert_eq!(s01.matches("<section class=\"condition\"").count(), 3);
+    for link in [
+        "../reports/S01/EO1.txt.html",
+        "../reports/S01/EC1.txt.html",
+        "../reports/S01/foam/EO1.txt.html",
+    ] {
+        assert!(s01.contains(&format!("href=\"{link}\"")), "no link {link}");
+        assert!(sessions.join(link).is_file(), "{link} does not resolve");
+    }
+    assert_eq!(s01.matches("<svg").count(), 9);
     assert!(sessions.join("S02.html").is_file());
 }
 

@@ -13,8 +13,8 @@ use std::path::{Path, PathBuf};
 use swayfit::fit::Method;
 use swayfit::norms::{NormsTable, SubjectRow, read_subjects};
 use swayfit::report::{
-    CsvStyle, ReportInput, ResultRow, SessionTrial, TableFormat, file_name, render, render_session,
-    session, session_files, to_csv_styled, to_parquet, to_xlsx,
+    CsvStyle, PersonPage, PersonTrial, ReportInput, ResultRow, TableFormat, file_name, render,
+    render_person, session_files, to_csv_styled, to_parquet, to_xlsx,
 };
 use swayfit::request::{BatchRequest, FitOverrides, RecordingOptions, run_batch};
 
@@ -255,7 +255,7 @@ pub fn run(a: BatchArgs) -> Result<()> {
     std::fs::write(&a.out, table_bytes(&a, &rows)?)
         .with_context(|| format!("cannot write {}", a.out.display()))?;
     if let Some(dir) = &a.session_dir {
-        write_sessions(dir, &outcomes, a.label.as_deref())?;
+        write_sessions(dir, &outcomes, a.label.as_deref(), a.report_dir.as_deref())?;
     }
     let failed = rows.iter().filter(|r| r.error.is_some()).count();
     eprintln!(
@@ -276,22 +276,36 @@ pub(super) fn say(bar: &ProgressBar, line: &str) {
     bar.suspend(|| eprintln!("{line}"));
 }
 
-/// One session page per subject named in the subjects table.
-fn write_sessions(dir: &Path, outcomes: &[Outcome], label: Option<&str>) -> Result<()> {
+/// One person's page per subject named in the subjects table, each trial
+/// linked to its report when `report_dir` has it.
+fn write_sessions(
+    dir: &Path,
+    outcomes: &[Outcome],
+    label: Option<&str>,
+    report_dir: Option<&Path>,
+) -> Result<()> {
     std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
-    let mut by_subject: BTreeMap<&str, Vec<SessionTrial<'_>>> = BTreeMap::new();
-    for o in outcomes {
-        let (Some(row), Some(report)) = (&o.subject, &o.report) else {
+    let hrefs: Vec<Option<String>> = outcomes
+        .iter()
+        .map(|o| {
+            let report = report_path(report_dir?, &o.file);
+            relative_href(dir, &report)
+        })
+        .collect();
+    let mut by_subject: BTreeMap<&str, Vec<PersonTrial<'_>>> = BTreeMap::new();
+    for (o, href) in outcomes.iter().zip(&hrefs) {
+        let (Some(row), Some(result)) = (&o.subject, &o.report) else {
             continue;
         };
         let Some(subject) = row.subject.as_deref() else {
             continue;
         };
-        by_subject.entry(subject).or_default().push(SessionTrial {
-            file: &o.file,
-            vision: row.vision,
-            surface: row.surface,
-            report: &report.report,
+        by_subject.entry(subject).or_default().push(PersonTrial {
+            name: &o.file,
+            report_href: href.as_deref(),
+            row,
+            result,
+            recorded: o.trial.as_slice(),
             planar: o.recording.as_ref().and_then(|r| r.planar.as_ref()),
         });
     }
@@ -300,11 +314,46 @@ fn write_sessions(dir: &Path, outcomes: &[Outcome], label: Option<&str>) -> Resu
     }
     let table = NormsTable::bundled();
     for (subject, trials) in by_subject {
-        let html = render_session(subject, label, &session(&trials, table), table);
+        let html = render_person(
+            &PersonPage {
+                subject,
+                label,
+                trials: &trials,
+            },
+            table,
+        )?;
         let path = dir.join(format!("{}.html", file_safe(subject)));
         std::fs::write(&path, html).with_context(|| format!("cannot write {}", path.display()))?;
     }
     Ok(())
+}
+
+/// The link from a page in `from_dir` to the file `to` (both existing): a
+/// relative URL between their canonical paths, each part percent-encoded
+/// where a URL needs it (`../reports/S01/EO1.txt.html`).
+fn relative_href(from_dir: &Path, to: &Path) -> Option<String> {
+    let (from, to) = (from_dir.canonicalize().ok()?, to.canonicalize().ok()?);
+    let (a, b): (Vec<_>, Vec<_>) = (from.components().collect(), to.components().collect());
+    let common = a.iter().zip(&b).take_while(|(x, y)| x == y).count();
+    let encode = |part: &std::ffi::OsStr| -> String {
+        part.to_string_lossy()
+            .chars()
+            .map(|c| match c {
+                ' ' | '#' | '?' | '%' | '"' | '<' | '>' | '\\' => {
+                    let mut buf = [0u8; 4];
+                    c.encode_utf8(&mut buf)
+                        .bytes()
+                        .map(|byte| format!("%{byte:02X}"))
+                        .collect()
+                }
+                c => c.to_string(),
+            })
+            .collect()
+    };
+    let parts: Vec<String> = std::iter::repeat_n("..".to_string(), a.len() - common)
+        .chain(b[common..].iter().map(|c| encode(c.as_os_str())))
+        .collect();
+    Some(parts.join("/"))
 }
 
 /// A subject's name as a file name: letters, digits, `-`, `_` and `.` kept,

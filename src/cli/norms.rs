@@ -9,7 +9,8 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use swayfit::norms::{
     AgeGroup, BuildInput, Observation, Quantity, Repeatability, Scale, SubjectRow, TableInfo,
-    build_table, leave_one_subject_out, read_bds_panel, read_subjects, repeatability, row_for,
+    build_table, leave_one_subject_out, quotient_coverage, read_bds_panel, read_subjects,
+    repeatability, row_for,
 };
 use swayfit::report::in_parallel;
 use swayfit::request::fit_session_file;
@@ -86,6 +87,7 @@ pub fn run(c: NormsCommand) -> Result<()> {
         NormsCommand::Calibrate(source) => {
             let input = bds_input(&source)?;
             print_calibration(&input);
+            print_quotient_calibration(&input);
             Ok(())
         }
     }
@@ -236,6 +238,36 @@ fn bds_input(source: &NormsSource) -> Result<BuildInput> {
         measures,
         parameters,
     })
+}
+
+/// The quotient norms' check: each subject's quotient among the others'.
+fn print_quotient_calibration(input: &BuildInput) {
+    println!();
+    println!("| quotient | quantity | from | held-out subjects inside P5–P95 |");
+    println!("|---|---|---|---|");
+    let measures: Vec<Quantity> = Quantity::REFERENCED
+        .into_iter()
+        .filter(|q| !q.is_parameter())
+        .collect();
+    let parameters: Vec<Quantity> = Quantity::REFERENCED
+        .into_iter()
+        .filter(|q| q.is_parameter())
+        .collect();
+    for (obs, quantities, from) in [
+        (&input.measures, &measures, "authors' values"),
+        (&input.parameters, &parameters, "swayfit fits"),
+    ] {
+        for c in quotient_coverage(obs, quantities) {
+            println!(
+                "| {} | {} | {from} | {:.1} % ({}/{}) |",
+                c.quotient.words(),
+                c.quantity.label(),
+                100.0 * c.inside as f64 / c.subjects.max(1) as f64,
+                c.inside,
+                c.subjects
+            );
+        }
+    }
 }
 
 fn print_calibration(input: &BuildInput) {

@@ -212,10 +212,16 @@ pub fn build_table(input: &BuildInput) -> NormsTable {
         .collect();
     let mut repeat = repeatability(&input.measures, &measures, &scales);
     repeat.extend(repeatability(&input.parameters, &parameters, &scales));
+    let mut quotients = super::quotient_norms(&input.measures, &measures);
+    quotients.extend(super::quotient_norms(
+        &input.parameters,
+        &[Quantity::KpOverMgh, Quantity::KdOverMghS, Quantity::DelayS],
+    ));
     NormsTable {
         info: input.info.clone(),
         entries: entries(input, &scales),
         repeatability: repeat,
+        quotients,
     }
 }
 
@@ -287,6 +293,7 @@ pub fn leave_one_subject_out(input: &BuildInput) -> Vec<Coverage> {
             info: TableInfo::default(),
             entries: entries(&without, &scales),
             repeatability: Vec::new(),
+            quotients: Vec::new(),
         };
         for q in Quantity::REFERENCED {
             let held: Vec<&Observation> = input

@@ -210,7 +210,9 @@ fn in_condition(trials: &[TrialEstimates], key: ConditionKey) -> Vec<&TrialEstim
 /// The trials of a visit in one condition that enter its means: a trial
 /// rated poor is left out when the condition has one that is not (the
 /// model does not describe it, so its estimates are not the person's).
-fn usable<'a>(trials: &[&'a TrialEstimates]) -> (Vec<&'a TrialEstimates>, Vec<&'a TrialEstimates>) {
+pub(super) fn usable<'a>(
+    trials: &[&'a TrialEstimates],
+) -> (Vec<&'a TrialEstimates>, Vec<&'a TrialEstimates>) {
     let (poor, fine): (Vec<_>, Vec<_>) = trials.iter().partition(|t| t.quality == Verdict::Poor);
     if fine.is_empty() {
         (poor, Vec::new())
@@ -221,7 +223,7 @@ fn usable<'a>(trials: &[&'a TrialEstimates]) -> (Vec<&'a TrialEstimates>, Vec<&'
 
 /// Mean of ln and the variance of that mean, from each trial's variance
 /// max(s_w², se²) (none when a trial has neither).
-fn log_mean(
+pub(super) fn log_mean(
     trials: &[&TrialEstimates],
     q: Quantity,
     within_sd: Option<f64>,
@@ -254,7 +256,7 @@ fn log_mean(
 
 /// The repeat study's within-subject SD of ln `q` (none without one, or
 /// when the study is not on the log scale).
-fn within_sd(table: &NormsTable, q: Quantity) -> Option<f64> {
+pub(super) fn within_sd(table: &NormsTable, q: Quantity) -> Option<f64> {
     table
         .repeat(q)
         .filter(|r| r.scale == Scale::Log)

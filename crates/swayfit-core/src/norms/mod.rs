@@ -360,6 +360,9 @@ pub struct NormsTable {
     pub info: TableInfo,
     pub entries: Vec<NormEntry>,
     pub repeatability: Vec<Repeatability>,
+    /// The reference subjects' quotients between conditions (quotient.rs).
+    #[serde(default)]
+    pub quotients: Vec<QuotientNorm>,
 }
 
 /// Why a table cannot be read.
@@ -391,6 +394,7 @@ impl NormsTable {
                 },
                 entries: Vec::new(),
                 repeatability: Vec::new(),
+                quotients: Vec::new(),
             })
         })
     }
@@ -414,6 +418,18 @@ impl NormsTable {
             .or_else(|| exact(Group { sex: None, ..group }))
     }
 
+    /// The norm of `quotient` of `quantity` among people of `age_group`.
+    pub fn quotient(
+        &self,
+        quotient: ConditionQuotient,
+        quantity: Quantity,
+        age_group: AgeGroup,
+    ) -> Option<&QuotientNorm> {
+        self.quotients
+            .iter()
+            .find(|n| n.quotient == quotient && n.quantity == quantity && n.age_group == age_group)
+    }
+
     /// The repeat study's figures for `quantity`.
     pub fn repeat(&self, quantity: Quantity) -> Option<&Repeatability> {
         self.repeatability.iter().find(|r| r.quantity == quantity)
@@ -423,6 +439,8 @@ impl NormsTable {
 mod change;
 mod group;
 mod mixed;
+mod person;
+mod quotient;
 mod result;
 mod sex_shift;
 mod standing;
@@ -435,9 +453,20 @@ pub use group::{
     MIN_GROUP_SUBJECTS, QuantityEffects, group_effects,
 };
 pub use mixed::{MixedFit, MixedRow, fit_mixed};
+pub use person::{
+    CONDITIONS, ConditionMean, ConditionTrial, PERSON_QUANTITIES, POOR_TRIAL_RULE, PersonCondition,
+    PersonQuotient, PersonSession, person_session,
+};
+pub use quotient::{
+    ConditionKey, ConditionQuotient, QuotientCoverage, QuotientNorm, QuotientPlacement,
+    quotient_coverage, quotient_norms,
+};
 pub use result::FitResult;
 pub use sex_shift::{SexShift, SexedEntry};
-pub use standing::{Placeable, REFERENCE_TRIAL_S, ReferenceQuery, Standing, StandingEntry};
+pub use standing::{
+    Offered, OfferedParameters, Placeable, REFERENCE_TRIAL_S, ReferenceQuery, Standing,
+    StandingEntry,
+};
 
 impl NormEntry {
     /// The predictive band and the standing of a value that is the mean of

@@ -109,6 +109,25 @@ pub struct Placeable<'a> {
     pub duration_s: Option<f64>,
 }
 
+/// Values offered for placing, each with the number of trials it is the
+/// mean of: the 2-D measures and, from a fit, the parameters.
+#[derive(Debug, Clone, Default)]
+pub struct Offered {
+    pub measures: Vec<(Quantity, f64, usize)>,
+    pub parameters: Option<OfferedParameters>,
+    /// Mean length of the trials, s.
+    pub duration_s: Option<f64>,
+}
+
+/// A fit's parameters offered for placing, with what decides whether the
+/// reference's (AP spectral fits) compare.
+#[derive(Debug, Clone)]
+pub struct OfferedParameters {
+    pub values: Vec<(Quantity, f64, usize)>,
+    pub axis: Option<Axis>,
+    pub method: Method,
+}
+
 fn panel_values(p: &PlanarMeasures) -> [(Quantity, f64); 3] {
     [
         (Quantity::EllipseArea95Mm2, p.ellipse_area_95_mm2),
@@ -144,6 +163,26 @@ impl NormsTable {
     /// `what` placed in the group `query` names; none when nothing was said
     /// of the person.
     pub fn standing(&self, query: &ReferenceQuery, what: &Placeable<'_>) -> Option<Standing> {
+        let one = |(q, v): (Quantity, f64)| (q, v, what.trials);
+        self.standing_of(
+            query,
+            &Offered {
+                measures: what
+                    .planar
+                    .map_or_else(Vec::new, |p| panel_values(p).into_iter().map(one).collect()),
+                parameters: what.fit.map(|r| OfferedParameters {
+                    values: parameter_values(r).into_iter().map(one).collect(),
+                    axis: r.axis,
+                    method: r.method,
+                }),
+                duration_s: what.duration_s,
+            },
+        )
+    }
+
+    /// `what`'s values, each of its own number of trials, placed in the
+    /// group `query` names (a person's condition means: person.rs).
+    pub fn standing_of(&self, query: &ReferenceQuery, what: &Offered) -> Option<Standing> {
         if query.is_empty() {
             return None;
         }
@@ -178,23 +217,21 @@ impl NormsTable {
             surface,
             sex: query.sex,
         };
-        let mut values: Vec<(Quantity, f64)> = Vec::new();
-        if let Some(p) = what.planar {
-            values.extend(panel_values(p));
-            if let Some(d) = what.duration_s
-                && (d - REFERENCE_TRIAL_S).abs() > 0.2 * REFERENCE_TRIAL_S
-            {
-                notes.push(format!(
-                    "the reference trials last {REFERENCE_TRIAL_S} s; area and velocity depend on the record's length, so a {d:.0}-s recording compares only roughly"
-                ));
-            }
+        let mut values = what.measures.clone();
+        if !values.is_empty()
+            && let Some(d) = what.duration_s
+            && (d - REFERENCE_TRIAL_S).abs() > 0.2 * REFERENCE_TRIAL_S
+        {
+            notes.push(format!(
+                "the reference trials last {REFERENCE_TRIAL_S} s; area and velocity depend on the record's length, so a {d:.0}-s recording compares only roughly"
+            ));
         }
-        if let Some(r) = what.fit {
-            self.parameters_placeable(r, group, &mut values, &mut notes);
+        if let Some(p) = &what.parameters {
+            self.parameters_placeable(p, group, &mut values, &mut notes);
         }
         let entries: Vec<StandingEntry> = values
             .into_iter()
-            .filter_map(|(q, v)| self.place(q, v, group, what.trials, &mut notes))
+            .filter_map(|(q, v, k)| self.place(q, v, group, k, &mut notes))
             .collect();
         let asked = group.describe();
         let pooled: Vec<String> = entries
@@ -234,12 +271,12 @@ impl NormsTable {
     /// (AP, with a reference for this age), with notes where not.
     fn parameters_placeable(
         &self,
-        r: &FitReport,
+        p: &OfferedParameters,
         group: Group,
-        values: &mut Vec<(Quantity, f64)>,
+        values: &mut Vec<(Quantity, f64, usize)>,
         notes: &mut Vec<String>,
     ) {
-        if r.axis == Some(Axis::Ml) {
+        if p.axis == Some(Axis::Ml) {
             notes.push("the parameter reference is of anterior–posterior fits: an ML fit's parameters are not placed".into());
             return;
         }
@@ -251,10 +288,10 @@ impl NormsTable {
             ));
             return;
         }
-        if r.method != Method::Spectral {
+        if p.method != Method::Spectral {
             notes.push("the parameter reference comes from spectral fits: a measures-method estimate compares only roughly".into());
         }
-        values.extend(parameter_values(r));
+        values.extend(p.values.iter().copied());
     }
 
     /// `value` placed in `group`'s entry for `q` — for a sex the group

@@ -115,34 +115,14 @@ pub fn cop_trace(
     cop_mm: &[f64],
     rate_hz: f64,
 ) -> Result<String, FigureError> {
-    let step = (cop_mm.len() / 4000).max(1);
-    let mean = cop_mm.iter().sum::<f64>() / cop_mm.len().max(1) as f64;
-    let points: Vec<(f64, f64)> = cop_mm
-        .iter()
-        .enumerate()
-        .step_by(step)
-        .map(|(i, x)| (i as f64 / rate_hz, x - mean))
-        .collect();
-    let t_max = cop_mm.len() as f64 / rate_hz;
-    let (y0, y1) = padded(points.iter().map(|p| p.1));
-    svg("cop-trace", |root| {
-        let mut chart = frame(root, 60).build_cartesian_2d(0.0..t_max, y0..y1)?;
-        chart
-            .configure_mesh()
-            .x_desc("time (s)")
-            .y_desc(format!(
-                "{} COP, mean removed (mm)",
-                axis.as_str().to_uppercase()
-            ))
-            .label_style(FONT)
-            .draw()?;
-        chart
-            .draw_series(LineSeries::new(points, DATA.stroke_width(1)))?
-            .label(name.to_string())
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], DATA));
-        legend(&mut chart, SeriesLabelPosition::UpperRight)?;
-        Ok(())
-    })
+    cop_traces(
+        axis,
+        &[CopSeries {
+            name,
+            cop_mm,
+            rate_hz,
+        }],
+    )
 }
 
 /// (b) Periodogram and the fitted model's spectrum, log–log, on the band,
@@ -380,6 +360,22 @@ pub struct NormMark {
     pub p95: f64,
 }
 
+impl NormMark {
+    /// A standing's placed quantities, as the norms figure draws them.
+    pub fn of_standing(s: &crate::norms::Standing) -> Vec<NormMark> {
+        s.entries
+            .iter()
+            .map(|e| NormMark {
+                name: e.quantity.short_label().to_string(),
+                value: e.value,
+                p5: e.p5,
+                p50: e.p50,
+                p95: e.p95,
+            })
+            .collect()
+    }
+}
+
 /// (e) The person inside the group's P5–P95 band, every quantity divided
 /// by its group's median (so each shares one log axis; 1 is the median).
 pub fn norms(marks: &[NormMark]) -> Result<String, FigureError> {
@@ -554,6 +550,128 @@ pub fn changes(marks: &[ChangeMark]) -> Result<String, FigureError> {
                 .map(|(i, m)| Circle::new((at(i), m.ratio), 5, DATA.filled())),
         )?;
         legend(&mut chart, SeriesLabelPosition::UpperRight)?;
+        Ok(())
+    })
+}
+
+/// The colours of a person's trials, in turn (the first is the report's).
+const TRIAL_COLOURS: [RGBColor; 4] = [
+    DATA,
+    RGBColor(30, 140, 80),
+    RGBColor(140, 60, 170),
+    RGBColor(110, 110, 110),
+];
+
+fn trial_colour(i: usize) -> RGBColor {
+    TRIAL_COLOURS[i % TRIAL_COLOURS.len()]
+}
+
+/// One trial's COP on a person's page.
+#[derive(Debug, Clone, Copy)]
+pub struct CopSeries<'a> {
+    pub name: &'a str,
+    pub cop_mm: &'a [f64],
+    pub rate_hz: f64,
+}
+
+/// (g) Trials' COP traces over time on one axis, each in its colour (at
+/// most ~4,000 points drawn in all).
+pub fn cop_traces(
+    axis: crate::recording::Axis,
+    traces: &[CopSeries<'_>],
+) -> Result<String, FigureError> {
+    let series: Vec<Vec<(f64, f64)>> = traces
+        .iter()
+        .map(|t| {
+            let step = (t.cop_mm.len() * traces.len() / 4000).max(1);
+            let mean = t.cop_mm.iter().sum::<f64>() / t.cop_mm.len().max(1) as f64;
+            t.cop_mm
+                .iter()
+                .enumerate()
+                .step_by(step)
+                .map(|(i, x)| (i as f64 / t.rate_hz, x - mean))
+                .collect()
+        })
+        .collect();
+    let t_max = traces
+        .iter()
+        .map(|t| t.cop_mm.len() as f64 / t.rate_hz)
+        .fold(1.0, f64::max);
+    let (y0, y1) = padded(series.iter().flatten().map(|p| p.1));
+    svg("cop-trace", |root| {
+        let mut chart = frame(root, 60).build_cartesian_2d(0.0..t_max, y0..y1)?;
+        chart
+            .configure_mesh()
+            .x_desc("time (s)")
+            .y_desc(format!(
+                "{} COP, mean removed (mm)",
+                axis.as_str().to_uppercase()
+            ))
+            .label_style(FONT)
+            .draw()?;
+        for (i, (t, points)) in traces.iter().zip(series).enumerate() {
+            let colour = trial_colour(i);
+            chart
+                .draw_series(LineSeries::new(points, colour.stroke_width(1)))?
+                .label(t.name.to_string())
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2))
+                });
+        }
+        legend(&mut chart, SeriesLabelPosition::UpperRight)?;
+        Ok(())
+    })
+}
+
+/// Means of the positive values in quarter-octave bins of frequency.
+fn quarter_octave_means(freqs_hz: &[f64], values: &[f64]) -> Vec<(f64, f64)> {
+    let mut bins: std::collections::BTreeMap<i64, (f64, f64, usize)> = Default::default();
+    for (&f, &v) in freqs_hz.iter().zip(values) {
+        if f > 0.0 && v > 0.0 && v.is_finite() {
+            let b = bins.entry((4.0 * f.log2()).floor() as i64).or_default();
+            *b = (b.0 + f.ln(), b.1 + v, b.2 + 1);
+        }
+    }
+    bins.values()
+        .map(|(lf, v, n)| ((lf / *n as f64).exp(), v / *n as f64))
+        .collect()
+}
+
+/// (h) Several trials' periodograms (quarter-octave means, points joined)
+/// and each trial's fitted model (dashed), one colour per trial, log–log.
+pub fn spectra(series: &[(&str, SpectrumSeries<'_>)]) -> Result<String, FigureError> {
+    let data: Vec<Vec<(f64, f64)>> = series
+        .iter()
+        .map(|(_, s)| quarter_octave_means(s.freqs_hz, s.periodogram))
+        .collect();
+    let models: Vec<Vec<(f64, f64)>> = series.iter().map(|(_, s)| s.pairs(s.model)).collect();
+    let (x0, x1) = log_range(series.iter().flat_map(|(_, s)| s.freqs_hz.iter().copied()));
+    let (y0, y1) = log_range(data.iter().chain(&models).flatten().map(|p| p.1));
+    svg("spectra", |root| {
+        let mut chart =
+            frame(root, 70).build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())?;
+        chart
+            .configure_mesh()
+            .x_desc("frequency (Hz)")
+            .y_desc("PSD (mm²/Hz)")
+            .x_label_formatter(&|v| log_label(*v))
+            .y_label_formatter(&|v| log_label(*v))
+            .label_style(FONT)
+            .draw()?;
+        for (i, ((name, _), (points, model))) in
+            series.iter().zip(data.iter().zip(models)).enumerate()
+        {
+            let colour = trial_colour(i);
+            chart
+                .draw_series(LineSeries::new(points.clone(), colour.stroke_width(1)))?
+                .label(name.to_string())
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2))
+                });
+            chart.draw_series(points.iter().map(|p| Circle::new(*p, 3, colour.filled())))?;
+            chart.draw_series(DashedLineSeries::new(model, 6, 4, colour.stroke_width(2)))?;
+        }
+        legend(&mut chart, SeriesLabelPosition::LowerLeft)?;
         Ok(())
     })
 }

@@ -3,8 +3,8 @@
 //! inline SVG (no external assets: it works on a closed hospital network and
 //! prints on A4). Plain synchronous code over a [`FitReport`]; the API and
 //! the CLI both call [`render`]. [`to_csv`] is the one-row-per-fit table of
-//! a session (`swayfit batch`, `GET /v1/fits?format=csv`); [`render_session`]
-//! one subject's conditions side by side.
+//! a session (`swayfit batch`, `GET /v1/fits?format=csv`); [`render_person`]
+//! one person's page: the conditions side by side, the quotients, a section each.
 
 mod batch;
 mod change;
@@ -14,7 +14,7 @@ mod figures;
 mod page;
 #[cfg(feature = "parquet")]
 mod parquet;
-mod session;
+mod person;
 mod table;
 mod words;
 #[cfg(feature = "xlsx")]
@@ -31,9 +31,7 @@ pub use figures::FigureError;
 pub use page::{ReportInput, render};
 #[cfg(feature = "parquet")]
 pub use parquet::{UNITS_KEY, to_parquet};
-pub use session::{
-    Condition, ConditionValue, Contrast, Session, SessionTrial, render_session, session,
-};
+pub use person::{PersonPage, PersonTrial, person_session_of, render_person};
 pub use table::{
     Cell, Column, ColumnKind, CsvStyle, ResultRow, TableFormat, columns, to_csv, to_csv_styled,
     typed_cells,

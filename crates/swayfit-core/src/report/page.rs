@@ -122,12 +122,17 @@ pub fn render(input: ReportInput<'_>) -> Result<String, FigureError> {
 
 /// A page's head: its title and the print-ready style every swayfit page shares.
 pub(super) fn head(title: &str) -> Markup {
+    head_styled(title, "")
+}
+
+/// A page's head with `extra` style after the shared one (a page's own layout).
+pub(super) fn head_styled(title: &str, extra: &str) -> Markup {
     html! {
         head {
             meta charset="utf-8";
             meta name="viewport" content="width=device-width, initial-scale=1";
             title { (title) }
-            style { (PreEscaped(STYLE)) }
+            style { (PreEscaped(STYLE)) (PreEscaped(extra)) }
         }
     }
 }
@@ -652,17 +657,7 @@ fn figure_list(input: ReportInput<'_>) -> Result<Vec<(&'static str, String, Stri
         .as_ref()
         .filter(|n| !n.entries.is_empty())
     {
-        let marks: Vec<NormMark> = n
-            .entries
-            .iter()
-            .map(|e| NormMark {
-                name: e.quantity.short_label().to_string(),
-                value: e.value,
-                p5: e.p5,
-                p50: e.p50,
-                p95: e.p95,
-            })
-            .collect();
+        let marks = NormMark::of_standing(n);
         out.push(("figure-norms", format!("This subject inside the P5–P95 band of {} ({}), each quantity divided by the group's median; the gains normalised by the body (K_P/mgh, K_D/mgh).", n.group, n.table),
             figures::norms(&marks)?));
     }
