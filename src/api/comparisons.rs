@@ -5,10 +5,11 @@
 use super::auth::Caller;
 use super::input;
 use super::problem::{Problem, kind};
+use super::stored::{StoredFit, load_succeeded};
 use super::{AppState, blocking};
-use crate::norms::{FitResult, MAX_VISIT_TRIALS, VisitComparison};
+use crate::norms::{MAX_VISIT_TRIALS, VisitComparison};
 use crate::report::{comparison_csv, render_comparison};
-use crate::request::{FitSummary, MAX_LABEL_CHARS, VisitFit, compare_fits};
+use crate::request::{MAX_LABEL_CHARS, VisitFit, compare_fits};
 use axum::body::Bytes;
 use axum::extract::State;
 use axum::http::{HeaderMap, HeaderValue, header};
@@ -137,13 +138,6 @@ fn check(req: &ComparisonRequest) -> Result<(), Problem> {
     Ok(())
 }
 
-/// A stored fit a visit names: its result and what its request said.
-struct StoredFit {
-    id: String,
-    result: FitResult,
-    summary: FitSummary,
-}
-
 /// The visit's fits, each the caller's and succeeded.
 async fn load(
     state: &AppState,
@@ -151,33 +145,12 @@ async fn load(
     field: &str,
     ids: &[String],
 ) -> Result<Vec<StoredFit>, Problem> {
-    let mut out = Vec::with_capacity(ids.len());
-    for (i, id) in ids.iter().enumerate() {
-        let rec = state
-            .store
-            .get(id, caller.scope())
-            .await
-            .map_err(|e| state.storage_failed(e))?
-            .ok_or_else(|| Problem::not_found("fit", id).with_field(format!("{field}[{i}]")))?;
-        let Some(result) = rec.result.clone() else {
-            return Err(Problem::of(
-                kind::NO_RESULT,
-                format!(
-                    "{field}[{i}]: fit {id} is {}: only fits that have succeeded are compared",
-                    rec.status.as_str()
-                ),
-            )
-            .with_field(format!("{field}[{i}]")));
-        };
-        let result: FitResult = serde_json::from_value(result)
-            .map_err(|e| Problem::internal(format!("stored result of {id} unreadable: {e}")))?;
-        out.push(StoredFit {
-            id: id.clone(),
-            result,
-            summary: FitSummary::from_stored(&rec.summary),
-        });
-    }
-    Ok(out)
+    let named = ids
+        .iter()
+        .enumerate()
+        .map(|(i, id)| (format!("{field}[{i}]"), id.clone()))
+        .collect();
+    load_succeeded(state, caller, named, "are compared", false).await
 }
 
 fn visit_fits(fits: &[StoredFit]) -> Vec<VisitFit<'_>> {

@@ -4,13 +4,12 @@
 use super::auth::Caller;
 use super::input;
 use super::problem::{Problem, kind};
+use super::stored::{StoredFit, load_succeeded};
 use super::{AppState, blocking};
-use crate::norms::{
-    Covariate, Effect, FitResult, GroupEffects, GroupTrial, MAX_GROUP_TRIALS, group_effects,
-};
+use crate::norms::{Covariate, Effect, GroupEffects, GroupTrial, MAX_GROUP_TRIALS, group_effects};
 use crate::report::effects_csv;
 use crate::request::PlanError;
-use crate::request::{FitSummary, MAX_LABEL_CHARS, VisitFit};
+use crate::request::{MAX_LABEL_CHARS, VisitFit};
 use axum::body::Bytes;
 use axum::extract::State;
 use axum::http::{HeaderMap, HeaderValue, header};
@@ -118,49 +117,26 @@ async fn load(
     state: &AppState,
     caller: &Caller,
     req: &GroupRequest,
-) -> Result<Vec<(String, FitResult, FitSummary)>, Problem> {
-    let mut out = Vec::with_capacity(req.trials.len());
-    for (i, t) in req.trials.iter().enumerate() {
-        let field = format!("trials[{i}].fit");
-        let rec = state
-            .store
-            .get(&t.fit, caller.scope())
-            .await
-            .map_err(|e| state.storage_failed(e))?
-            .ok_or_else(|| Problem::not_found("fit", &t.fit).with_field(field.clone()))?;
-        let Some(result) = rec.result.clone() else {
-            return Err(Problem::of(
-                kind::NO_RESULT,
-                format!(
-                    "{field}: fit {} is {}: only fits that have succeeded enter a study",
-                    t.fit,
-                    rec.status.as_str()
-                ),
-            )
-            .with_field(field));
-        };
-        let result: FitResult = serde_json::from_value(result).map_err(|e| {
-            Problem::internal(format!("stored result of {} unreadable: {e}", t.fit))
-        })?;
-        out.push((
-            t.subject.clone(),
-            result,
-            FitSummary::from_stored(&rec.summary),
-        ));
-    }
-    Ok(out)
+) -> Result<Vec<StoredFit>, Problem> {
+    let named = req
+        .trials
+        .iter()
+        .enumerate()
+        .map(|(i, t)| (format!("trials[{i}].fit"), t.fit.clone()))
+        .collect();
+    load_succeeded(state, caller, named, "enter a study", false).await
 }
 
-fn study(fits: &[(String, FitResult, FitSummary)], ids: &GroupRequest) -> Vec<GroupTrial> {
+fn study(fits: &[StoredFit], ids: &GroupRequest) -> Vec<GroupTrial> {
     fits.iter()
         .zip(&ids.trials)
-        .flat_map(|((subject, result, summary), t)| {
-            let person = summary.person.as_ref();
+        .flat_map(|(f, t)| {
+            let (person, subject) = (f.summary.person.as_ref(), &t.subject);
             VisitFit {
                 name: &t.fit,
                 person,
-                report: &result.report,
-                planar: summary.recording.as_ref().and_then(|r| r.planar.as_ref()),
+                report: &f.result.report,
+                planar: f.summary.recording.as_ref().and_then(|r| r.planar.as_ref()),
             }
             .estimates()
             .into_iter()

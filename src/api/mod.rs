@@ -21,8 +21,10 @@ mod metrics;
 mod openapi;
 mod problem;
 mod server;
+mod sessions;
 mod simulations;
 mod state;
+mod stored;
 mod submission;
 
 pub use auth::{AccessControl, ApiKeys, Caller, KeyFileError, LiveAccess, Reload};
@@ -78,6 +80,7 @@ pub(crate) fn routes() -> OpenApiRouter<AppState> {
         .routes(routes!(fits::fit_events))
         .routes(routes!(comparisons::post_comparison))
         .routes(routes!(groups::post_group))
+        .routes(routes!(sessions::post_session))
         .routes(routes!(simulations::post_simulation))
         .routes(routes!(expected::post_expected))
         .routes(routes!(expected::post_sensitivity))

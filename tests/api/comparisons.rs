@@ -1,16 +1,6 @@
 //! `POST /v1/comparisons`: two visits of stored fits compared.
 
-use super::{Duration, TestApp, post_csv, problem_type, real_recording};
-
-/// A fit of `file` under `query`, waited for: its id.
-async fn fitted(app: &TestApp, file: &str, query: &str) -> String {
-    let (status, _, fit) = post_csv(app, &format!("/v1/fits?{query}"), real_recording(file)).await;
-    assert_eq!(status, 202, "{fit}");
-    let id = fit["id"].as_str().unwrap().to_string();
-    let done = app.wait_finished(&id, Duration::from_secs(120)).await;
-    assert_eq!(done["status"], "succeeded", "{done}");
-    id
-}
+use super::{TestApp, fitted, problem_type};
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn two_visits_of_stored_fits_compare_per_condition_against_the_mdc() {

@@ -20,6 +20,7 @@ mod measures;
 mod meta;
 mod norms;
 mod report;
+mod sessions;
 mod spectral;
 
 pub(crate) use common::{TestApp, long_fit_body, quick_fit_body, real_recording, simulated_csv};
@@ -64,4 +65,14 @@ async fn post_csv(
     body: impl Into<reqwest::Body>,
 ) -> (u16, String, serde_json::Value) {
     post_raw(app, path, Some("text/csv"), body).await
+}
+
+/// A fit of the shared recording `file` under `query`, waited for: its id.
+async fn fitted(app: &TestApp, file: &str, query: &str) -> String {
+    let (status, _, fit) = post_csv(app, &format!("/v1/fits?{query}"), real_recording(file)).await;
+    assert_eq!(status, 202, "{fit}");
+    let id = fit["id"].as_str().unwrap().to_string();
+    let done = app.wait_finished(&id, Duration::from_secs(120)).await;
+    assert_eq!(done["status"], "succeeded", "{done}");
+    id
 }
