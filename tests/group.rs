@@ -72,7 +72,8 @@ fn a_simulated_studys_known_effects_are_found_with_their_intervals() {
     std::fs::create_dir_all(&folder).unwrap();
     let subjects = study(&folder);
     let (json, csv) = (dir.path().join("e.json"), dir.path().join("e.csv"));
-    for out in [&json, &csv] {
+    let xlsx = dir.path().join("e.xlsx");
+    for out in [&json, &csv, &xlsx] {
         let run = group(&[
             folder.as_os_str(),
             "--subjects".as_ref(),
@@ -123,6 +124,53 @@ fn a_simulated_studys_known_effects_are_found_with_their_intervals() {
     let quantities = g["quantities"].as_array().unwrap().len();
     assert_eq!(quantities, 4, "{g}");
     assert_eq!(table.lines().count(), 1 + quantities * 2);
+    effects_sheet_holds_the_csv(&xlsx, &table, 20);
+}
+
+/// The workbook's `effects` sheet holds the CSV's cells (numbers as the same
+/// f64), beside the study's trials.
+fn effects_sheet_holds_the_csv(path: &Path, csv_text: &str, trials: usize) {
+    use calamine::{Data, Reader, Xlsx, open_workbook};
+    let mut book: Xlsx<_> = open_workbook(path).unwrap();
+    assert_eq!(
+        book.sheet_names(),
+        ["trials", "subjects", "effects", "columns"]
+    );
+    assert_eq!(
+        book.worksheet_range("trials").unwrap().rows().count(),
+        1 + trials
+    );
+    let sheet = book.worksheet_range("effects").unwrap();
+    let mut csv_rows = csv::Reader::from_reader(csv_text.as_bytes());
+    let header: Vec<String> = csv_rows
+        .headers()
+        .unwrap()
+        .iter()
+        .map(String::from)
+        .collect();
+    let mut rows = sheet.rows();
+    let head: Vec<String> = rows.next().unwrap().iter().map(|d| d.to_string()).collect();
+    assert_eq!(head, header);
+    let mut numbers = 0;
+    for (record, read) in csv_rows.records().map(Result::unwrap).zip(rows) {
+        for (i, cell) in record.iter().enumerate() {
+            match &read[i] {
+                Data::Float(v) => {
+                    numbers += 1;
+                    assert_eq!(
+                        v.to_bits(),
+                        cell.parse::<f64>().unwrap().to_bits(),
+                        "{}",
+                        header[i]
+                    );
+                }
+                Data::String(s) => assert_eq!(s, cell),
+                Data::Empty => assert_eq!(cell, ""),
+                other => panic!("{}: {other:?}", header[i]),
+            }
+        }
+    }
+    assert!(numbers >= 8 * 9, "{numbers} numbers compared");
 }
 
 #[test]

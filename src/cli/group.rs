@@ -3,12 +3,12 @@
 //! measure from a mixed model with subject as a random effect (docs/group.md).
 
 use super::study::{StudyFitArgs, with_progress, write_answer};
-use anyhow::Result;
+use anyhow::{Context, Result};
 use clap::Args;
 use std::path::PathBuf;
 use swayfit::norms::{Covariate, Effect};
-use swayfit::report::effects_csv;
-use swayfit::request::{GroupRequest, run_group};
+use swayfit::report::{effects_csv, study_xlsx};
+use swayfit::request::{GroupRequest, run_group_study};
 
 #[derive(Debug, Args)]
 pub struct GroupArgs {
@@ -27,7 +27,9 @@ pub struct GroupArgs {
     #[arg(long = "covariate", value_name = "NAME")]
     pub covariates: Vec<Covariate>,
     /// Write the effects here: CSV when the name ends in `.csv` (one row
-    /// per quantity and effect), else JSON; without it, JSON on stdout.
+    /// per quantity and effect); a spreadsheet when it ends in `.xlsx`
+    /// (sheets trials, subjects, effects and columns: the study's whole
+    /// table beside its effects); else JSON; without it, JSON on stdout.
     #[arg(long)]
     pub out: Option<PathBuf>,
     #[command(flatten)]
@@ -45,7 +47,22 @@ pub fn run(a: GroupArgs) -> Result<()> {
         overrides,
         jobs,
     };
-    let effects = with_progress(|(warn, done)| run_group(&request, warn, done))?;
+    let (effects, outcomes) = with_progress(|(warn, done)| run_group_study(&request, warn, done))?;
+    if let Some(path) = a.out.as_deref().filter(|p| {
+        p.extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("xlsx"))
+    }) {
+        let rows: Vec<_> = outcomes.iter().map(|o| o.row(None)).collect();
+        let bytes = study_xlsx(&rows, Some(&effects))?;
+        std::fs::write(path, bytes).with_context(|| format!("cannot write {}", path.display()))?;
+        eprintln!(
+            "effects on {} quantities and {} trials; written to {}",
+            effects.quantities.len(),
+            rows.len(),
+            path.display()
+        );
+        return Ok(());
+    }
     write_answer(
         a.out.as_deref(),
         || Ok(serde_json::to_string_pretty(&effects)?),

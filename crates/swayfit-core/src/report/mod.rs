@@ -26,7 +26,7 @@ pub use batch::{
 };
 pub use change::{CHANGE_COLUMNS, comparison_csv, render_comparison};
 pub use document::measures_document;
-pub use effects::{EFFECT_COLUMNS, effects_csv};
+pub use effects::{EFFECT_COLUMNS, effect_cells, effects_csv};
 pub use figures::FigureError;
 pub use page::{ReportInput, render};
 #[cfg(feature = "parquet")]
@@ -38,4 +38,4 @@ pub use table::{
 };
 pub use words::{condition_caveats, parameter_meaning};
 #[cfg(feature = "xlsx")]
-pub use xlsx::{MAX_SHEET_ROWS, to_xlsx};
+pub use xlsx::{MAX_SHEET_ROWS, study_xlsx, to_xlsx};

@@ -3,10 +3,12 @@
 //! formula, so a label cannot become one), one sheet per table: `trials`
 //! (one row per fit, the header frozen and filtered), `subjects` (one row
 //! per person of a subjects table, when the session had one) and `columns`
-//! (each column's kind and unit; the header names carry the unit too).
+//! (each column's kind and unit; the header names carry the unit too); a
+//! study's adds `effects` (`swayfit group --out effects.xlsx`).
 
+use super::effects::{EFFECT_COLUMNS, effect_cells};
 use super::table::{Cell, Column, ColumnKind, ResultRow, columns, typed_cells};
-use crate::norms::SubjectRow;
+use crate::norms::{GroupEffects, SubjectRow};
 use rust_xlsxwriter::{ColNum, Format, RowNum, Workbook, Worksheet, XlsxError};
 
 /// The most rows a sheet holds (the format's own limit, header included).
@@ -14,6 +16,16 @@ pub const MAX_SHEET_ROWS: usize = 1_048_576;
 
 /// The table of `rows` as the bytes of an `.xlsx` workbook.
 pub fn to_xlsx(rows: &[ResultRow<'_>]) -> Result<Vec<u8>, XlsxError> {
+    study_xlsx(rows, None)
+}
+
+/// A study's workbook: the trials and subjects sheets of `rows` and, with
+/// `effects`, an `effects` sheet (one row per quantity and effect, as the
+/// effects CSV) after them.
+pub fn study_xlsx(
+    rows: &[ResultRow<'_>],
+    effects: Option<&GroupEffects>,
+) -> Result<Vec<u8>, XlsxError> {
     if rows.len() >= MAX_SHEET_ROWS {
         return Err(XlsxError::RowColumnLimitError);
     }
@@ -24,6 +36,9 @@ pub fn to_xlsx(rows: &[ResultRow<'_>]) -> Result<Vec<u8>, XlsxError> {
     let people = subjects(rows);
     if !people.is_empty() {
         subjects_sheet(book.add_worksheet(), &people, &header)?;
+    }
+    if let Some(g) = effects {
+        effects_sheet(book.add_worksheet(), g, &header)?;
     }
     columns_sheet(book.add_worksheet(), &cols, &header)?;
     book.save_to_buffer()
@@ -40,19 +55,7 @@ fn trials_sheet(
     let names: Vec<&str> = cols.iter().map(|c| c.name.as_str()).collect();
     header_row(sheet, &names, header)?;
     for (i, row) in rows.iter().enumerate() {
-        let r = sheet_row(i + 1)?;
-        for (j, cell) in typed_cells(row).iter().enumerate() {
-            let c = sheet_col(j)?;
-            match cell {
-                Cell::Text(s) if !s.is_empty() => {
-                    sheet.write_string(r, c, s)?;
-                }
-                Cell::Number(Some(v)) => {
-                    sheet.write_number(r, c, *v)?;
-                }
-                _ => {}
-            }
-        }
+        write_cells(sheet, sheet_row(i + 1)?, &typed_cells(row))?;
     }
     finish(sheet, rows.len(), names.len())
 }
@@ -128,6 +131,38 @@ fn subjects_sheet(
         }
     }
     finish(sheet, people.len(), NAMES.len())
+}
+
+/// The group effects, one row per quantity and effect.
+fn effects_sheet(
+    sheet: &mut Worksheet,
+    g: &GroupEffects,
+    header: &Format,
+) -> Result<(), XlsxError> {
+    sheet.set_name("effects")?;
+    header_row(sheet, &EFFECT_COLUMNS, header)?;
+    let rows = effect_cells(g);
+    for (i, row) in rows.iter().enumerate() {
+        write_cells(sheet, sheet_row(i + 1)?, row)?;
+    }
+    finish(sheet, rows.len(), EFFECT_COLUMNS.len())
+}
+
+/// A row of typed cells: numbers as numbers, text as text (never a formula).
+fn write_cells(sheet: &mut Worksheet, r: RowNum, cells: &[Cell]) -> Result<(), XlsxError> {
+    for (j, cell) in cells.iter().enumerate() {
+        let c = sheet_col(j)?;
+        match cell {
+            Cell::Text(s) if !s.is_empty() => {
+                sheet.write_string(r, c, s)?;
+            }
+            Cell::Number(Some(v)) => {
+                sheet.write_number(r, c, *v)?;
+            }
+            _ => {}
+        }
+    }
+    Ok(())
 }
 
 /// What each column of `trials` holds.

@@ -55,6 +55,15 @@ pub fn run_group(
     warn: &(dyn Fn(&str) + Sync),
     done: &(dyn Fn(&FileOutcome) + Sync),
 ) -> Result<GroupEffects, PlanError> {
+    run_group_study(request, warn, done).map(|(effects, _)| effects)
+}
+
+/// [`run_group`] with each file's outcome (the study's trials table).
+pub fn run_group_study(
+    request: &GroupRequest,
+    warn: &(dyn Fn(&str) + Sync),
+    done: &(dyn Fn(&FileOutcome) + Sync),
+) -> Result<(GroupEffects, Vec<FileOutcome>), PlanError> {
     if request.subjects.is_none() {
         return Err(PlanError::Option {
             field: "subjects".into(),
@@ -89,5 +98,5 @@ pub fn run_group(
             format!("{failed} file(s) could not be fitted and are not in the study"),
         );
     }
-    Ok(effects)
+    Ok((effects, outcomes))
 }

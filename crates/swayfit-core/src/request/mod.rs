@@ -27,7 +27,7 @@ pub use compare::{CompareRequest, VisitFit, compare_fits, run_compare};
 pub use error::{BatchError, CompareError, PlanError};
 pub use fit::{FitPlan, FitRequest, FitSource, FitSummary, PlanReference, PlannedFit};
 pub use flat::{FlatOptionError, FlatOptions, split_flat_option};
-pub use group::{GroupRequest, group_trials, run_group};
+pub use group::{GroupRequest, group_trials, run_group, run_group_study};
 pub use limits::{FitLimits, MAX_LABEL_CHARS};
 pub use measures::{MeasuredTrial, MeasuresAnswer, MeasuresRequest};
 pub use options::{
