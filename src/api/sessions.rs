@@ -9,7 +9,7 @@ use super::input;
 use super::problem::{Problem, kind};
 use super::stored::{StoredFit, load_succeeded};
 use super::{AppState, blocking};
-use crate::norms::{MAX_VISIT_TRIALS, NormsTable, PersonSession, SubjectRow};
+use crate::norms::{MAX_SESSION_FITS, NormsTable, PersonSession, SubjectRow};
 use crate::report::{PersonPage, PersonTrial, person_session_of, render_person};
 use crate::request::MAX_LABEL_CHARS;
 use axum::body::Bytes;
@@ -29,7 +29,7 @@ use utoipa::ToSchema;
 pub struct SessionRequest {
     /// Who the fits are of (1–200 characters): the page's title.
     pub subject: String,
-    /// The person's fits (1–1000), each one of the caller's that has
+    /// The person's fits (1–100), each one of the caller's that has
     /// succeeded, each given once. A fit's condition is the vision and
     /// surface it was given; age and sex place the person among others.
     pub fits: Vec<String>,
@@ -74,15 +74,15 @@ fn check(req: &SessionRequest) -> Result<(), Problem> {
             format!("subject: {subject} characters; name the person in 1–{MAX_LABEL_CHARS}"),
         ));
     }
-    if req.fits.is_empty() || req.fits.len() > MAX_VISIT_TRIALS {
+    if req.fits.is_empty() || req.fits.len() > MAX_SESSION_FITS {
         return Err(invalid(
             "fits",
             format!(
-                "fits: {} fit ids; a person's page holds 1–{MAX_VISIT_TRIALS}",
+                "fits: {} fit ids; a person's page holds 1–{MAX_SESSION_FITS}",
                 req.fits.len()
             ),
         )
-        .with_limit("max_visit_trials"));
+        .with_limit("max_session_fits"));
     }
     for (i, a) in req.fits.iter().enumerate() {
         if req.fits[..i].contains(a) {
@@ -135,7 +135,7 @@ fn row_of(subject: &str, f: &StoredFit) -> SubjectRow {
         (status = 404, description = "A fit id that is not one of the caller's (`field` names it)", body = Problem, content_type = "application/problem+json"),
         (status = 409, description = "A fit that has not succeeded", body = Problem, content_type = "application/problem+json"),
         (status = 415, description = "Not JSON", body = Problem, content_type = "application/problem+json"),
-        (status = 422, description = "No subject or one too long, no fits or more than 1000, a fit given twice, a label too long", body = Problem, content_type = "application/problem+json"),
+        (status = 422, description = "No subject or one too long, no fits or more than 100, a fit given twice, a label too long", body = Problem, content_type = "application/problem+json"),
     )
 )]
 pub async fn post_session(

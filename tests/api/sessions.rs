@@ -133,7 +133,7 @@ async fn a_session_request_names_what_is_wrong() {
         let p: serde_json::Value = r.json().await.unwrap();
         assert_eq!(p["field"], field, "{p}");
     }
-    let many: Vec<String> = (0..=swayfit::norms::MAX_VISIT_TRIALS)
+    let many: Vec<String> = (0..=swayfit::norms::MAX_SESSION_FITS)
         .map(|i| format!("{i}"))
         .collect();
     let r = app

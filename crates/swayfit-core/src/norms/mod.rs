@@ -454,8 +454,8 @@ pub use group::{
 };
 pub use mixed::{MixedFit, MixedRow, fit_mixed};
 pub use person::{
-    CONDITIONS, ConditionMean, ConditionTrial, PERSON_QUANTITIES, POOR_TRIAL_RULE, PersonCondition,
-    PersonQuotient, PersonSession, person_session,
+    CONDITIONS, ConditionMean, ConditionTrial, MAX_SESSION_FITS, PERSON_QUANTITIES,
+    POOR_TRIAL_RULE, PersonCondition, PersonQuotient, PersonSession, person_session,
 };
 pub use quotient::{
     ConditionKey, ConditionQuotient, QuotientCoverage, QuotientNorm, QuotientPlacement,

@@ -14,6 +14,10 @@ use super::{
 use crate::fit::{UNBOUNDED_SPAN, Verdict, Z_95};
 use serde::Serialize;
 
+/// Most fits one person's page over stored fits may name: a session is a
+/// dozen trials, and each trial is drawn in its condition's figures.
+pub const MAX_SESSION_FITS: usize = 100;
+
 /// How a condition's trials enter its means, as the page states it.
 pub const POOR_TRIAL_RULE: &str = "A trial the model describes poorly (quality: poor) is shown apart and left out of its condition's means whenever the condition has a trial that is not poor; a condition whose trials are all poor keeps them, marked, since nothing better describes it.";
 
