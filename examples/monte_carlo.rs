@@ -5,8 +5,10 @@
 //! free, the default) and the plain Whittle likelihood (K_I held at the
 //! truth), and by the measures method; per fit and parameter: bias and SD
 //! of the log estimates, the share more than 25 % off, the coverage of the
-//! 95 % intervals (spectral: Fisher; measures: none) and the estimates left
-//! at a bound (each flagged in `at_bound`).
+//! 95 % intervals the report says to read (spectral: Fisher, or the
+//! profile likelihood's where se_log > 0.3 — K_I, mostly; measures: none),
+//! how many fits gave a profile and how many of those did not close, and
+//! the estimates left at a bound (each flagged in `at_bound`).
 //!
 //! `cargo run --release --example monte_carlo [-- --trials=30] [--spectral-only]`
 
@@ -27,6 +29,10 @@ struct Tally {
     failed: usize,
     /// Estimates flagged at a bound of their range.
     at_bound: usize,
+    /// Fits whose interval is the profile's, and of those the ones with an
+    /// open end (the parameter not determined on that side).
+    profiled: usize,
+    open: usize,
 }
 
 fn trial(truth: &ControlParams, seed: u64) -> Trial {
@@ -78,9 +84,9 @@ fn main() {
         WINDOW_S.1
     );
     println!(
-        "| set | fit | parameter | bias | SD of log | > 25 % off | 95 % coverage | at a bound | fit time |"
+        "| set | fit | parameter | bias | SD of log | > 25 % off | 95 % coverage | profiled (open) | at a bound | fit time |"
     );
-    println!("|---|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|---|");
     for (set, truth) in parameter_sets() {
         let data: Vec<Trial> = (0..trials).map(|i| trial(&truth, 1000 + i)).collect();
         for fitter in &fitters {
@@ -172,7 +178,15 @@ fn fit_and_tally(
                 tally[k].log_errors.push((est / truth.get(*name)).ln());
                 if let Some(i) = r.confidence.as_ref().and_then(|c| c.params.get(name)) {
                     let v = truth.get(*name);
-                    tally[k].covered.push(i.lo <= v && v <= i.hi);
+                    let covered = match i.profile {
+                        Some(p) => {
+                            tally[k].profiled += 1;
+                            tally[k].open += usize::from(!p.closed());
+                            p.covers(v)
+                        }
+                        None => i.lo <= v && v <= i.hi,
+                    };
+                    tally[k].covered.push(covered);
                 }
             }
             _ => tally[k].failed += 1,
@@ -199,11 +213,13 @@ fn print_row(set: &str, fitter: &Fitter, name: ParamName, t: &Tally, ms_per_fit:
         )
     };
     println!(
-        "| {set} | {} | {name} | {:+.1} % | {:.1} % | {:.0} % | {coverage} | {} | {:.1} ms{} |",
+        "| {set} | {} | {name} | {:+.1} % | {:.1} % | {:.0} % | {coverage} | {} ({}) | {} | {:.1} ms{} |",
         fitter.label,
         100.0 * bias,
         100.0 * sd,
         100.0 * off,
+        t.profiled,
+        t.open,
         t.at_bound,
         ms_per_fit,
         if t.failed > 0 {

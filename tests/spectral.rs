@@ -259,6 +259,23 @@ mod whittle {
                         assert!((1.0..10.0).contains(&p.ki), "{name}: ki {}", p.ki);
                         assert!((0.65..1.3).contains(&rms), "{name}: RMS ratio {rms}");
                         assert!(r.ki_comparison.is_some());
+                        // Where K_I's Fisher interval is not to be read, its
+                        // profile is given, and holds the estimate.
+                        let ki = conf.params[&ParamName::Ki];
+                        match ki.profile {
+                            Some(pr) => {
+                                assert!(ki.se_log > 0.3, "{name}: {ki:?}");
+                                assert!(pr.covers(p.ki), "{name}: {pr:?} against {}", p.ki);
+                                assert!(pr.lo.is_none_or(|lo| lo < p.ki), "{name}: {pr:?}");
+                            }
+                            None => assert!(ki.se_log <= 0.3, "{name}: {ki:?}"),
+                        }
+                        assert!(
+                            conf.params
+                                .iter()
+                                .filter(|(p, _)| **p != ParamName::Ki)
+                                .all(|(_, i)| i.profile.is_none())
+                        );
                     }
                 }
             }

@@ -407,6 +407,35 @@ pub struct Interval {
     /// True when se_log > 0.2 (the interval spans more than ×/÷ 1.5): the
     /// trial does not determine this parameter.
     pub poorly_determined: bool,
+    /// The profile-likelihood interval, given where the Fisher one cannot
+    /// be trusted (se_log > 0.3; spectral/profile.rs): read it instead.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub profile: Option<ProfileInterval>,
+}
+
+/// A 95 % profile-likelihood interval: where −log L, every other free
+/// parameter re-fitted, rises 1.92 (× the taper's inflation) above its
+/// minimum. An end is null where the profile does not rise that far before
+/// the parameter's range ends (0, or 10⁴ times below the estimate; its
+/// maximum): the trial does not determine the parameter on that side.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, serde::Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[cfg_attr(feature = "openapi", schema(example = json!({"lo": null, "hi": 3.1})))]
+pub struct ProfileInterval {
+    pub lo: Option<f64>,
+    pub hi: Option<f64>,
+}
+
+impl ProfileInterval {
+    /// Both ends found: the trial determines the parameter.
+    pub fn closed(&self) -> bool {
+        self.lo.is_some() && self.hi.is_some()
+    }
+
+    /// Whether `v` lies inside (an open end reaches the range's end).
+    pub fn covers(&self, v: f64) -> bool {
+        self.lo.is_none_or(|lo| lo <= v) && self.hi.is_none_or(|hi| v <= hi)
+    }
 }
 
 /// The standard normal's 97.5 % point: the 95 % intervals' z.
@@ -573,12 +602,28 @@ mod tests {
     }
 
     #[test]
+    fn an_open_profile_end_reaches_the_range_and_is_not_closed() {
+        let p = ProfileInterval {
+            lo: None,
+            hi: Some(3.0),
+        };
+        assert!(!p.closed());
+        assert!(p.covers(1e-9) && p.covers(3.0) && !p.covers(3.1));
+        let closed = ProfileInterval {
+            lo: Some(0.5),
+            hi: Some(3.0),
+        };
+        assert!(closed.closed() && !closed.covers(0.4));
+    }
+
+    #[test]
     fn an_interval_wider_than_a_thousandfold_has_no_upper_number() {
         let kp = Interval {
             se_log: 0.05,
             lo: 15.1,
             hi: 18.4,
             poorly_determined: false,
+            profile: None,
         };
         assert_eq!(kp.text(), "15.100–18.400");
         let ki = Interval {
@@ -586,6 +631,7 @@ mod tests {
             lo: 0.0,
             hi: 2.65e66,
             poorly_determined: true,
+            profile: None,
         };
         assert_eq!(ki.bounded_hi(), None);
         assert_eq!(ki.text(), "0.000–unbounded");

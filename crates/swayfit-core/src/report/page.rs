@@ -336,9 +336,18 @@ fn planar_table(p: &crate::measures::PlanarMeasures) -> Markup {
 /// A parameter's 95 % interval as the table shows it.
 fn interval(r: &FitReport, p: ParamName) -> Option<String> {
     if let Some(c) = &r.confidence {
-        return c.params.get(&p).map(|i| match i.bounded_hi() {
-            Some(hi) => format!("{:.4} – {hi:.4}", i.lo),
-            None => format!("{:.4} – unbounded", i.lo),
+        return c.params.get(&p).map(|i| match i.profile {
+            // The profile likelihood's, where the Fisher interval is not to be read.
+            Some(pr) => format!(
+                "{} – {} (profile){}",
+                pr.lo.map_or("no lower end".into(), |v| format!("{v:.4}")),
+                pr.hi.map_or("no upper end".into(), |v| format!("{v:.4}")),
+                if pr.closed() { "" } else { ": not determined" }
+            ),
+            None => match i.bounded_hi() {
+                Some(hi) => format!("{:.4} – {hi:.4}", i.lo),
+                None => format!("{:.4} – unbounded", i.lo),
+            },
         });
     }
     let s = r.uncertainty.as_ref()?.params.get(&p)?;

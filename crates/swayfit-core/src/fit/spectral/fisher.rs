@@ -71,6 +71,7 @@ pub(crate) fn fisher_uncertainty(
                     lo: v * (-Z_95 * s).exp(),
                     hi: v * (Z_95 * s).exp(),
                     poorly_determined: *s > POORLY_DETERMINED_SE_LOG,
+                    profile: None,
                 },
             )
         })

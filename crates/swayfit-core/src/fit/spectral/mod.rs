@@ -9,6 +9,7 @@ mod fisher;
 mod lab_filter;
 mod likelihood;
 mod periodogram;
+mod profile;
 mod search;
 
 pub use adequacy::{
@@ -35,7 +36,8 @@ use super::options::Method;
 use super::options::UNIDENTIFIABLE;
 use super::options::{CancelToken, FitError, FitOptions, Progress, SpectralLikelihood, Trial};
 use super::report::{
-    FitCore, FitReport, FittedLines, KiComparison, ModelSdf, TrialFit, default_body_note,
+    Confidence, FitCore, FitReport, FittedLines, KiComparison, ModelSdf, TrialFit,
+    default_body_note,
 };
 use super::residual::residual_rows;
 use super::target::Target;
@@ -231,6 +233,11 @@ pub(crate) fn fit_spectral(
     } else {
         joint.reason
     };
+    let taper_inflation = periodograms.iter().map(|p| p.taper_inflation).sum::<f64>()
+        / periodograms.len().max(1) as f64;
+    let step_s = 1.0 / trials.first().map_or(100.0, |t| t.rate_hz);
+    let confidence =
+        profile::with_profiles(&likelihood, &joint, opts, taper_inflation, step_s, cancel);
     let lab_filter = opts
         .lab_filter
         .or_else(|| detected_lab_filter(trials, &joint.params, opts));
@@ -244,8 +251,8 @@ pub(crate) fn fit_spectral(
         lab_filter,
         (model_measures.as_ref(), measures),
     );
+    notes.extend(profile_notes(confidence.as_ref()));
     let converged = reason == StopReason::Tolerance;
-    let step_s = 1.0 / trials.first().map_or(100.0, |t| t.rate_hz);
     let at_bound = params_at_bound(&joint.params, &opts.free, step_s);
     let quality = honest_verdict(
         joint.goodness_of_fit.verdict,
@@ -255,8 +262,6 @@ pub(crate) fn fit_spectral(
         step_s,
         &mut notes,
     );
-    let taper_inflation = periodograms.iter().map(|p| p.taper_inflation).sum::<f64>()
-        / periodograms.len().max(1) as f64;
     let bands = band_adequacy(&joint.spectra, taper_inflation);
     let quality = band_verdict(quality, &bands, &mut notes);
     let mut spectra = joint.spectra;
@@ -266,7 +271,7 @@ pub(crate) fn fit_spectral(
     }
     Ok(FitReport {
         band_hz: Some(opts.band_hz),
-        confidence: joint.confidence,
+        confidence,
         correlation: joint.correlation,
         goodness_of_fit: Some(joint.goodness_of_fit),
         band_adequacy: bands,
@@ -297,6 +302,28 @@ pub(crate) fn fit_spectral(
             notes,
         })
     })
+}
+
+/// What a profile that does not close says: the trial does not determine
+/// the parameter on that side (spectral/profile.rs).
+fn profile_notes(c: Option<&Confidence>) -> Vec<String> {
+    let Some(c) = c else { return Vec::new() };
+    c.params
+        .iter()
+        .filter_map(|(name, i)| {
+            let p = i.profile?;
+            let side = match (p.lo, p.hi) {
+                (Some(_), Some(_)) => return None,
+                (None, Some(hi)) => format!("any value below {hi:.3} fits about as well (no lower end)"),
+                (Some(lo), None) => format!("any value above {lo:.3} fits about as well (no upper end)"),
+                (None, None) => "the profile likelihood stays flat across its whole range".into(),
+            };
+            Some(format!(
+                "{name} is not determined by this recording: {side}; its Fisher interval is not to be read (se_log {:.2})",
+                i.se_log
+            ))
+        })
+        .collect()
 }
 
 /// Each trial's own fit, when several were fitted jointly.
