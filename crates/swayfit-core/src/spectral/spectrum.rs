@@ -61,9 +61,10 @@ struct Line {
 #[derive(Debug, Clone)]
 pub struct SampledSpectrum {
     lines: Vec<Line>,
-    /// Δf when the lines are equally spaced (a periodogram's are): the delay's
-    /// phase then advances by a fixed rotation from line to line.
-    uniform_step_hz: Option<f64>,
+    /// Where the lines are equally spaced `stride` apart (a periodogram's
+    /// lines are, 1 apart; the debiased likelihood's Gauss nodes, a panel
+    /// apart), the delay's phase advances along them by a fixed rotation.
+    advance: Option<Stride>,
     body: Body,
     noise_tau_s: f64,
     sample_step_s: f64,
@@ -120,10 +121,10 @@ impl SampledSpectrum {
                 terms,
             });
         }
-        let uniform_step_hz = uniform_step(freqs_hz);
+        let advance = Stride::of(freqs_hz);
         Ok(SampledSpectrum {
             lines,
-            uniform_step_hz,
+            advance,
             body: *body,
             noise_tau_s,
             sample_step_s,
@@ -162,15 +163,17 @@ impl SampledSpectrum {
             .collect();
         let constant = lp.kpas - lp.gravity_stiffness;
         let advance = self
-            .uniform_step_hz
-            .map(|df| Complex::from_polar(1.0, -2.0 * PI * df * tau));
-        let mut base = Complex::new(1.0, 0.0);
+            .advance
+            .map(|a| (a, Complex::from_polar(1.0, -2.0 * PI * a.step_hz * tau)));
+        let mut recent = [Complex::new(1.0, 0.0); MAX_STRIDE];
         for (k, (line, slot)) in self.lines.iter().zip(out.iter_mut()).enumerate() {
-            // e^(−i2πfτ): exact every 32 lines, by rotation in between.
-            base = match advance {
-                Some(step) if k % 32 != 0 => base * step,
+            // e^(−i2πfτ): from the line a stride back by rotation, exact
+            // every 32 along a stride's chain (and before the strides start).
+            let base = match advance {
+                Some((a, step)) if a.rotates(k) => recent[(k - a.stride) % MAX_STRIDE] * step,
                 _ => Complex::from_polar(1.0, -2.0 * PI * line.freq_hz * tau),
             };
+            recent[k % MAX_STRIDE] = base;
             let mut sum = Complex::new(line.tail, 0.0);
             for (t, rot) in line.terms.iter().zip(&rotations) {
                 let delayed = base * rot;
@@ -202,15 +205,51 @@ impl SampledSpectrum {
     }
 }
 
-/// The common spacing of `freqs`, if they are equally spaced (to 1e-9 relative).
-fn uniform_step(freqs: &[f64]) -> Option<f64> {
-    let (first, second) = (freqs.first()?, freqs.get(1)?);
-    let df = second - first;
-    let uniform = df > 0.0
-        && freqs
-            .windows(2)
-            .all(|w| ((w[1] - w[0]) - df).abs() <= 1e-9 * df.max(w[1].abs()));
-    uniform.then_some(df)
+/// The longest stride along which lines may be equally spaced.
+const MAX_STRIDE: usize = 8;
+
+/// Lines from `from` on that lie `step_hz` above the line `stride` before.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Stride {
+    stride: usize,
+    step_hz: f64,
+    from: usize,
+}
+
+impl Stride {
+    /// The stride (1…[`MAX_STRIDE`]) whose equal spacing starts earliest
+    /// in `freqs` (to 1e-9 relative), if any covers a few steps.
+    fn of(freqs: &[f64]) -> Option<Stride> {
+        (1..=MAX_STRIDE)
+            .filter_map(|stride| Self::with(freqs, stride))
+            .min_by_key(|s| (s.from, s.stride))
+    }
+
+    fn with(freqs: &[f64], stride: usize) -> Option<Stride> {
+        let n = freqs.len();
+        if n < 3 * stride {
+            return None;
+        }
+        let step_hz = freqs[n - 1] - freqs[n - 1 - stride];
+        let equal = |k: usize| {
+            let d = freqs[k] - freqs[k - stride];
+            step_hz > 0.0 && (d - step_hz).abs() <= 1e-9 * step_hz.max(freqs[k].abs())
+        };
+        let first = (stride..n).rev().take_while(|&k| equal(k)).last()?;
+        let from = first - stride;
+        (n - from >= 3 * stride).then_some(Stride {
+            stride,
+            step_hz,
+            from,
+        })
+    }
+
+    /// Whether line `k`'s phase comes from the line a stride back: past
+    /// the chain's first line, and not on every 32nd (exact there, so the
+    /// rotation's rounding never accumulates beyond 32 products).
+    fn rotates(&self, k: usize) -> bool {
+        k >= self.from + self.stride && !((k - self.from) / self.stride).is_multiple_of(32)
+    }
 }
 
 /// S(f) (mm²/Hz) of the COP sampled as `cfg` simulates it, at `freqs_hz`.
@@ -288,10 +327,33 @@ mod tests {
         let p = ControlParams::center_normal();
         let a = SampledSpectrum::new(&uniform, &body, 100.0, 0.01, 2).unwrap();
         let b = SampledSpectrum::new(&jittered, &body, 100.0, 0.01, 2).unwrap();
-        assert!(a.uniform_step_hz.is_some() && b.uniform_step_hz.is_none());
+        assert_eq!(a.advance.map(|s| (s.stride, s.from)), Some((1, 0)));
+        // the jittered line breaks the chain: it starts after it
+        assert_eq!(b.advance.map(|s| (s.stride, s.from)), Some((1, 2)));
         let (sa, sb) = (a.evaluate(&p), b.evaluate(&p));
         for k in (0..sa.len()).filter(|k| *k != 1) {
             assert!(((sa[k] - sb[k]) / sb[k]).abs() < 1e-12, "line {k}");
+        }
+    }
+
+    #[test]
+    fn rotation_along_gauss_panels_matches_the_direct_phase() {
+        // A few irregular low nodes, then 4 Gauss points on each of 60
+        // uniform panels (the debiased likelihood's quadrature, spectral/debiased.rs).
+        let panel = 1.0 / 120.0;
+        let gauss = [0.069_431_844, 0.330_009_478, 0.669_990_522, 0.930_568_156];
+        let mut nodes = vec![0.0011, 0.0023, 0.0051];
+        nodes.extend((1..61).flat_map(|p| gauss.map(|x| (p as f64 + x) * panel)));
+        let body = Body::default();
+        let sp = SampledSpectrum::new(&nodes, &body, 100.0, 0.01, 0).unwrap();
+        assert_eq!(sp.advance.map(|s| (s.stride, s.from)), Some((4, 3)));
+        let p = ControlParams::center_normal();
+        let chained = sp.evaluate(&p);
+        for (k, f) in nodes.iter().enumerate() {
+            let alone = SampledSpectrum::new(&[*f], &body, 100.0, 0.01, 0).unwrap();
+            assert!(alone.advance.is_none());
+            let direct = alone.evaluate(&p)[0];
+            assert!(((chained[k] - direct) / direct).abs() < 1e-12, "node {k}");
         }
     }
 

@@ -278,7 +278,7 @@ impl DebiasedLines {
         let mut s = self.scratch.borrow_mut();
         self.nodes.unit_noise_into(p, &mut s);
         for (slot, row) in low.iter_mut().zip(self.rows.chunks_exact(s.len())) {
-            *slot = row.iter().zip(s.iter()).map(|(w, v)| w * v).sum();
+            *slot = dot(row, &s);
         }
     }
 
@@ -290,6 +290,25 @@ impl DebiasedLines {
         out.iter_mut().for_each(|v| *v *= k2);
         out
     }
+}
+
+/// Σ aᵢbᵢ in four running sums, so the compiler can keep them in one
+/// vector register (a single running sum must add in order, one at a time).
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let (a4, b4) = (a.chunks_exact(4), b.chunks_exact(4));
+    let tail: f64 = a4
+        .remainder()
+        .iter()
+        .zip(b4.remainder())
+        .map(|(x, y)| x * y)
+        .sum();
+    let mut acc = [0.0f64; 4];
+    for (x, y) in a4.zip(b4) {
+        for ((sum, x), y) in acc.iter_mut().zip(x).zip(y) {
+            *sum += x * y;
+        }
+    }
+    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
 }
 
 /// One quadrature node.
@@ -416,6 +435,16 @@ fn ramp_coefficients(n: usize, lines: std::ops::Range<usize>) -> Vec<f64> {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn four_running_sums_give_the_dot_product() {
+        for n in 0..11 {
+            let a: Vec<f64> = (0..n).map(|i| 1.0 + i as f64).collect();
+            let b: Vec<f64> = (0..n).map(|i| 0.5 - i as f64).collect();
+            let direct: f64 = a.iter().zip(&b).map(|(x, y)| x * y).sum();
+            assert_eq!(super::dot(&a, &b), direct, "n = {n}");
+        }
+    }
+
     use super::super::periodogram::tapered_periodogram;
     use super::*;
     use crate::model::NOISE_TAU_S;

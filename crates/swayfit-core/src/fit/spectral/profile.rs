@@ -10,10 +10,16 @@ use super::likelihood::WhittleLikelihood;
 use super::search::{WhittleEstimate, whittle_optimum};
 use crate::fit::options::{CancelToken, FitOptions};
 use crate::fit::report::{Confidence, ProfileInterval};
-use crate::model::ParamName;
+use crate::model::{ControlParams, ParamName};
 
 /// Above this se_log a parameter's interval is its profile's.
 pub const PROFILE_SE_LOG: f64 = 0.3;
+
+/// A profile point's re-fit stops where scoring predicts less than a
+/// hundredth of this gain (5·10⁻⁴ in −log L, against a threshold of 1.92:
+/// an interval end moves by well under 0.1 %), not at the estimate's 10⁻⁶.
+const PROFILE_TOL_FUN: f64 = 0.05;
+const PROFILE_TOL_X: f64 = 1e-3;
 
 /// Half the 95 % point of χ²₁.
 const HALF_CHI2_95: f64 = 1.920_729_410_347;
@@ -56,23 +62,28 @@ pub(crate) fn with_profiles(
     Some(c)
 }
 
-/// −log L at `name` = e^`x`, the other free parameters re-fitted.
+/// −log L at `name` = e^`x`, the other free parameters re-fitted from
+/// `from` (the nearest point of the profile already found: the others move
+/// smoothly along it, so scoring starts close), and where they went.
 fn profile_at(
     w: &WhittleLikelihood,
-    est: &WhittleEstimate,
+    from: &ControlParams,
     opts: &FitOptions,
     name: ParamName,
     x: f64,
     cancel: &CancelToken,
-) -> f64 {
-    let mut start = est.params;
+) -> (f64, ControlParams) {
+    let mut start = *from;
     start.set(name, x.exp());
     let held = FitOptions {
         free: opts.free.iter().copied().filter(|p| *p != name).collect(),
         start,
+        tol_fun: PROFILE_TOL_FUN,
+        tol_x: PROFILE_TOL_X,
         ..opts.clone()
     };
-    whittle_optimum(w, &held, cancel).1
+    let (params, neg_log_likelihood) = whittle_optimum(w, &held, cancel);
+    (neg_log_likelihood, params)
 }
 
 /// Where the profile crosses `threshold` on the side `dir` (−1 below, +1
@@ -104,31 +115,41 @@ fn crossing(
         .as_ref()
         .and_then(|c| c.params.get(&name))
         .map_or(0.5, |i| i.se_log);
+    // The far end first: where the profile there is still below the
+    // threshold the 95 % set reaches the range's end (its hull does, even
+    // should the profile rise and fall between), so the side has no end,
+    // and one re-fit says so instead of the whole walk out.
+    let (f_end, _) = profile_at(w, &est.params, opts, name, end, cancel);
+    let f_end = f_end - threshold;
+    if cancel.is_cancelled() || f_end.is_nan() || f_end <= 0.0 {
+        return None;
+    }
     let mut step = se.clamp(0.1, 1.0);
-    // f(x) = profile − threshold: negative at the estimate, positive beyond the end.
-    let (mut inside, mut f_in) = (x0, est.neg_log_likelihood - threshold);
-    let mut outside = None;
+    // f(x) = profile − threshold: negative at the estimate, positive at the end.
+    let (mut inside, mut f_in, mut near) = (x0, est.neg_log_likelihood - threshold, est.params);
+    let mut outside = (end, f_end);
     for _ in 0..MAX_STEPS {
         let x = if dir < 0.0 {
             (x0 - step).max(end)
         } else {
             (x0 + step).min(end)
         };
-        if cancel.is_cancelled() {
-            return None;
-        }
-        let f = profile_at(w, est, opts, name, x, cancel) - threshold;
-        if f > 0.0 {
-            outside = Some((x, f));
+        if x == end || cancel.is_cancelled() {
             break;
         }
-        (inside, f_in) = (x, f);
-        if x == end {
-            return None;
+        let (f, at) = profile_at(w, &near, opts, name, x, cancel);
+        let f = f - threshold;
+        if f > 0.0 {
+            outside = (x, f);
+            break;
         }
+        (inside, f_in, near) = (x, f, at);
         step *= 2.0;
     }
-    let (mut out, mut f_out) = outside?;
+    if cancel.is_cancelled() {
+        return None;
+    }
+    let (mut out, mut f_out) = outside;
     let mut last_side = 0i8;
     for _ in 0..REFINEMENTS {
         let x = if f_out.is_finite() {
@@ -136,7 +157,8 @@ fn crossing(
         } else {
             0.5 * (inside + out)
         };
-        let f = profile_at(w, est, opts, name, x, cancel) - threshold;
+        let (f, at) = profile_at(w, &near, opts, name, x, cancel);
+        let f = f - threshold;
         if f > 0.0 {
             (out, f_out) = (x, f);
             if last_side == 1 {
@@ -144,7 +166,7 @@ fn crossing(
             }
             last_side = 1;
         } else {
-            (inside, f_in) = (x, f);
+            (inside, f_in, near) = (x, f, at);
             if last_side == -1 {
                 f_out *= 0.5;
             }
