@@ -51,6 +51,30 @@ fn frame<'a, 'b>(
     b
 }
 
+/// A chart on log–log axes, drawn into an SVG string.
+type LogLogChart<'a, 'b> =
+    ChartContext<'a, SVGBackend<'b>, Cartesian2d<LogCoord<f64>, LogCoord<f64>>>;
+
+/// A log–log power-spectrum chart (frequency, Hz, against PSD, mm²/Hz)
+/// over `x` and `y`, its mesh drawn: the spectrum figures' one frame.
+fn psd_chart<'a, 'b>(
+    root: &'a DrawingArea<SVGBackend<'b>, Shift>,
+    (x0, x1): (f64, f64),
+    (y0, y1): (f64, f64),
+) -> Result<LogLogChart<'a, 'b>, Box<dyn std::error::Error>> {
+    let mut chart =
+        frame(root, 70).build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())?;
+    chart
+        .configure_mesh()
+        .x_desc("frequency (Hz)")
+        .y_desc("PSD (mm²/Hz)")
+        .x_label_formatter(&|v| log_label(*v))
+        .y_label_formatter(&|v| log_label(*v))
+        .label_style(FONT)
+        .draw()?;
+    Ok(chart)
+}
+
 /// The legend box, at `position`.
 fn legend<'a, 'b: 'a, X, Y>(
     chart: &mut ChartContext<'a, SVGBackend<'b>, Cartesian2d<X, Y>>,
@@ -161,16 +185,7 @@ pub fn spectrum(
         }
     }
     svg("spectrum", |root| {
-        let mut chart =
-            frame(root, 70).build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())?;
-        chart
-            .configure_mesh()
-            .x_desc("frequency (Hz)")
-            .y_desc("PSD (mm²/Hz)")
-            .x_label_formatter(&|v| log_label(*v))
-            .y_label_formatter(&|v| log_label(*v))
-            .label_style(FONT)
-            .draw()?;
+        let mut chart = psd_chart(root, (x0, x1), (y0, y1))?;
         if let Some([lo, hi]) = worst_hz {
             chart
                 .draw_series(std::iter::once(Rectangle::new(
@@ -648,16 +663,7 @@ pub fn spectra(series: &[(&str, SpectrumSeries<'_>)]) -> Result<String, FigureEr
     let (x0, x1) = log_range(series.iter().flat_map(|(_, s)| s.freqs_hz.iter().copied()));
     let (y0, y1) = log_range(data.iter().chain(&models).flatten().map(|p| p.1));
     svg("spectra", |root| {
-        let mut chart =
-            frame(root, 70).build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())?;
-        chart
-            .configure_mesh()
-            .x_desc("frequency (Hz)")
-            .y_desc("PSD (mm²/Hz)")
-            .x_label_formatter(&|v| log_label(*v))
-            .y_label_formatter(&|v| log_label(*v))
-            .label_style(FONT)
-            .draw()?;
+        let mut chart = psd_chart(root, (x0, x1), (y0, y1))?;
         for (i, ((name, _), (points, model))) in
             series.iter().zip(data.iter().zip(models)).enumerate()
         {

@@ -207,22 +207,13 @@ fn quotients(s: &PersonSession, table: &NormsTable) -> Markup {
 
 /// What the parameters mean, and the caveats of the conditions recorded.
 fn meanings(s: &PersonSession) -> Markup {
-    let caveats: Vec<&str> = s
-        .conditions
-        .iter()
-        .flat_map(|c| {
-            condition_caveats(Some(&ReferenceQuery {
-                vision: Some(c.vision),
-                surface: Some(c.surface),
-                ..ReferenceQuery::default()
-            }))
-        })
-        .fold(Vec::new(), |mut v, c| {
-            if !v.contains(&c) {
-                v.push(c);
-            }
-            v
-        });
+    let caveats = in_first_order(s.conditions.iter().flat_map(|c| {
+        condition_caveats(Some(&ReferenceQuery {
+            vision: Some(c.vision),
+            surface: Some(c.surface),
+            ..ReferenceQuery::default()
+        }))
+    }));
     html! {
         dl.words {
             @for p in [ParamName::Kp, ParamName::Kd, ParamName::Delay, ParamName::Kn] {
@@ -380,15 +371,17 @@ fn distinct<T: PartialEq + Copy>(
     trials: &[PersonTrial<'_>],
     of: impl Fn(&SubjectRow) -> Option<T>,
 ) -> Vec<T> {
-    trials
-        .iter()
-        .filter_map(|t| of(t.row))
-        .fold(Vec::new(), |mut v, x| {
-            if !v.contains(&x) {
-                v.push(x);
-            }
-            v
-        })
+    in_first_order(trials.iter().filter_map(|t| of(t.row)))
+}
+
+/// Each value once, in the order first met.
+fn in_first_order<T: PartialEq>(values: impl IntoIterator<Item = T>) -> Vec<T> {
+    values.into_iter().fold(Vec::new(), |mut v, x| {
+        if !v.contains(&x) {
+            v.push(x);
+        }
+        v
+    })
 }
 
 /// What the page says, from its trials: the session of their estimates,
