@@ -684,3 +684,51 @@ fn xlsx_holds(path: &Path, header: &csv::StringRecord, rows: &[csv::StringRecord
     assert_eq!(unit_of("delay_s").as_deref(), Some("s"));
     assert_eq!(unit_of("file").as_deref(), Some(""));
 }
+
+/// The interval columns hold the interval the fit says to read: K_I's
+/// profile on BDS00001 (its Fisher interval cannot be trusted there), the
+/// Fisher interval elsewhere, and `<name>_interval` says which.
+#[test]
+fn the_table_gives_the_interval_to_read_and_says_which() {
+    let dir = tempfile::tempdir().unwrap();
+    let session = dir.path().join("session");
+    put(&session.join("EO1.txt"), &real("BDS00001.txt"));
+    put(&session.join("EC1.txt"), &real("BDS00004.txt"));
+    let out = dir.path().join("t.csv");
+    batch(&["--out".as_ref(), out.as_os_str(), session.as_os_str()]);
+    let (header, rows) = read_table(&out);
+    let col = |name: &str| header.iter().position(|h| h == name).unwrap();
+    let row = |file: &str| rows.iter().find(|r| &r[col("file")] == file).unwrap();
+    let (eo, ec) = (row("EO1.txt"), row("EC1.txt"));
+    for p in ["kp", "kd", "delay", "kn"] {
+        assert_eq!(&eo[col(&format!("{p}_interval"))], "fisher", "{p}");
+    }
+    assert_eq!(&eo[col("ki_interval")], "profile");
+    assert_eq!(&ec[col("ki_interval")], "fisher");
+    assert_eq!(&eo[col("kpas_interval")], "", "kpas is held: no interval");
+
+    let fit = Command::new(env!("CARGO_BIN_EXE_swayfit"))
+        .args(["fit", "--recording"])
+        .arg(session.join("EO1.txt"))
+        .output()
+        .unwrap();
+    assert!(fit.status.success());
+    let report: serde_json::Value = serde_json::from_slice(&fit.stdout).unwrap();
+    let profile = &report["confidence"]["ki"]["profile"];
+    for (end, column) in [("lo", "ki_lo_nm_per_deg_s"), ("hi", "ki_hi_nm_per_deg_s")] {
+        let cell = &eo[col(column)];
+        match profile[end].as_f64() {
+            // the same fit by two paths: equal to rounding
+            Some(v) => assert!(
+                (cell.parse::<f64>().unwrap() / v - 1.0).abs() < 1e-9,
+                "{end}"
+            ),
+            None => assert_eq!(cell, "", "an open {end} end is an empty cell"),
+        }
+    }
+    let fisher_lo = report["confidence"]["ki"]["lo"].as_f64().unwrap();
+    assert_ne!(
+        eo[col("ki_lo_nm_per_deg_s")].parse::<f64>().ok(),
+        Some(fisher_lo)
+    );
+}

@@ -438,6 +438,25 @@ impl ProfileInterval {
     }
 }
 
+/// Where an interval to read comes from ([`Interval::to_read`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum IntervalSource {
+    /// ±1.96 se_log on the log scale, from the Fisher information.
+    Fisher,
+    /// The profile likelihood's (spectral/profile.rs).
+    Profile,
+}
+
+impl IntervalSource {
+    /// `fisher` or `profile`, as tables spell it.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            IntervalSource::Fisher => "fisher",
+            IntervalSource::Profile => "profile",
+        }
+    }
+}
+
 /// The standard normal's 97.5 % point: the 95 % intervals' z.
 pub const Z_95: f64 = 1.959_963_985;
 
@@ -451,6 +470,17 @@ impl Interval {
     /// purposes (wider than ×[`UNBOUNDED_SPAN`]).
     pub fn bounded_hi(&self) -> Option<f64> {
         (self.hi.is_finite() && Z_95 * self.se_log <= UNBOUNDED_SPAN.ln()).then_some(self.hi)
+    }
+
+    /// The interval a reader should take, and which it is: the profile's
+    /// where one was computed (an end none where the trial does not
+    /// determine that side), else the Fisher interval (its upper end none
+    /// where unbounded). One rule for every table that prints an interval.
+    pub fn to_read(&self) -> (Option<f64>, Option<f64>, IntervalSource) {
+        match self.profile {
+            Some(p) => (p.lo, p.hi, IntervalSource::Profile),
+            None => (Some(self.lo), self.bounded_hi(), IntervalSource::Fisher),
+        }
     }
 
     /// "15.100–18.400", or "0.000–unbounded" (three decimals).

@@ -31,7 +31,8 @@ pub struct ResultRow<'a> {
 const SUBJECT_COLUMNS: [&str; 6] = ["subject", "age_years", "sex", "vision", "surface", "trial"];
 
 /// The header: identification (file, label, the subject and condition),
-/// every parameter with its 95 % interval (units in the names), the fit's
+/// every parameter with the 95 % interval to read and which it is
+/// (`<name>_interval`: `fisher` or `profile`; units in the names), the fit's
 /// quality, measures of the recording, the 2-D panel, the standing against
 /// the norms (`percentile_*`, `z_*`), the error last.
 pub fn header() -> Vec<String> {
@@ -54,6 +55,7 @@ pub fn header() -> Vec<String> {
             format!("{name}_{unit}"),
             format!("{name}_lo_{unit}"),
             format!("{name}_hi_{unit}"),
+            format!("{name}_interval"),
         ]);
     }
     h.extend(
@@ -171,7 +173,7 @@ pub fn columns() -> Vec<Column> {
     header()
         .into_iter()
         .map(|name| {
-            let kind = if TEXT_COLUMNS.contains(&name.as_str()) {
+            let kind = if TEXT_COLUMNS.contains(&name.as_str()) || name.ends_with("_interval") {
                 ColumnKind::Text
             } else {
                 ColumnKind::Number
@@ -285,9 +287,13 @@ pub fn typed_cells(row: &ResultRow<'_>) -> Vec<Cell> {
     ]);
     for p in ParamName::ALL {
         let interval = r.and_then(|r| r.confidence.as_ref()?.params.get(&p).copied());
+        let (lo, hi, source) = interval
+            .map(|i| i.to_read())
+            .map_or((None, None, ""), |(lo, hi, s)| (lo, hi, s.as_str()));
         c.push(number(r.map(|r| r.params.get(p))));
-        c.push(number(interval.map(|i| i.lo)));
-        c.push(number(interval.and_then(|i| i.bounded_hi())));
+        c.push(number(lo));
+        c.push(number(hi));
+        c.push(Cell::text(source));
     }
     // The recording's measure as other tools give it (mean removed only).
     let measure = |m: MeasureName| {
