@@ -16,8 +16,9 @@ use crate::model::{ControlParams, ParamName};
 pub const PROFILE_SE_LOG: f64 = 0.3;
 
 /// A profile point's re-fit stops where scoring predicts less than a
-/// hundredth of this gain (5·10⁻⁴ in −log L, against a threshold of 1.92:
-/// an interval end moves by well under 0.1 %), not at the estimate's 10⁻⁶.
+/// hundredth of this gain (5·10⁻⁴ in −log L, against a threshold of 1.92),
+/// not at the estimate's 10⁻⁶: with the warm starts, the ends of 40 BDS
+/// trials' profiles moved by at most 0.21 % (docs/methods.md).
 const PROFILE_TOL_FUN: f64 = 0.05;
 const PROFILE_TOL_X: f64 = 1e-3;
 
