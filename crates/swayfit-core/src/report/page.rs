@@ -4,7 +4,8 @@
 use super::figures::{self, FigureError, NormMark, SdfLine};
 use super::words::{condition_caveats, parameter_meaning};
 use crate::fit::{
-    Confidence, FitReport, Method, SDF_MAX_LAG_S, SpectralLikelihood, Trial, TrialSpectrum, Verdict,
+    Confidence, FitReport, IntervalSource, Method, SDF_MAX_LAG_S, SpectralLikelihood, Trial,
+    TrialSpectrum, Verdict,
 };
 use crate::measures::{Detrend, LabFilterSource, LineWeights, Protocol, sdf_fast};
 use crate::model::{ANALYSIS_RATE_HZ, ControlParams, ParamName};
@@ -336,18 +337,23 @@ fn planar_table(p: &crate::measures::PlanarMeasures) -> Markup {
 /// A parameter's 95 % interval as the table shows it.
 fn interval(r: &FitReport, p: ParamName) -> Option<String> {
     if let Some(c) = &r.confidence {
-        return c.params.get(&p).map(|i| match i.profile {
-            // The profile likelihood's, where the Fisher interval is not to be read.
-            Some(pr) => format!(
-                "{} – {} (profile){}",
-                pr.lo.map_or("no lower end".into(), |v| format!("{v:.4}")),
-                pr.hi.map_or("no upper end".into(), |v| format!("{v:.4}")),
-                if pr.closed() { "" } else { ": not determined" }
-            ),
-            None => match i.bounded_hi() {
-                Some(hi) => format!("{:.4} – {hi:.4}", i.lo),
-                None => format!("{:.4} – unbounded", i.lo),
-            },
+        return c.params.get(&p).map(|i| {
+            let (lo, hi, source) = i.to_read();
+            let end = |v: Option<f64>, none: &str| v.map_or(none.into(), |v| format!("{v:.4}"));
+            match source {
+                // The profile likelihood's, where the Fisher interval is not to be read.
+                IntervalSource::Profile => format!(
+                    "{} – {} (profile){}",
+                    end(lo, "no lower end"),
+                    end(hi, "no upper end"),
+                    if lo.is_some() && hi.is_some() {
+                        ""
+                    } else {
+                        ": not determined"
+                    }
+                ),
+                IntervalSource::Fisher => format!("{:.4} – {}", i.lo, end(hi, "unbounded")),
+            }
         });
     }
     let s = r.uncertainty.as_ref()?.params.get(&p)?;

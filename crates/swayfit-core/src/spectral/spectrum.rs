@@ -57,7 +57,8 @@ struct Line {
 
 /// The sampled spectrum on a fixed set of frequencies for one body: the
 /// body-dependent constants are computed once, so evaluating a parameter
-/// set (as inside a fit) costs one complex exponential per line.
+/// set (as inside a fit) costs a complex division per line and alias term
+/// (the delay's phase mostly by rotation along equally spaced lines).
 #[derive(Debug, Clone)]
 pub struct SampledSpectrum {
     lines: Vec<Line>,
