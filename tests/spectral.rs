@@ -282,6 +282,78 @@ mod whittle {
         }
     }
 
+    /// docs/model.md §2: with τ₂ free, a firm-surface trial keeps a second
+    /// noise pole that the test against τ₂ = 0 asks for, whose single-pole
+    /// fit is the default fit; on foam τ₂ runs to its bound and the result
+    /// is the default fit, said in a note.
+    #[test]
+    fn a_second_noise_pole_is_kept_on_firm_ground_and_left_out_on_foam() {
+        let with_tau2 = |name: &str| {
+            let t = real_trial(name);
+            let protocol = Protocol::matched(t.cop_mm.len() as f64 / t.rate_hz, None);
+            let m = compute_measures(&t.cop_mm, t.rate_hz, &protocol).unwrap();
+            let target = Target::from_measures(protocol, &m.measures);
+            let mut free = FitOptions::default_free(Method::Spectral, SpectralLikelihood::Debiased);
+            free.push(ParamName::Tau2);
+            let opts = FitOptions {
+                free,
+                start: ControlParams {
+                    tau2: swayfit::model::TAU2_START_S,
+                    ..FitOptions::default().start
+                },
+                ..FitOptions::default()
+            };
+            let input = FitInput::Recording {
+                trials: std::slice::from_ref(&t),
+                measures: &target,
+            };
+            let fit = input.checked(opts).unwrap();
+            let r = run_fit(&fit, 1, &|_| {}, &CancelToken::new()).unwrap();
+            let default = fit_default(&t);
+            (r, default)
+        };
+        let (firm, single) = with_tau2("BDS00001.txt");
+        let test = firm.tau2_test.expect("τ₂ free: the test is in the result");
+        eprintln!("BDS00001: τ₂ {:.4} s, {test:?}", firm.params.tau2);
+        assert!(test.kept && test.p_value < 1e-3, "{test:?}");
+        assert!(
+            (0.02..0.1).contains(&firm.params.tau2),
+            "{}",
+            firm.params.tau2
+        );
+        assert!(firm.objective < single.objective - 5.0);
+        assert!(
+            (test.two_delta_log_likelihood - 2.0 * (single.objective - firm.objective)).abs()
+                < 0.05,
+            "{test:?} against the default fit's L {}",
+            single.objective
+        );
+        for name in [ParamName::Kp, ParamName::Kd, ParamName::Delay] {
+            let (a, b) = (test.single_pole_fit.get(name), single.params.get(name));
+            assert!((a / b - 1.0).abs() < 1e-3, "{name}: {a} vs {b}");
+        }
+        assert!(
+            firm.confidence
+                .unwrap()
+                .params
+                .contains_key(&ParamName::Tau2)
+        );
+        let (foam, single) = with_tau2("BDS00007.txt");
+        let test = foam.tau2_test.expect("the test is in the result");
+        assert!(!test.kept, "{test:?}");
+        assert_eq!(foam.params, single.params);
+        assert_eq!(foam.params.tau2, 0.0);
+        assert!(
+            foam.notes.iter().any(|n| n.starts_with("tau2 left out")),
+            "{:?}",
+            foam.notes
+        );
+    }
+
+    fn fit_default(t: &Trial) -> FitReport {
+        fit(t, Method::Spectral, None, SpectralLikelihood::Debiased)
+    }
+
     /// The band leaves out < 0.05 Hz, where the model puts most of its power,
     /// so the spectral K_N exceeds the measures fit's (spec §11: 2–4×).
     #[test]

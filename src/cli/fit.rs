@@ -210,6 +210,9 @@ pub struct ParamFlags {
     /// Passive damping B_pas, Nm s/deg.
     #[arg(long)]
     pub bpas: Option<f64>,
+    /// The noise torque's second time constant τ₂, s (0: the paper's single pole).
+    #[arg(long)]
+    pub tau2: Option<f64>,
 }
 
 impl ParamFlags {
@@ -223,6 +226,7 @@ impl ParamFlags {
             kn: self.kn,
             kpas: self.kpas,
             bpas: self.bpas,
+            tau2: self.tau2,
         }
     }
 }

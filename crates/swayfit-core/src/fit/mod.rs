@@ -26,7 +26,8 @@ pub use options::{
 pub use report::{
     BeyondBand, Confidence, Correlation, FitReport, FittedLines, GoodnessOfFit, Interval,
     IntervalSource, KiComparison, ModelSdf, ParamStats, ProfileInterval, RepeatSpread,
-    SDF_MAX_LAG_S, SpectralEstimate, TrialFit, TrialSpectrum, UNBOUNDED_SPAN, Uncertainty, Z_95,
+    SDF_MAX_LAG_S, SecondPoleTest, SpectralEstimate, TrialFit, TrialSpectrum, UNBOUNDED_SPAN,
+    Uncertainty, Z_95,
 };
 pub use residual::{LENGTH_BIASED_BELOW_S, Residual, length_biased};
 pub(crate) use spectral::spd_inverse;

@@ -146,6 +146,10 @@ pub struct FitReport {
     /// with K_I held at its start value (spec §13).
     #[serde(default)]
     pub ki_comparison: Option<KiComparison>,
+    /// Spectral fit with τ₂ free: the likelihood-ratio test against the
+    /// paper's single noise pole, τ₂ = 0 (docs/model.md).
+    #[serde(default)]
+    pub tau2_test: Option<SecondPoleTest>,
     /// The lab's low-pass the model's measures were passed through:
     /// declared, or detected from the periodogram above the band (spec §13).
     #[serde(default)]
@@ -289,6 +293,7 @@ impl FitReport {
             likelihood: None,
             lines: None,
             ki_comparison: None,
+            tau2_test: None,
             lab_filter: None,
             repeat_spread: None,
             spectral_estimate: None,
@@ -344,6 +349,26 @@ pub struct KiComparison {
     pub p_value: f64,
     /// K_P, K_D, τ_d, K_N of the fit with K_I fixed.
     pub fixed_fit: ControlParams,
+}
+
+/// The likelihood-ratio test of a second noise pole (τ₂ free) against none.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, serde::Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[cfg_attr(feature = "openapi", schema(example = json!({"two_delta_log_likelihood": 31.0, "p_value": 1.1e-8, "kept": true,
+    "single_pole_fit": {"kp": 17.0, "kd": 5.1, "ki": 0.6, "delay": 0.16, "kn": 480.0, "kpas": 0.0, "bpas": 0.0, "tau2": 0.0}})))]
+pub struct SecondPoleTest {
+    /// 2(L at τ₂ = 0 − L with τ₂ free): twice the log-likelihood the second pole gains.
+    pub two_delta_log_likelihood: f64,
+    /// ½ P(χ²₁ > 2ΔL): τ₂ = 0 lies on the boundary, so the null is the
+    /// half-and-half mixture of χ²₀ and χ²₁ (size checked by Monte Carlo,
+    /// docs/methods.md).
+    pub p_value: f64,
+    /// Whether the result keeps τ₂: false where it ran to a bound (0 or
+    /// TAU2_MAX_S, as on a compliant surface), when the parameters are the
+    /// single-pole fit's.
+    pub kept: bool,
+    /// The fit with τ₂ = 0.
+    pub single_pole_fit: ControlParams,
 }
 
 /// Between-trial spread of the estimates of one person in one condition.

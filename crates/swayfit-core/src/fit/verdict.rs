@@ -38,7 +38,7 @@ pub(crate) fn params_at_bound(
             let near_lo = if lo > 0.0 {
                 v <= lo * (1.0 + AT_BOUND_SHARE)
             } else {
-                v <= 1e-9 * hi
+                v <= name.zero_floor()
             };
             near_lo || v >= hi * (1.0 - AT_BOUND_SHARE)
         })

@@ -16,5 +16,7 @@ pub use config::{
 };
 pub use error::ModelError;
 pub use noise::NoiseSequence;
-pub use params::{ControlParams, ParamName, ParamOverrides, Preset};
+pub use params::{
+    ControlParams, ParamName, ParamOverrides, Preset, TAU2_MAX_S, TAU2_NEGLIGIBLE_S, TAU2_START_S,
+};
 pub use simulate::{Simulation, Simulator, simulate, simulate_with_noise};

@@ -8,6 +8,19 @@ use serde::{Deserialize, Serialize};
 use std::fmt;
 use std::str::FromStr;
 
+/// Largest τ₂, s: a 0.64-Hz corner, below which the noise pole would be
+/// the sway itself rather than its high-frequency fall (docs/model.md).
+pub const TAU2_MAX_S: f64 = 0.25;
+
+/// Where a free τ₂ starts when the start point has none, s: the median of
+/// the subject-shared τ₂ on the firm BDS trials (docs/model.md).
+pub const TAU2_START_S: f64 = 0.035;
+
+/// A τ₂ below which the second pole is negligible, s: its corner is above
+/// 80 Hz and it changes the power at 10 Hz by under 2 %; a fit that ends
+/// there has found no second pole (its lower bound, 0, in effect).
+pub const TAU2_NEGLIGIBLE_S: f64 = 0.002;
+
 /// Controller and disturbance parameters, in the paper's units (gains per degree).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
@@ -30,6 +43,11 @@ pub struct ControlParams {
     /// B_pas, passive (undelayed) damping, Nm·s/deg.
     #[serde(default)]
     pub bpas: f64,
+    /// τ₂, the noise torque's second time constant, s: n(s) = w / ((τ_N s + 1)(τ₂ s + 1)),
+    /// what muscle activation does to a motor-noise torque (0: the paper's
+    /// single pole; docs/model.md).
+    #[serde(default)]
+    pub tau2: f64,
 }
 
 impl Default for ControlParams {
@@ -49,6 +67,7 @@ impl ControlParams {
             kn: 462.0,
             kpas: 0.0,
             bpas: 0.0,
+            tau2: 0.0,
         }
     }
 
@@ -62,6 +81,7 @@ impl ControlParams {
             kn: 693.0,
             kpas: 0.0,
             bpas: 0.0,
+            tau2: 0.0,
         }
     }
 
@@ -80,6 +100,7 @@ impl ControlParams {
             kpas: self.kpas * r,
             bpas: self.bpas * r,
             delay: self.delay,
+            tau2: self.tau2,
         }
     }
 
@@ -93,6 +114,7 @@ impl ControlParams {
             ParamName::Kn => self.kn,
             ParamName::Kpas => self.kpas,
             ParamName::Bpas => self.bpas,
+            ParamName::Tau2 => self.tau2,
         }
     }
 
@@ -106,6 +128,7 @@ impl ControlParams {
             ParamName::Kn => self.kn = value,
             ParamName::Kpas => self.kpas = value,
             ParamName::Bpas => self.bpas = value,
+            ParamName::Tau2 => self.tau2 = value,
         }
     }
 
@@ -138,7 +161,7 @@ impl ControlParams {
     }
 }
 
-/// The seven model parameters by name, as used on the wire and in `--free`.
+/// The eight model parameters by name, as used on the wire and in `--free`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[cfg_attr(feature = "openapi", schema(example = json!("kp")))]
@@ -151,11 +174,12 @@ pub enum ParamName {
     Kn,
     Kpas,
     Bpas,
+    Tau2,
 }
 
 impl ParamName {
-    /// All seven, in the spec's order.
-    pub const ALL: [ParamName; 7] = [
+    /// All eight, in the spec's order (τ₂ last: added after the paper's seven).
+    pub const ALL: [ParamName; 8] = [
         ParamName::Kp,
         ParamName::Kd,
         ParamName::Ki,
@@ -163,6 +187,7 @@ impl ParamName {
         ParamName::Kn,
         ParamName::Kpas,
         ParamName::Bpas,
+        ParamName::Tau2,
     ];
 
     /// Wire name (`kp`, `delay`, …).
@@ -175,6 +200,7 @@ impl ParamName {
             ParamName::Kn => "kn",
             ParamName::Kpas => "kpas",
             ParamName::Bpas => "bpas",
+            ParamName::Tau2 => "tau2",
         }
     }
 
@@ -187,6 +213,7 @@ impl ParamName {
             ParamName::Ki => 100.0,
             ParamName::Delay => 2.0,
             ParamName::Kn => 100_000.0,
+            ParamName::Tau2 => TAU2_MAX_S,
         }
     }
 
@@ -204,13 +231,22 @@ impl ParamName {
         }
     }
 
+    /// Below this a parameter whose lower bound is 0 is at it: where its
+    /// effect on the sway vanishes (τ₂), else 1e-9 of its range.
+    pub fn zero_floor(self) -> f64 {
+        match self {
+            ParamName::Tau2 => TAU2_NEGLIGIBLE_S,
+            _ => 1e-9 * self.max(),
+        }
+    }
+
     /// Unit of the parameter on the wire.
     pub fn unit(self) -> &'static str {
         match self {
             ParamName::Kp | ParamName::Kpas => "Nm/deg",
             ParamName::Kd | ParamName::Bpas => "Nm s/deg",
             ParamName::Ki => "Nm/(s deg)",
-            ParamName::Delay => "s",
+            ParamName::Delay | ParamName::Tau2 => "s",
             ParamName::Kn => "Nm",
         }
     }
@@ -221,7 +257,7 @@ impl ParamName {
             ParamName::Kp | ParamName::Kpas => "nm_per_deg",
             ParamName::Kd | ParamName::Bpas => "nms_per_deg",
             ParamName::Ki => "nm_per_deg_s",
-            ParamName::Delay => "s",
+            ParamName::Delay | ParamName::Tau2 => "s",
             ParamName::Kn => "nm",
         }
     }
@@ -250,9 +286,10 @@ impl FromStr for ParamName {
             "kn" => ParamName::Kn,
             "kpas" => ParamName::Kpas,
             "bpas" => ParamName::Bpas,
+            "tau2" | "taun2" => ParamName::Tau2,
             _ => {
                 return Err(format!(
-                    "unknown parameter '{s}': expected one of kp, kd, ki, delay, kn, kpas, bpas"
+                    "unknown parameter '{s}': expected one of kp, kd, ki, delay, kn, kpas, bpas, tau2"
                 ));
             }
         })
@@ -323,6 +360,8 @@ pub struct ParamOverrides {
     pub kpas: Option<f64>,
     /// Passive damping B_pas, Nm s/deg.
     pub bpas: Option<f64>,
+    /// The noise torque's second time constant τ₂, s.
+    pub tau2: Option<f64>,
 }
 
 impl ParamOverrides {
@@ -337,6 +376,7 @@ impl ParamOverrides {
             (ParamName::Kn, self.kn),
             (ParamName::Kpas, self.kpas),
             (ParamName::Bpas, self.bpas),
+            (ParamName::Tau2, self.tau2),
         ] {
             if let Some(v) = v {
                 p.set(name, v);

@@ -239,6 +239,12 @@ impl<'a> Simulator<'a> {
         let mut omega = 0.0;
         let mut integ = integral0;
         let mut n = n0;
+        // The second pole's state starts at n(0): n − n₂ is the part of n
+        // above 1/(2πτ₂), an SD of √(τ₂/τ_N) ≈ 2 % of n's at τ₂ = 45 ms,
+        // gone within τ₂ of the start.
+        let second_pole =
+            (params.tau2 > 0.0).then(|| CascadeStep::new(config.noise_tau_s, params.tau2, h));
+        let mut n2 = n0;
         let mut fell_at_s = None;
         let (mut noise_idx, mut noise_left) = (0usize, spn);
         let mut out_left = 0usize;
@@ -267,6 +273,16 @@ impl<'a> Simulator<'a> {
             }
             let n_half = wk + (n - wk) * e_half;
             let n_next = wk + (n - wk) * e_full;
+            // The torque's drive: n itself, or n through the second pole.
+            let (drive, drive_half, drive_next) = match &second_pole {
+                None => (n, n_half, n_next),
+                Some(c) => {
+                    let (half, next) = c.advance(n, n2, wk);
+                    let now = n2;
+                    n2 = next;
+                    (now, half, next)
+                }
+            };
 
             // sin θ at the stage angles θ + δ from sin θ, cos θ of the step start:
             // sin(θ+δ) = s(1 − δ²/2 + δ⁴/24) + c δ(1 − δ²/6), exact to O(δ⁵) with
@@ -278,8 +294,12 @@ impl<'a> Simulator<'a> {
             };
             // Terms of each stage that do not wait for the previous stage's result:
             // delayed feedback, integral, noise, passive stiffness.
-            let pre1 =
-                knj * n - kpj * thd[0] - kdj * omd[0] - kij * integ - kpasj * theta - bpasj * omega;
+            let pre1 = knj * drive
+                - kpj * thd[0]
+                - kdj * omd[0]
+                - kij * integ
+                - kpasj * theta
+                - bpasj * omega;
             let a1 = pre1 + gj * s0;
             hist[base][2] = a1;
             if out_left == 0 {
@@ -295,7 +315,7 @@ impl<'a> Simulator<'a> {
             // Stage 2: θ + hθ'/2 does not depend on a1.
             let d2 = half_h * omega;
             let i2 = integ + half_h * thd[0];
-            let pre2 = knj * n_half
+            let pre2 = knj * drive_half
                 - kpj * thd[1]
                 - kdj * omd[1]
                 - kij * i2
@@ -306,12 +326,12 @@ impl<'a> Simulator<'a> {
             // Stage 3: angle θ + (h/2)(θ' + (h/2) a1).
             let d3 = d2 + half_h * half_h * a1;
             let i3 = integ + half_h * thd[1];
-            let pre3 = knj * n_half - kpj * thd[1] - kdj * omd[1] - kij * i3 - bpasj * omega;
+            let pre3 = knj * drive_half - kpj * thd[1] - kdj * omd[1] - kij * i3 - bpasj * omega;
             let a3 = pre3 - bpasj * half_h * a2 - kpasj * (theta + d3) + gj * sin_at(d3);
             // Stage 4: angle θ + h(θ' + (h/2) a2).
             let d4 = 2.0 * d2 + h * half_h * a2;
             let i4 = integ + h * thd[1];
-            let pre4 = knj * n_next - kpj * thd[2] - kdj * omd[2] - kij * i4 - bpasj * omega;
+            let pre4 = knj * drive_next - kpj * thd[2] - kdj * omd[2] - kij * i4 - bpasj * omega;
             let a4 = pre4 - bpasj * h * a3 - kpasj * (theta + d4) + gj * sin_at(d4);
 
             // θ_{k+1} = θ + hθ' + h²/6 (a1 + a2 + a3); θ'_{k+1} = θ' + h/6 (a1 + 2a2 + 2a3 + a4).
@@ -354,6 +374,41 @@ impl<'a> Simulator<'a> {
 /// The delay as whole steps m plus a fraction f of a step: the three
 /// stage times' taps into the history (spec §5) and the history's padding
 /// before t = 0.
+/// One integration step of the noise cascade τ₂ n₂' = n − n₂ behind
+/// τ_N n' = w − n with w held (docs/model.md): exact, as n's own update.
+/// Over t, n₂ − w = A e^(−t/τ_N) + (n₂(0) − w − A) e^(−t/τ₂) with
+/// A = (n(0) − w) τ_N/(τ_N − τ₂); equal time constants take the confluent form.
+#[derive(Debug, Clone, Copy)]
+struct CascadeStep {
+    /// e^(−t/τ₂) at t = h/2 and h.
+    second: [f64; 2],
+    /// A/(n(0) − w) at both times: τ_N/(τ_N − τ₂)·(e^(−t/τ_N) − e^(−t/τ₂)),
+    /// or (t/τ)·e^(−t/τ) when τ₂ = τ_N.
+    cross: [f64; 2],
+}
+
+impl CascadeStep {
+    fn new(tau_n: f64, tau2: f64, h: f64) -> Self {
+        let times = [0.5 * h, h];
+        let first = times.map(|t| (-t / tau_n).exp());
+        let second = times.map(|t| (-t / tau2).exp());
+        let cross = if (tau_n - tau2).abs() > 1e-9 * tau_n {
+            let a = tau_n / (tau_n - tau2);
+            [0, 1].map(|i| a * (first[i] - second[i]))
+        } else {
+            [0, 1].map(|i| times[i] / tau_n * first[i])
+        };
+        CascadeStep { second, cross }
+    }
+
+    /// n₂ at half a step and a whole one from n, n₂ at the step's start.
+    #[inline]
+    fn advance(&self, n: f64, n2: f64, w: f64) -> (f64, f64) {
+        let at = |i: usize| w + (n - w) * self.cross[i] + (n2 - w) * self.second[i];
+        (at(0), at(1))
+    }
+}
+
 fn delay_taps(delay_s: f64, h: f64) -> ([DelayTap; 3], usize) {
     let d = delay_s / h;
     let mut m = (d + 1e-9).floor() as usize;

@@ -46,7 +46,7 @@ fn repeat_quantity(p: ParamName) -> Option<Quantity> {
         ParamName::Delay => Some(Quantity::DelayS),
         ParamName::Ki => Some(Quantity::Ki),
         ParamName::Kn => Some(Quantity::Kn),
-        ParamName::Kpas | ParamName::Bpas => None,
+        ParamName::Kpas | ParamName::Bpas | ParamName::Tau2 => None,
     }
 }
 

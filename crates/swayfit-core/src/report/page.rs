@@ -404,6 +404,10 @@ fn parameter_table(r: &FitReport) -> Markup {
             p { (format!("K_I free against K_I held at {:.2}: 2ΔL = {:.1}, χ²₁ p = {:.2e} ({}).", c.fixed_ki, c.two_delta_log_likelihood, c.p_value,
                 if c.p_value < 0.05 { crate::fit::KI_REJECTED } else { crate::fit::KI_NOT_DISTINGUISHED })) }
         }
+        @if let Some(t) = r.tau2_test {
+            p { (format!("A second noise pole (τ₂ free) against none (τ₂ = 0): 2ΔL = {:.1}, p = {:.2e} (half χ²₁, approximate); {}.", t.two_delta_log_likelihood, t.p_value,
+                if t.kept { "the parameters above include it" } else { "τ₂ ran to a bound and is left out: the parameters above are the single-pole fit's" })) }
+        }
     }
 }
 

@@ -29,6 +29,9 @@ pub fn parameter_meaning(p: ParamName) -> &'static str {
         ParamName::Bpas => {
             "Passive ankle damping: held fixed, since spontaneous sway cannot tell it from K_D."
         }
+        ParamName::Tau2 => {
+            "Second time constant of the noise torque (muscle activation smoothing a motor-noise command): it sets how fast the sway's spectrum falls above about 1/(2π τ₂) Hz, not the control. 0 is the paper's model, a noise torque unfiltered up to 10 Hz."
+        }
     }
 }
 

@@ -407,6 +407,19 @@ mod tests {
         assert_eq!(names.len(), raw.matches('=').count());
     }
 
+    /// `free=…,tau2` gives τ₂ a positive start (the search moves its log);
+    /// a fit that leaves it fixed keeps the preset's 0.
+    #[test]
+    fn a_free_second_pole_starts_where_the_firm_trials_put_it() {
+        let limits = crate::request::FitLimits::unbounded();
+        let free = parse("free=kp,kd,delay,kn,tau2").unwrap();
+        let opts = free.fit.resolve(true, &limits).unwrap();
+        assert_eq!(opts.start.tau2, crate::model::TAU2_START_S);
+        assert!(opts.free.contains(&crate::model::ParamName::Tau2));
+        let fixed = parse("free=kp,kd,delay,kn").unwrap();
+        assert_eq!(fixed.fit.resolve(true, &limits).unwrap().start.tau2, 0.0);
+    }
+
     /// A reading option's and a fit option's names never coincide (the
     /// flat spelling could not tell them apart).
     #[test]

@@ -359,6 +359,10 @@ impl FitOverrides {
             Some(s) => s.resolve(),
             None => ParamOverrides::default().resolve().scaled_to(body),
         };
+        // A free τ₂ needs a positive start (the search moves its logarithm).
+        if free.contains(&ParamName::Tau2) && start.tau2 <= 0.0 {
+            start.tau2 = crate::model::TAU2_START_S;
+        }
         for (k, v) in self.fixed.iter().flatten() {
             if free.contains(k) {
                 return Err(invalid_option(

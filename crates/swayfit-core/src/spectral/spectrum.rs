@@ -10,6 +10,12 @@
 //! taken as Σ_{|m|≤M} [H(s_m)/s_m − h∞/s_m²] + h∞ Σ_{all m} 1/s_m², whose last
 //! sum is exact, −Δt²/(4 sin²(πfΔt)); the remainder then falls like 1/m³ and
 //! two terms a side reach 1e-5 relative below 10 Hz (tested below).
+//!
+//! A second noise pole τ₂ multiplies H by 1/(τ₂s + 1). Each term's remainder
+//! is divided by it, and the asymptote's exact sum becomes
+//! h∞ Σ 1/(s_m²(τ₂s_m + 1)) = h∞ [Σ 1/s_m² + τ₂ (Σ 1/(s_m + 1/τ₂) − Σ 1/s_m)],
+//! with Σ 1/(s_m + a) = (Δt/2i) cot(πfΔt − i aΔt/2) (a = 0: the middle sum),
+//! so the tail stays exact and τ₂ → 0 returns the single pole's.
 
 use super::transfer::{Complex, LinearLoop};
 use crate::model::{Body, ControlParams, SimConfig};
@@ -52,6 +58,9 @@ struct Line {
     scale: f64,
     /// h∞₁ Σ_all 1/s_m² = −h∞₁ Δt² / (4 sin²(πfΔt)).
     tail: f64,
+    /// sin 2πfΔt and cos 2πfΔt, for the second pole's cotangents.
+    sin_2u: f64,
+    cos_2u: f64,
     terms: Vec<AliasTerm>,
 }
 
@@ -70,6 +79,8 @@ pub struct SampledSpectrum {
     noise_tau_s: f64,
     sample_step_s: f64,
     alias_terms: usize,
+    /// h∞₁ = lim s·H(s) of the single-pole loop at K_N = 1.
+    h_inf: f64,
 }
 
 impl SampledSpectrum {
@@ -119,6 +130,8 @@ impl SampledSpectrum {
                 freq_hz: f,
                 scale: 8.0 * sin * sin / sample_step_s,
                 tail: -h_inf * sample_step_s * sample_step_s / (4.0 * sin * sin),
+                sin_2u: (2.0 * PI * f * sample_step_s).sin(),
+                cos_2u: (2.0 * PI * f * sample_step_s).cos(),
                 terms,
             });
         }
@@ -130,6 +143,7 @@ impl SampledSpectrum {
             noise_tau_s,
             sample_step_s,
             alias_terms,
+            h_inf,
         })
     }
 
@@ -166,6 +180,7 @@ impl SampledSpectrum {
         let advance = self
             .advance
             .map(|a| (a, Complex::from_polar(1.0, -2.0 * PI * a.step_hz * tau)));
+        let second_pole = (p.tau2 > 0.0).then(|| SecondPole::new(p.tau2, self.sample_step_s));
         let mut recent = [Complex::new(1.0, 0.0); MAX_STRIDE];
         for (k, (line, slot)) in self.lines.iter().zip(out.iter_mut()).enumerate() {
             // e^(−i2πfτ): from the line a stride back by rotation, exact
@@ -175,13 +190,28 @@ impl SampledSpectrum {
                 _ => Complex::from_polar(1.0, -2.0 * PI * line.freq_hz * tau),
             };
             recent[k % MAX_STRIDE] = base;
-            let mut sum = Complex::new(line.tail, 0.0);
-            for (t, rot) in line.terms.iter().zip(&rotations) {
-                let delayed = base * rot;
+            let delta = |t: &AliasTerm, rot: &Complex<f64>| {
                 let pid = t.s * lp.kd + lp.kp + t.s_inv * lp.ki;
-                let delta = t.s2 * lp.inertia + t.s * lp.bpas + constant + pid * delayed;
-                sum += t.numerator / delta - t.asymptote;
-            }
+                t.s2 * lp.inertia + t.s * lp.bpas + constant + pid * (base * rot)
+            };
+            let sum = match &second_pole {
+                None => {
+                    let mut sum = Complex::new(line.tail, 0.0);
+                    for (t, rot) in line.terms.iter().zip(&rotations) {
+                        sum += t.numerator / delta(t, rot) - t.asymptote;
+                    }
+                    sum
+                }
+                Some(pole) => {
+                    let mut sum = pole.tail(line, self.h_inf, self.sample_step_s);
+                    for (t, rot) in line.terms.iter().zip(&rotations) {
+                        // (numerator/Δ − asymptote)/(τ₂s + 1), with one division.
+                        let d = delta(t, rot);
+                        sum += (t.numerator - t.asymptote * d) / (d * (t.s * p.tau2 + 1.0));
+                    }
+                    sum
+                }
+            };
             *slot = line.scale * sum.norm_sqr();
         }
     }
@@ -203,6 +233,40 @@ impl SampledSpectrum {
         let k2 = p.kn * p.kn;
         out.iter_mut().for_each(|v| *v *= k2);
         out
+    }
+}
+
+/// The second noise pole's per-evaluation constants: y = Δt/(2τ₂) enters
+/// cot(πfΔt − iy) through tanh 2y and sech 2y, which stay finite however
+/// small τ₂ is (cot → i as y → ∞).
+#[derive(Debug, Clone, Copy)]
+struct SecondPole {
+    tau2_s: f64,
+    tanh_2y: f64,
+    sech_2y: f64,
+}
+
+impl SecondPole {
+    fn new(tau2_s: f64, step_s: f64) -> Self {
+        let two_y = step_s / tau2_s;
+        let e = (-2.0 * two_y).exp();
+        SecondPole {
+            tau2_s,
+            tanh_2y: (1.0 - e) / (1.0 + e),
+            sech_2y: 2.0 * (-two_y).exp() / (1.0 + e),
+        }
+    }
+
+    /// h∞₁ Σ_all 1/(s_m²(τ₂s_m + 1)) at one line (module doc).
+    fn tail(&self, line: &Line, h_inf: f64, step_s: f64) -> Complex<f64> {
+        // cot(u − iy) = (sin 2u + i sinh 2y)/(cosh 2y − cos 2u), divided through by cosh 2y.
+        let shifted = Complex::new(line.sin_2u * self.sech_2y, self.tanh_2y)
+            / (1.0 - line.cos_2u * self.sech_2y);
+        let cot_u = line.sin_2u / (1.0 - line.cos_2u);
+        // (Δt/2i)·(cot(u − iy) − cot u) = −i(Δt/2)·(…).
+        let diff = shifted - cot_u;
+        let pole_part = Complex::new(diff.im, -diff.re) * (0.5 * step_s * self.tau2_s);
+        Complex::new(line.tail, 0.0) + pole_part * h_inf
     }
 }
 
@@ -355,6 +419,115 @@ mod tests {
             assert!(alone.advance.is_none());
             let direct = alone.evaluate(&p)[0];
             assert!(((chained[k] - direct) / direct).abs() < 1e-12, "node {k}");
+        }
+    }
+
+    /// S(f) by the definition: (1/Δt)·|1 − e^(−i2πfΔt)|²·2Δt·|Σ_m H(s_m)/s_m|²
+    /// over ±`terms`, no asymptote taken out (H of τ₂ > 0 falls like 1/s²).
+    fn by_definition(p: &ControlParams, body: &Body, f: f64, dt: f64, terms: i64) -> f64 {
+        let lp = LinearLoop::new(p, body, 100.0);
+        let sum: Complex<f64> = (-terms..=terms)
+            .map(|m| {
+                let s = Complex::new(0.0, 2.0 * PI * (f + m as f64 / dt));
+                lp.transfer(s) / s
+            })
+            .sum();
+        let hold = (Complex::new(1.0, 0.0) - Complex::from_polar(1.0, -2.0 * PI * f * dt)) / dt;
+        2.0 * dt * (hold * sum).norm_sqr()
+    }
+
+    #[test]
+    fn a_second_noise_pole_matches_the_alias_sum_by_definition() {
+        let body = Body::default();
+        let f = grid(50, 0.97); // 0.97 … 47.5 Hz
+        for tau2 in [0.002, 0.045, 0.25] {
+            let p = ControlParams {
+                tau2,
+                ..ControlParams::center_normal()
+            };
+            for alias in [0, DEFAULT_ALIAS_TERMS] {
+                let fast = SampledSpectrum::new(&f, &body, 100.0, 0.01, alias)
+                    .unwrap()
+                    .evaluate(&p);
+                for (fr, s) in f.iter().zip(&fast) {
+                    let exact = by_definition(&p, &body, *fr, 0.01, 20_000);
+                    // As the single pole's truncation (the test above); with no
+                    // alias terms (the debiased likelihood's nodes) 1e-4 below 10 Hz.
+                    let tol = match (alias, *fr <= 10.0) {
+                        (0, true) => 2e-4,
+                        (0, false) => 0.05,
+                        (_, true) => 2e-5,
+                        (_, false) => 3e-4,
+                    };
+                    assert!(
+                        ((s - exact) / exact).abs() < tol,
+                        "τ₂ {tau2}, {alias} terms, {fr} Hz: {s} vs {exact}"
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn a_vanishing_second_pole_is_the_single_pole_and_a_finite_one_is_its_gain() {
+        let body = Body::default();
+        let f = grid(300, 1.0 / 30.0);
+        let sp = SampledSpectrum::new(&f, &body, 100.0, 0.01, 2).unwrap();
+        let p0 = ControlParams::center_normal();
+        let single = sp.evaluate(&p0);
+        let tiny = sp.evaluate(&ControlParams { tau2: 1e-12, ..p0 });
+        let tau2 = 0.045;
+        let pole = sp.evaluate(&ControlParams { tau2, ..p0 });
+        for (k, fr) in f.iter().enumerate() {
+            let r = (tiny[k] - single[k]) / single[k];
+            assert!(r.abs() < 1e-9, "{fr} Hz: {r}");
+            // Below 5 Hz the aliases (which the pole cuts far more) are
+            // ≤ 2 %: the ratio is the pole's power gain 1/(1 + (2πfτ₂)²).
+            if *fr > 5.0 {
+                continue;
+            }
+            let gain = 1.0 / (1.0 + (2.0 * PI * fr * tau2).powi(2));
+            let off = (pole[k] / single[k]) / gain - 1.0;
+            assert!(off.abs() < 0.02, "{fr} Hz: {off}");
+        }
+    }
+
+    #[test]
+    fn the_simulator_s_second_pole_is_the_spectrum_s() {
+        // Same seed, τ₂ = 0.045 s against none: the periodograms' band ratio
+        // is the spectra's (common noise, so the scatter cancels).
+        use crate::fit::tapered_periodogram;
+        use crate::model::simulate;
+        let body = Body::default();
+        let cfg = SimConfig {
+            duration_s: 300.0,
+            seed: 11,
+            ..SimConfig::default()
+        };
+        let p0 = ControlParams::center_normal();
+        let p2 = ControlParams { tau2: 0.045, ..p0 };
+        let band = |p: &ControlParams| {
+            let x = simulate(p, &body, &cfg).unwrap().cop_ap_mm;
+            tapered_periodogram(&x, 100.0, [0.2, 12.0])
+        };
+        let (i0, i2) = (band(&p0), band(&p2));
+        let s0 = sampled_spectrum(&p0, &body, &cfg, &i0.freqs_hz).unwrap();
+        let s2 = sampled_spectrum(&p2, &body, &cfg, &i0.freqs_hz).unwrap();
+        for [lo, hi] in [[0.2, 1.0], [1.0, 3.0], [3.0, 6.0], [6.0, 9.0], [9.0, 12.0]] {
+            let sum = |v: &[f64]| -> f64 {
+                i0.freqs_hz
+                    .iter()
+                    .zip(v)
+                    .filter(|(f, _)| **f >= lo && **f < hi)
+                    .map(|(_, v)| v)
+                    .sum()
+            };
+            let measured = sum(&i2.power_mm2_per_hz) / sum(&i0.power_mm2_per_hz);
+            let model = sum(&s2) / sum(&s0);
+            assert!(
+                (measured / model - 1.0).abs() < 0.02,
+                "{lo}–{hi} Hz: simulated ratio {measured}, spectrum's {model}"
+            );
         }
     }
 

@@ -26,6 +26,8 @@ pub struct LinearLoop {
     pub kn: f64,
     /// τ_N, s.
     pub noise_tau_s: f64,
+    /// τ₂, the noise torque's second pole, s (0: none).
+    pub noise_tau2_s: f64,
     /// c(s) = (c0 − c2 s²): c0 = 1000 m_B g d_B / ((m_B+m_F) g), mm/rad.
     pub cop_c0: f64,
     /// c2 = 1000 (J_B + h_F m_B d_B) / ((m_B+m_F) g), mm·s²/rad.
@@ -47,6 +49,7 @@ impl LinearLoop {
             delay_s: p.delay,
             kn: p.kn,
             noise_tau_s,
+            noise_tau2_s: p.tau2,
             cop_c0: 1000.0 * body.gravity_stiffness_nm_per_rad() / weight,
             cop_c2: 1000.0
                 * (body.inertia_kg_m2 + body.ankle_height_m * body.mass_kg * body.com_height_m)
@@ -82,13 +85,17 @@ impl LinearLoop {
         -(s * s) * self.cop_c2 + self.cop_c0
     }
 
-    /// H(s) = K_N c(s) / ((τ_N s + 1) Δ(s)): COP (mm) per unit of w.
+    /// H(s) = K_N c(s) / ((τ_N s + 1)(τ₂ s + 1) Δ(s)): COP (mm) per unit of w.
     pub fn transfer(&self, s: Complex<f64>) -> Complex<f64> {
-        self.cop(s) * self.kn / ((s * self.noise_tau_s + 1.0) * self.characteristic(s))
+        self.cop(s) * self.kn
+            / ((s * self.noise_tau_s + 1.0)
+                * (s * self.noise_tau2_s + 1.0)
+                * self.characteristic(s))
     }
 
-    /// lim_{s→∞} s·H(s) = −K_N c2 / (τ_N J_B): the COP contains the noise
-    /// torque itself, so H falls only like 1/s (spec §10).
+    /// lim_{s→∞} s·H(s) of the single-pole loop (τ₂ left out) = −K_N c2 / (τ_N J_B):
+    /// the COP contains the noise torque itself, so H falls only like 1/s
+    /// (spec §10); a second pole's factor is applied by the sampled spectrum.
     pub fn transfer_high_frequency(&self) -> f64 {
         -self.kn * self.cop_c2 / (self.noise_tau_s * self.inertia)
     }

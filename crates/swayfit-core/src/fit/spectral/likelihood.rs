@@ -29,8 +29,8 @@ pub(super) const LOG_STEP: f64 = 1e-4;
 pub enum LineModel {
     /// S(f_k) (spec §11).
     Spectrum(SampledSpectrum),
-    /// Ē_k (spec §13).
-    Debiased(DebiasedLines),
+    /// Ē_k (spec §13); boxed, being twice the plain model's size.
+    Debiased(Box<DebiasedLines>),
 }
 
 impl LineModel {
@@ -48,14 +48,14 @@ impl LineModel {
                 SampledSpectrum::new(&p.freqs_hz, body, cfg.noise_tau_s, step_s, 2)?
                     .filtered(|f| filter.map_or(1.0, |lf| lf.power_gain(f))),
             ),
-            SpectralLikelihood::Debiased => LineModel::Debiased(DebiasedLines::prepared(
+            SpectralLikelihood::Debiased => LineModel::Debiased(Box::new(DebiasedLines::prepared(
                 p.samples,
                 p.samples as f64 / p.duration_s,
                 (p.first_line, p.freqs_hz.len()),
                 body,
                 cfg.noise_tau_s,
                 filter,
-            )?),
+            )?)),
         })
     }
 

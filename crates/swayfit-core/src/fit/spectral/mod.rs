@@ -36,7 +36,7 @@ use super::options::Method;
 use super::options::UNIDENTIFIABLE;
 use super::options::{CancelToken, FitError, FitOptions, Progress, SpectralLikelihood, Trial};
 use super::report::{
-    Confidence, FitCore, FitReport, FittedLines, KiComparison, ModelSdf, TrialFit,
+    Confidence, FitCore, FitReport, FittedLines, KiComparison, ModelSdf, SecondPoleTest, TrialFit,
     default_body_note,
 };
 use super::residual::residual_rows;
@@ -45,7 +45,10 @@ use super::verdict::{Verdict, honest_verdict, params_at_bound};
 use crate::measures::{
     LabFilter, LabFilterSource, MeasureName, Protocol, ProtocolKind, SwayMeasures,
 };
-use crate::model::{ANALYSIS_RATE_HZ, Body, ControlParams, NOISE_TAU_S, ParamName, SimConfig};
+use crate::model::{
+    ANALYSIS_RATE_HZ, Body, ControlParams, NOISE_TAU_S, ParamName, SimConfig, TAU2_MAX_S,
+    TAU2_NEGLIGIBLE_S,
+};
 use crate::spectral::{ExpectedEngine, LinearLoop, stability};
 use std::time::Instant;
 
@@ -173,6 +176,95 @@ fn ki_comparison(
     })
 }
 
+/// The test of τ₂ free against τ₂ = 0 when τ₂ is free: 2ΔL against the
+/// boundary's ½χ²₀ + ½χ²₁, and whether the estimate stays inside its range.
+fn second_pole_test(
+    likelihood: &WhittleLikelihood,
+    free_fit: &WhittleEstimate,
+    opts: &FitOptions,
+    cancel: &CancelToken,
+) -> Option<SecondPoleTest> {
+    if !opts.free.contains(&ParamName::Tau2) {
+        return None;
+    }
+    let held = without_second_pole(opts, &free_fit.params);
+    let (single_pole_fit, single_neg_log_likelihood) = whittle_optimum(likelihood, &held, cancel);
+    let two_delta = (2.0 * (single_neg_log_likelihood - free_fit.neg_log_likelihood)).max(0.0);
+    let tau2 = free_fit.params.tau2;
+    let inside = tau2 > ParamName::Tau2.zero_floor()
+        && tau2 < TAU2_MAX_S * (1.0 - super::verdict::AT_BOUND_SHARE);
+    two_delta.is_finite().then(|| SecondPoleTest {
+        two_delta_log_likelihood: two_delta,
+        p_value: 0.5 * statrs::function::erf::erfc((two_delta / 2.0).sqrt()),
+        kept: inside && free_fit.neg_log_likelihood.is_finite(),
+        single_pole_fit,
+    })
+}
+
+/// `opts` with τ₂ held at 0, the other free parameters starting from `from`.
+fn without_second_pole(opts: &FitOptions, from: &ControlParams) -> FitOptions {
+    FitOptions {
+        free: opts
+            .free
+            .iter()
+            .copied()
+            .filter(|p| *p != ParamName::Tau2)
+            .collect(),
+        start: ControlParams { tau2: 0.0, ..*from },
+        ..opts.clone()
+    }
+}
+
+/// The single-pole fit's report where τ₂ ran to a bound: the second pole
+/// is left out (at 0 the recording does not ask for it; at its upper bound
+/// the misfit is not a noise pole, as on a compliant surface).
+fn single_pole_instead(
+    trials: &[Trial],
+    measures: &Target,
+    opts: &FitOptions,
+    test: SecondPoleTest,
+    tau2_s: f64,
+    progress: &(dyn Fn(Progress) + Sync),
+    cancel: &CancelToken,
+) -> Result<FitReport, FitError> {
+    let held = FitOptions {
+        start: ControlParams {
+            tau2: 0.0,
+            ..opts.start
+        },
+        ..without_second_pole(opts, &opts.start)
+    };
+    let mut report = fit_spectral(trials, measures, &held, progress, cancel)?;
+    report.notes.insert(0, second_pole_note(&test, tau2_s));
+    report.tau2_test = Some(test);
+    Ok(report)
+}
+
+/// What the second-pole test says, in the report's words.
+fn second_pole_note(t: &SecondPoleTest, tau2_s: f64) -> String {
+    let test = format!(
+        "against τ₂ = 0, 2ΔL = {:.1} ({}: half χ²₁, the null value being on its bound; approximate)",
+        t.two_delta_log_likelihood,
+        p_value_text(t.p_value)
+    );
+    if t.kept {
+        format!(
+            "tau2 (the noise torque's second pole) estimated at {:.0} ms, a corner at {:.1} Hz above which the sway's spectrum falls faster; {test}.",
+            1000.0 * tau2_s,
+            1.0 / (2.0 * std::f64::consts::PI * tau2_s)
+        )
+    } else if tau2_s <= ParamName::Tau2.zero_floor() {
+        format!(
+            "tau2 left out: it ran to 0 (below {:.0} ms the second pole changes nothing up to 10 Hz), so the recording does not ask for it; the parameters are the single-pole fit's ({test}).",
+            1000.0 * TAU2_NEGLIGIBLE_S
+        )
+    } else {
+        format!(
+            "tau2 left out: it ran to its bound, {TAU2_MAX_S} s, so the high-frequency misfit is not a noise pole (on a compliant surface such as foam it is the surface, which the model does not include); the parameters are the single-pole fit's ({test})."
+        )
+    }
+}
+
 /// The lines the likelihood used, over all trials.
 fn fitted_lines(periodograms: &[Periodogram], opts: &FitOptions) -> Option<FittedLines> {
     let first = periodograms
@@ -226,7 +318,19 @@ pub(crate) fn fit_spectral(
     let refs: Vec<&Periodogram> = periodograms.iter().collect();
     let likelihood = WhittleLikelihood::new(&refs, opts).map_err(spectral_error)?;
     let joint = whittle_fit_on(&likelihood, &named, opts, progress, cancel);
-    let per_trial = per_trial_fits(&named, opts, cancel);
+    let tau2_test = second_pole_test(&likelihood, &joint, opts, cancel);
+    if let Some(test) = tau2_test.filter(|t| !t.kept) {
+        return single_pole_instead(
+            trials,
+            measures,
+            opts,
+            test,
+            joint.params.tau2,
+            progress,
+            cancel,
+        );
+    }
+    let per_trial = per_trial_fits(&named, opts, &joint.params, cancel);
     let ki_comparison = ki_comparison(&likelihood, &joint, opts, cancel);
     let reason = if cancel.is_cancelled() {
         StopReason::Cancelled
@@ -251,6 +355,7 @@ pub(crate) fn fit_spectral(
         lab_filter,
         (model_measures.as_ref(), measures),
     );
+    notes.extend(tau2_test.map(|t| second_pole_note(&t, joint.params.tau2)));
     notes.extend(profile_notes(confidence.as_ref()));
     let converged = reason == StopReason::Tolerance;
     let at_bound = params_at_bound(&joint.params, &opts.free, step_s);
@@ -280,6 +385,7 @@ pub(crate) fn fit_spectral(
         likelihood: Some(opts.likelihood),
         lines: fitted_lines(&periodograms, opts),
         ki_comparison,
+        tau2_test,
         lab_filter,
         model_sdf,
         ..FitReport::new(FitCore {
@@ -326,15 +432,31 @@ fn profile_notes(c: Option<&Confidence>) -> Vec<String> {
         .collect()
 }
 
-/// Each trial's own fit, when several were fitted jointly.
+/// Each trial's own fit, when several were fitted jointly. A free τ₂ is
+/// held at the joint estimate: one trial does not pin it down apart from
+/// τ_d, a person's trials share it (docs/methods.md, the second pole).
 fn per_trial_fits(
     named: &[(&str, &Periodogram)],
     opts: &FitOptions,
+    joint: &ControlParams,
     cancel: &CancelToken,
 ) -> Vec<TrialFit> {
     if named.len() < 2 {
         return Vec::new();
     }
+    let held;
+    let opts = if opts.free.contains(&ParamName::Tau2) {
+        held = FitOptions {
+            start: ControlParams {
+                tau2: joint.tau2,
+                ..opts.start
+            },
+            ..without_second_pole(opts, &opts.start)
+        };
+        &held
+    } else {
+        opts
+    };
     named
         .iter()
         .filter_map(|(n, p)| trial_fit(n, p, opts, cancel))
@@ -450,7 +572,7 @@ fn ki_note(c: Option<&KiComparison>, e: &WhittleEstimate) -> Option<String> {
         .and_then(|conf| conf.params.get(&ParamName::Ki))
         .is_some_and(|i| i.poorly_determined);
     Some(format!(
-        "ki estimated at {ki:.2} Nm/(s deg){}; held at {:.2} instead (the start value: the preset's K_I scaled to the body), the likelihood is worse by 2ΔL = {:.1} (χ²₁ p = {}, approximate): {verdict}.",
+        "ki estimated at {ki:.2} Nm/(s deg){}; held at {:.2} instead (the start value: the preset's K_I scaled to the body), the likelihood is worse by 2ΔL = {:.1} (χ²₁ {}, approximate): {verdict}.",
         if poorly {
             ", poorly determined (the integral gain shows only in the few lowest lines)"
         } else {
@@ -462,14 +584,14 @@ fn ki_note(c: Option<&KiComparison>, e: &WhittleEstimate) -> Option<String> {
     ))
 }
 
-/// A p-value to two significant digits (`< 1e-6` below that).
+/// "p = 0.05" to two significant digits ("p < 1e-6" below that).
 fn p_value_text(p: f64) -> String {
     if p < 1e-6 {
-        "< 1e-6".into()
+        "p < 1e-6".into()
     } else if p < 0.01 {
-        format!("{p:.1e}")
+        format!("p = {p:.1e}")
     } else {
-        format!("{p:.2}")
+        format!("p = {p:.2}")
     }
 }
 
