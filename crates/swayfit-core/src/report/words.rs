@@ -46,7 +46,7 @@ pub fn condition_caveats(person: Option<&ReferenceQuery>) -> Vec<&'static str> {
         out.push("Eyes closed: vision no longer contributes, so the gains describe the remaining (proprioceptive and vestibular) feedback; they usually differ from the same person's eyes-open values (the Romberg effect). Compare eyes-closed trials with eyes-closed trials and norms.");
     }
     if q.surface == Some(Surface::Foam) {
-        out.push("Foam surface: the compliant surface is not in the model, so the gains and the noise describe the body and the foam together (the noise level comes out much higher than on firm ground). Compare foam trials with foam trials and norms, not with firm ones.");
+        out.push("Foam surface: the compliant surface is not in the model, so the gains and the noise describe the body and the foam together (the noise level comes out much higher than on firm ground). Compare foam trials with foam trials and norms, not with firm ones. A second noise pole (tau2) is not fitted on foam: the misfit it would absorb is the surface's.");
     }
     out
 }

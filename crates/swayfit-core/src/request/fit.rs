@@ -90,6 +90,19 @@ impl FitPlan {
     }
 }
 
+/// On a declared foam surface τ₂ is not freed: the high-frequency misfit
+/// there is the compliant surface, not a noise pole (docs/methods.md: τ₂
+/// runs to its bound), so a foam fit stays the single-pole fit; the
+/// report's foam caveat says so.
+fn leave_the_second_pole_off_foam(options: &mut FitOptions, person: &ReferenceQuery) {
+    if person.surface == Some(crate::norms::Surface::Foam)
+        && options.free.contains(&ParamName::Tau2)
+    {
+        options.free.retain(|p| *p != ParamName::Tau2);
+        options.start.tau2 = 0.0;
+    }
+}
+
 /// What a fit's result is placed against the norms with.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PlanReference {
@@ -178,7 +191,8 @@ impl FitRequest {
                 (target, trials, Some(read), Some(left_out))
             }
         };
-        let options = o.resolve(!trials.is_empty(), limits)?;
+        let mut options = o.resolve(!trials.is_empty(), limits)?;
+        leave_the_second_pole_off_foam(&mut options, &self.reading.reference());
         let reference = plan_reference(&self.reading, recording.as_ref())?;
         let plan = FitPlan {
             fit: CheckedFit::new(target, trials, options)?,
@@ -380,6 +394,35 @@ mod tests {
             reading: RecordingOptions::default(),
             overrides,
         }
+    }
+
+    #[test]
+    fn a_second_pole_is_freed_on_firm_ground_and_not_on_foam() {
+        let mut free = FitOptions::default_free(Method::Spectral, SpectralLikelihood::Debiased);
+        free.push(ParamName::Tau2);
+        let plan = |surface| {
+            FitRequest {
+                reading: RecordingOptions {
+                    surface,
+                    ..RecordingOptions::default()
+                },
+                ..request(
+                    vec![upload("a.csv", csv_of(1, 30.0))],
+                    FitOverrides {
+                        free: Some(free.clone()),
+                        ..FitOverrides::default()
+                    },
+                )
+            }
+            .plan(&FitLimits::default())
+            .unwrap()
+        };
+        let firm = plan(Some(crate::norms::Surface::Firm));
+        assert_eq!(firm.plan.options().free, free);
+        assert!(firm.plan.options().start.tau2 > 0.0);
+        let foam = plan(Some(crate::norms::Surface::Foam));
+        assert!(!foam.plan.options().free.contains(&ParamName::Tau2));
+        assert_eq!(foam.plan.options().start.tau2, 0.0);
     }
 
     #[test]
