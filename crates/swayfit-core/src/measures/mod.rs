@@ -9,6 +9,7 @@ mod filter;
 mod names;
 mod pipeline;
 mod planar;
+mod plate_body;
 mod protocol;
 mod spectrum;
 mod time_domain;
@@ -23,6 +24,9 @@ pub use names::{MeasureName, SwayMeasures};
 pub(crate) use pipeline::SegmentRule;
 pub use pipeline::{MeasureReport, compute_measures, compute_measures_trials};
 pub use planar::{ELLIPSE_PROBABILITY, PlanarMeasures, planar_measures};
+pub use plate_body::{
+    PLATE_BODY_BAND_HZ, PLATE_BODY_SEGMENT_S, PlateBody, PlateBodyError, plate_body,
+};
 pub use protocol::{Detrend, MIN_SEGMENT_S, MeasureError, Protocol, ProtocolInput, ProtocolKind};
 pub use spectrum::{Band, SpectrumMeasures, one_sided_psd, spectrum_measures};
 pub use time_domain::{TimeDomain, time_domain};
