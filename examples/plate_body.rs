@@ -20,34 +20,21 @@
 
 use std::collections::BTreeMap;
 use std::path::Path;
-use swayfit::fit::CancelToken;
 use swayfit::measures::plate_body;
 use swayfit::model::Body;
-use swayfit::request::{
-    FitLimits, FitOverrides, FitRequest, FitSource, RecordingOptions, TrialUpload,
-};
+use swayfit::request::FitOverrides;
+
+#[path = "shared/files.rs"]
+mod files;
+use files::median;
 
 /// K_P/(m g d) of the default fit of `path` with `body`.
 fn kp_over_mgh(path: &Path, body: Body) -> Result<f64, String> {
-    let request = FitRequest {
-        source: FitSource::Recordings(vec![TrialUpload {
-            name: path.display().to_string(),
-            bytes: std::fs::read(path).map_err(|e| e.to_string())?,
-        }]),
-        reading: RecordingOptions::default(),
-        overrides: FitOverrides {
-            body: Some(body),
-            ..FitOverrides::default()
-        },
+    let overrides = FitOverrides {
+        body: Some(body),
+        ..FitOverrides::default()
     };
-    let planned = request
-        .plan(&FitLimits::unbounded())
-        .map_err(|e| e.to_string())?;
-    let r = planned
-        .plan
-        .run(1, &|_| {}, &CancelToken::new())
-        .map_err(|e| e.to_string())?;
-    Ok(r.report.kp_over_mgh)
+    Ok(files::fit_files(&[path.to_path_buf()], overrides)?.kp_over_mgh)
 }
 
 struct Row {
@@ -115,16 +102,6 @@ fn channels(path: &Path) -> Result<Channels, String> {
         x.iter_mut().for_each(|v| *v -= m);
     }
     Ok(Channels { fx, cop, fz })
-}
-
-fn median(mut v: Vec<f64>) -> f64 {
-    v.retain(|x| x.is_finite());
-    v.sort_by(f64::total_cmp);
-    match v.len() {
-        0 => f64::NAN,
-        n if n % 2 == 1 => v[n / 2],
-        n => 0.5 * (v[n / 2 - 1] + v[n / 2]),
-    }
 }
 
 fn sd(v: &[f64]) -> f64 {

@@ -26,9 +26,11 @@ use std::path::{Path, PathBuf};
 use swayfit::fit::{CancelToken, FitInput, FitOptions, FitReport, Method, Target, Trial, run_fit};
 use swayfit::measures::{LabFilter, LabFilterForm, MeasureName, Protocol, compute_measures};
 use swayfit::model::{Body, ControlParams, ParamName, SimConfig, TAU2_START_S, simulate};
-use swayfit::request::{
-    FitLimits, FitOverrides, FitRequest, FitSource, RecordingOptions, TrialUpload,
-};
+use swayfit::request::FitOverrides;
+
+#[path = "shared/files.rs"]
+mod files;
+use files::median;
 
 const WINDOW_S: (f64, f64) = (120.0, 180.0);
 const LAB_LOWPASS_HZ: f64 = 10.0;
@@ -239,43 +241,15 @@ fn fit_file(path: &Path, tau2: bool) -> Result<FitReport, String> {
     fit_files(&[path.to_path_buf()], tau2)
 }
 
-/// One fit of `paths` (several: jointly, each trial's own fit under `trials`).
+/// One fit of `paths` under the default options, with τ₂ free if `tau2`.
 fn fit_files(paths: &[PathBuf], tau2: bool) -> Result<FitReport, String> {
-    let uploads = paths
-        .iter()
-        .map(|p| {
-            Ok(TrialUpload {
-                name: p.display().to_string(),
-                bytes: std::fs::read(p).map_err(|e| e.to_string())?,
-            })
-        })
-        .collect::<Result<Vec<_>, String>>()?;
-    let request = FitRequest {
-        source: FitSource::Recordings(uploads),
-        reading: RecordingOptions::default(),
-        overrides: FitOverrides {
+    files::fit_files(
+        paths,
+        FitOverrides {
             free: tau2.then(free_with_tau2),
             ..FitOverrides::default()
         },
-    };
-    let planned = request
-        .plan(&FitLimits::unbounded())
-        .map_err(|e| e.to_string())?;
-    planned
-        .plan
-        .run(1, &|_| {}, &CancelToken::new())
-        .map(|r| r.report)
-        .map_err(|e| e.to_string())
-}
-
-fn median(mut v: Vec<f64>) -> f64 {
-    v.retain(|x| x.is_finite());
-    v.sort_by(f64::total_cmp);
-    match v.len() {
-        0 => f64::NAN,
-        n if n % 2 == 1 => v[n / 2],
-        n => 0.5 * (v[n / 2 - 1] + v[n / 2]),
-    }
+    )
 }
 
 const BANDS_HZ: [(f64, f64); 6] = [
