@@ -379,7 +379,8 @@ fn parameter_table(r: &FitReport) -> Markup {
                 th { "unit" } th { "" }
             } }
             tbody {
-                @for p in ParamName::ALL {
+                // τ₂ only where the fit has one: the paper's model has none.
+                @for p in ParamName::ALL.into_iter().filter(|p| *p != ParamName::Tau2 || r.free.contains(p) || r.params.tau2 > 0.0) {
                     @let free = r.free.contains(&p);
                     tr {
                         td { (p.as_str()) }
