@@ -5,7 +5,9 @@
 //! COP is [m_B g d_B θ − (J_B + h_F m_B d_B) θ''] / (M g) with M = m_B + m_F.
 //! At angular frequency ω, then,
 //!
-//!     |F_x / COP| = M ω² / (1 + ω² L / g),   L = (J_B + h_F m_B d_B) / (m_B d_B),
+//! ```text
+//! |F_x / COP| = M ω² / (1 + ω² L / g),   L = (J_B + h_F m_B d_B) / (m_B d_B),
+//! ```
 //!
 //! so with M the weight the plate reads (its mean vertical force over g),
 //! the transfer's bend gives L, a length; with the ankle height h_F,
